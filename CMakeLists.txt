@@ -1,0 +1,36 @@
+cmake_minimum_required(VERSION 3.22)
+project(sphd VERSION 0.1.0 DESCRIPTION "WCSPH fluid simulation service" LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(SPH_BUILD_TESTS "Build the GoogleTest suites (run with ctest)" ON)
+option(SPH_BUILD_BENCHMARKS "Build the benchmark programs" ON)
+option(SPH_NATIVE "Optimise for the building machine's CPU (-march=native)" OFF)
+
+# Both programs land in build/bin/.
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(OpenMP REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(absl REQUIRED)
+find_package(Protobuf REQUIRED)
+find_package(gRPC REQUIRED)
+
+include(cmake/SphHelpers.cmake)
+
+add_subdirectory(proto)
+add_subdirectory(server)
+add_subdirectory(client)
+if(SPH_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(SPH_BUILD_BENCHMARKS)
+  add_subdirectory(bench)
+endif()

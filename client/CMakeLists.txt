@@ -1,0 +1,2 @@
+add_executable(sphctl main.cc)
+sph_target_defaults(sphctl)

@@ -1,0 +1,8 @@
+add_library(sph_offline offline_run.cc)
+sph_target_defaults(sph_offline)
+target_link_libraries(sph_offline PUBLIC sph_engine PRIVATE spdlog::spdlog)
+
+add_executable(sphd main.cc)
+sph_target_defaults(sphd)
+target_link_libraries(sphd PRIVATE sph_offline sph_scenes spdlog::spdlog absl::flags
+                                   absl::flags_parse absl::flags_usage)

@@ -1,0 +1,20 @@
+# The WCSPH engine: no gRPC, no protobuf. Scene -> compiled Model -> State, stepped by stages.
+add_library(sph_engine
+  compile_scene.cc
+  density.cc
+  forces.cc
+  integrate.cc
+  monitor.cc
+  names.cc
+  neighbor_grid.cc
+  pressure.cc
+  sampling.cc
+  sort_particles.cc
+  state.cc
+  step.cc
+  time_step.cc
+)
+sph_target_defaults(sph_engine)
+target_link_libraries(sph_engine
+  PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX absl::status absl::statusor absl::strings
+         absl::str_format)

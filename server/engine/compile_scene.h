@@ -1,0 +1,42 @@
+// Scene -> Model: validation and everything that can be computed once.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <variant>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "server/engine/model.h"
+#include "server/engine/scene.h"
+
+namespace sph {
+
+struct CompileOptions {
+  // Fluid plus solid particles a scene may have. Past it compile_scene() returns
+  // RESOURCE_EXHAUSTED, judged from an estimate made before any particle is sampled.
+  int64_t max_particles = 20'000'000;
+  // Cells of the background grid a scene may need (4 bytes each).
+  int64_t max_grid_cells = int64_t{1} << 27;
+};
+
+template <int Dim>
+using ModelPtr = std::shared_ptr<const Model<Dim>>;
+
+// A compiled model of either dimension.
+using AnyModel = std::variant<ModelPtr<2>, ModelPtr<3>>;
+
+// Checks every field of `scene`. Returns INVALID_ARGUMENT whose message starts with the field
+// path (for example "fluid_blocks[1].spacing: must be > 0 and finite, got -0.01"), or
+// RESOURCE_EXHAUSTED naming the limit, or OK.
+absl::Status validate_scene(const Scene& scene, const CompileOptions& options = {});
+
+// Validates the scene, then samples its fluid and solid particles and fixes its terms.
+absl::StatusOr<AnyModel> compile_scene(const Scene& scene, const CompileOptions& options = {});
+
+// As compile_scene(), for callers that know the dimension (INVALID_ARGUMENT if it differs).
+template <int Dim>
+absl::StatusOr<ModelPtr<Dim>> compile_scene_as(const Scene& scene,
+                                               const CompileOptions& options = {});
+
+}  // namespace sph

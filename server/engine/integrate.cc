@@ -1,0 +1,46 @@
+#include "server/engine/integrate.h"
+
+#include <cmath>
+
+namespace sph {
+
+template <int Dim>
+void integrate(const Model<Dim>& model, const Parallel& par, Real dt, State<Dim>* s) {
+  const int64_t n = static_cast<int64_t>(s->num_fluid());
+  s->x_next.resize(n);
+  s->v_next.resize(n);
+  const bool reflect = model.terms.reflect_walls;
+  const bool periodic = model.terms.periodic;
+  const Vec<Dim> lo = model.domain_lo, hi = model.domain_hi;
+  const Real pad = model.wall_padding, keep = model.reflect_damping;
+#pragma omp parallel for num_threads(par.threads) schedule(static)
+  for (int64_t i = 0; i < n; ++i) {
+    Vec<Dim> v = s->v[i] + dt * s->a[i];
+    Vec<Dim> x = s->x[i] + dt * v;
+    if (reflect || periodic) {
+      for (int d = 0; d < Dim; ++d) {
+        if (model.periodic[d]) {
+          const Real L = hi[d] - lo[d];
+          if (x[d] < lo[d]) x[d] += L;
+          if (x[d] >= hi[d]) x[d] -= L;
+          // A particle more than one period away is garbage; the monitor reports it.
+        } else if (reflect) {
+          if (x[d] < lo[d] + pad) {
+            x[d] = lo[d] + pad;
+            if (v[d] < 0) v[d] *= -keep;
+          } else if (x[d] > hi[d] - pad) {
+            x[d] = hi[d] - pad;
+            if (v[d] > 0) v[d] *= -keep;
+          }
+        }
+      }
+    }
+    s->x_next[i] = x;
+    s->v_next[i] = v;
+  }
+}
+
+template void integrate<2>(const Model<2>&, const Parallel&, Real, State<2>*);
+template void integrate<3>(const Model<3>&, const Parallel&, Real, State<3>*);
+
+}  // namespace sph

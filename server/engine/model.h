@@ -1,0 +1,91 @@
+// The compiled model: everything about a scene that never changes while it runs.
+//
+// Made only by compile_scene() (compile_scene.h), which validates the scene first. A Model is
+// immutable once made and is shared (by const reference or shared_ptr<const Model>) between any
+// number of States, on any number of threads.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <variant>
+
+#include "server/engine/eos.h"
+#include "server/engine/kernels.h"
+#include "server/engine/neighbor_grid.h"
+#include "server/engine/scene.h"
+#include "server/engine/types.h"
+#include "server/engine/viscosity.h"
+
+namespace sph {
+
+template <int Dim>
+using Kernel = std::variant<CubicSpline<Dim>, WendlandC2<Dim>>;
+
+// The physics terms a scene switches on; fixed at compile time of the scene.
+struct ActiveTerms {
+  ViscosityKind viscosity = ViscosityKind::kNone;
+  bool solids = false;         // solid boundary particles present
+  bool solid_no_slip = false;  // viscous coupling to solid particles
+  bool periodic = false;       // any periodic axis
+  bool reflect_walls = false;  // the lecture's reflect-and-damp rule on the wall faces
+  bool gravity = false;        // a non-zero body force
+};
+
+// Static solid particles, sorted by cell of the same grid geometry as the fluid.
+template <int Dim>
+struct SolidParticles {
+  VecArray<Dim> x;   // positions, m
+  RealArray psi;     // weight in the density sum, kg (rho0 * V_b for Akinci; particle mass otherwise)
+  CellRanges cells;  // offsets per cell
+  size_t size() const { return x.size(); }
+};
+
+template <int Dim>
+struct Model {
+  Scene scene;  // the validated source scene
+
+  // Geometry.
+  Vec<Dim> domain_lo, domain_hi;  // m
+  std::array<bool, Dim> periodic{};
+  GridGeometry<Dim> grid;
+  Real spacing = 0;         // base (largest) fluid spacing, m
+  Real h = 0;               // kernel support radius, m
+  Real smoothing_length = 0;  // l = h / 2, the length in the time-step criteria, m
+  Real wall_padding = 0;    // kReflect: particles are kept this far inside the faces, m
+  // How far past a wall face a fluid particle may be before it counts as having left the
+  // domain: half the solid spacing (the first solid layer) with kSolidParticles, else 0. m
+  Real domain_tolerance = 0;
+
+  // Physics.
+  Kernel<Dim> kernel;
+  Eos eos;
+  Viscosity viscosity;
+  ActiveTerms terms;
+  Real rho0 = 0;        // kg/m^d
+  Real c0 = 0;          // speed of sound at rest, m/s
+  Vec<Dim> gravity;     // m/s^2
+  Real gravity_ramp_time = 0;  // s
+  Real reflect_damping = 0;
+
+  // Time stepping.
+  TimeStepParams time_step;
+  Real dt_floor = 0;    // s; a step below it diverges the run
+  Real dt_initial = 0;  // the step the adaptive rule gives the fluid at rest, s
+
+  // Stability monitor.
+  Real max_compression = 0;
+
+  // Boundary samples.
+  SolidParticles<Dim> solids;
+
+  // Initial fluid particles (what a reset returns to).
+  VecArray<Dim> x0, v0;
+  RealArray m0;         // particle masses, kg
+  Real mass_min = 0, mass_max = 0;
+
+  size_t num_fluid() const { return x0.size(); }
+  size_t num_solid() const { return solids.size(); }
+};
+
+}  // namespace sph

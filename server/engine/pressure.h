@@ -1,0 +1,14 @@
+// Stage 3: pressure from density through the scene's equation of state (eos.h).
+#pragma once
+
+#include "server/engine/model.h"
+#include "server/engine/parallel.h"
+#include "server/engine/state.h"
+
+namespace sph {
+
+// Fills state->p and state->p_over_rho2 (p / rho^2, the factor of the symmetric gradient).
+template <int Dim>
+void compute_pressure(const Model<Dim>& model, const Parallel& par, State<Dim>* state);
+
+}  // namespace sph

@@ -1,0 +1,224 @@
+#include "server/engine/sampling.h"
+
+#include <cmath>
+#include <type_traits>
+
+namespace sph {
+namespace {
+
+int64_t lattice_count(Real extent, Real dx) {
+  return std::max<int64_t>(1, static_cast<int64_t>(std::floor(extent / dx + 1e-6)));
+}
+
+// Visits every point of the Dim-dimensional lattice given by per-axis coordinate lists.
+template <int Dim, class Fn>
+void for_each_lattice_point(const std::array<std::vector<Real>, Dim>& coords, Fn&& fn) {
+  std::array<size_t, Dim> k{};
+  Vec<Dim> p;
+  for (int d = 0; d < Dim; ++d) {
+    if (coords[d].empty()) return;
+  }
+  while (true) {
+    for (int d = 0; d < Dim; ++d) p[d] = coords[d][k[d]];
+    fn(p, k);
+    int d = 0;
+    while (d < Dim && ++k[d] == coords[d].size()) k[d++] = 0;
+    if (d == Dim) return;
+  }
+}
+
+template <int Dim>
+bool inside_obstacle(const Vec<Dim>& p, const std::vector<SolidBox>& obstacles, Real grow) {
+  for (const auto& ob : obstacles) {
+    bool in = true;
+    for (int d = 0; d < Dim && in; ++d) {
+      in = p[d] > ob.box.lo[d] - grow && p[d] < ob.box.hi[d] + grow;
+    }
+    if (in) return true;
+  }
+  return false;
+}
+
+}  // namespace
+
+template <int Dim>
+void sample_fluid_block(const FluidBlock& block, Real dx, Real mass,
+                        const std::vector<SolidBox>& obstacles, VecArray<Dim>* x,
+                        VecArray<Dim>* v, RealArray* m) {
+  std::array<std::vector<Real>, Dim> coords;
+  Vec<Dim> centre;
+  if (block.shape == FluidShape::kBox) {
+    for (int d = 0; d < Dim; ++d) {
+      const Real lo = block.box.lo[d], hi = block.box.hi[d];
+      const int64_t n = static_cast<int64_t>(std::floor((hi - lo) / dx + 1e-6));
+      for (int64_t k = 0; k < n; ++k) coords[d].push_back(lo + (k + 0.5) * dx);
+      centre[d] = 0.5 * (lo + hi);
+    }
+  } else {
+    const int64_t n = static_cast<int64_t>(std::floor(block.radius / dx + 1e-6));
+    for (int d = 0; d < Dim; ++d) {
+      centre[d] = block.center[d];
+      for (int64_t k = -n; k <= n; ++k) coords[d].push_back(block.center[d] + k * dx);
+    }
+  }
+  Eigen::Matrix<Real, Dim, Dim> G;
+  for (int r = 0; r < Dim; ++r) {
+    for (int c = 0; c < Dim; ++c) G(r, c) = block.velocity_gradient[3 * r + c];
+  }
+  const Vec<Dim> v0 = to_vec<Dim>(block.velocity);
+  const Real r2 = block.radius * block.radius * (1 + 1e-12);
+  for_each_lattice_point<Dim>(coords, [&](const Vec<Dim>& p, const auto&) {
+    if (block.shape == FluidShape::kSphere && (p - centre).squaredNorm() > r2) return;
+    if (inside_obstacle<Dim>(p, obstacles, 0.5 * dx)) return;
+    x->push_back(p);
+    v->push_back(v0 + G * (p - centre));
+    m->push_back(mass);
+  });
+}
+
+template <int Dim>
+void sample_wall_layers(const Vec<Dim>& lo, const Vec<Dim>& hi,
+                        const std::array<bool, Dim>& periodic, Real dx, int layers,
+                        VecArray<Dim>* x) {
+  std::array<std::vector<Real>, Dim> coords;
+  // Per axis: the interior lattice, plus the wall layers on both sides of a wall axis. A point
+  // is a wall particle when any of its coordinates lies in a wall layer.
+  std::array<std::vector<bool>, Dim> in_wall;
+  bool any_wall = false;
+  for (int d = 0; d < Dim; ++d) {
+    const int64_t n = lattice_count(hi[d] - lo[d], dx);
+    const Real pitch = (hi[d] - lo[d]) / n;
+    if (!periodic[d]) {
+      any_wall = true;
+      for (int k = layers - 1; k >= 0; --k) {
+        coords[d].push_back(lo[d] - (k + 0.5) * dx);
+        in_wall[d].push_back(true);
+      }
+    }
+    for (int64_t k = 0; k < n; ++k) {
+      coords[d].push_back(lo[d] + (k + 0.5) * pitch);
+      in_wall[d].push_back(false);
+    }
+    if (!periodic[d]) {
+      for (int k = 0; k < layers; ++k) {
+        coords[d].push_back(hi[d] + (k + 0.5) * dx);
+        in_wall[d].push_back(true);
+      }
+    }
+  }
+  if (!any_wall) return;
+  for_each_lattice_point<Dim>(coords, [&](const Vec<Dim>& p, const std::array<size_t, Dim>& k) {
+    bool wall = false;
+    for (int d = 0; d < Dim; ++d) wall |= in_wall[d][k[d]];
+    if (wall) x->push_back(p);
+  });
+}
+
+template <int Dim>
+void sample_box_shell(const Vec<Dim>& lo, const Vec<Dim>& hi, Real dx, int layers,
+                      VecArray<Dim>* x) {
+  std::array<std::vector<Real>, Dim> coords;
+  std::array<int64_t, Dim> n;
+  for (int d = 0; d < Dim; ++d) {
+    n[d] = lattice_count(hi[d] - lo[d], dx);
+    const Real pitch = (hi[d] - lo[d]) / n[d];
+    for (int64_t k = 0; k < n[d]; ++k) coords[d].push_back(lo[d] + (k + 0.5) * pitch);
+  }
+  for_each_lattice_point<Dim>(coords, [&](const Vec<Dim>& p, const std::array<size_t, Dim>& k) {
+    int64_t depth = INT64_MAX;  // lattice layers to the nearest face
+    for (int d = 0; d < Dim; ++d) {
+      depth = std::min<int64_t>(depth, std::min<int64_t>(k[d], n[d] - 1 - k[d]));
+    }
+    if (depth < layers) x->push_back(p);
+  });
+}
+
+template <int Dim>
+void apply_hydrostatic_masses(const FluidBlock& block, const Vec<Dim>& gravity, const Eos& eos,
+                              Real rho0, size_t begin, const VecArray<Dim>& x, RealArray* m) {
+  const Real g = gravity.norm();
+  if (g == 0) return;
+  const Vec<Dim> up = -gravity / g;
+  // Height of the block's top along `up`: the highest corner of the box or the top of the ball.
+  Real top;
+  if (block.shape == FluidShape::kBox) {
+    top = 0;
+    for (int d = 0; d < Dim; ++d) {
+      top += up[d] * (up[d] > 0 ? block.box.hi[d] : block.box.lo[d]);
+    }
+  } else {
+    top = up.dot(to_vec<Dim>(block.center)) + block.radius;
+  }
+  for (size_t i = begin; i < x.size(); ++i) {
+    const Real p = rho0 * g * std::max<Real>(0, top - up.dot(x[i]));
+    const Real rho = std::visit(
+        [&](const auto& e) -> Real {
+          if constexpr (std::is_same_v<std::decay_t<decltype(e)>, TaitEos>) {
+            return rho0 * std::pow(1 + p / e.B, 1 / e.gamma);
+          } else {
+            return rho0 + p / e.k;
+          }
+        },
+        eos);
+    (*m)[i] *= rho / rho0;
+  }
+}
+
+template <int Dim>
+Real lattice_mass(const Kernel<Dim>& kernel, Real dx, Real rho0) {
+  return std::visit(
+      [&](const auto& W) {
+        const int K = static_cast<int>(std::ceil(W.support() / dx)) + 1;
+        std::array<std::vector<Real>, Dim> coords;
+        for (int d = 0; d < Dim; ++d) {
+          for (int k = -K; k <= K; ++k) coords[d].push_back(k * dx);
+        }
+        Real sum = 0;
+        for_each_lattice_point<Dim>(coords, [&](const Vec<Dim>& p, const auto&) { sum += W.W(p.norm()); });
+        return rho0 / sum;
+      },
+      kernel);
+}
+
+template <int Dim>
+void compute_akinci_weights(const Kernel<Dim>& kernel, const GridGeometry<Dim>& grid, Real rho0,
+                            SolidParticles<Dim>* solids) {
+  std::visit(
+      [&](const auto& W) {
+        const Real h2 = W.support() * W.support();
+        const size_t n = solids->size();
+        RealArray psi(n);
+#pragma omp parallel for schedule(static)
+        for (size_t b = 0; b < n; ++b) {
+          Real sum = 0;
+          for_each_neighbor_cell<Dim>(
+              grid, solids->cells, solids->x[b], [&](uint32_t begin, uint32_t end, const Vec<Dim>& xq) {
+                for (uint32_t k = begin; k < end; ++k) {
+                  const Real r2 = (xq - solids->x[k]).squaredNorm();
+                  if (r2 < h2) sum += W.W(std::sqrt(r2));
+                }
+              });
+          psi[b] = rho0 / sum;
+        }
+        solids->psi = std::move(psi);
+      },
+      kernel);
+}
+
+#define SPH_INSTANTIATE(D)                                                                   \
+  template void sample_fluid_block<D>(const FluidBlock&, Real, Real,                         \
+                                      const std::vector<SolidBox>&, VecArray<D>*,            \
+                                      VecArray<D>*, RealArray*);                             \
+  template void sample_wall_layers<D>(const Vec<D>&, const Vec<D>&,                          \
+                                      const std::array<bool, D>&, Real, int, VecArray<D>*);  \
+  template void sample_box_shell<D>(const Vec<D>&, const Vec<D>&, Real, int, VecArray<D>*);  \
+  template void apply_hydrostatic_masses<D>(const FluidBlock&, const Vec<D>&, const Eos&, Real, \
+                                            size_t, const VecArray<D>&, RealArray*);          \
+  template Real lattice_mass<D>(const Kernel<D>&, Real, Real);                                 \
+  template void compute_akinci_weights<D>(const Kernel<D>&, const GridGeometry<D>&, Real,    \
+                                          SolidParticles<D>*);
+SPH_INSTANTIATE(2)
+SPH_INSTANTIATE(3)
+#undef SPH_INSTANTIATE
+
+}  // namespace sph

@@ -1,0 +1,52 @@
+// Particle sampling of fluid blocks, domain walls and obstacles (done once, at compile time).
+#pragma once
+
+#include <vector>
+
+#include "server/engine/model.h"
+#include "server/engine/scene.h"
+
+namespace sph {
+
+// Appends the particles of `block` on a lattice of pitch dx: boxes as lo + (k + 1/2) dx, spheres
+// as centre + k dx clipped to the ball. Particles inside an obstacle (grown by dx/2) are left out.
+// Mass `mass` (see lattice_mass); velocity = block velocity + G (x - block centre).
+template <int Dim>
+void sample_fluid_block(const FluidBlock& block, Real dx, Real mass,
+                        const std::vector<SolidBox>& obstacles, VecArray<Dim>* x,
+                        VecArray<Dim>* v, RealArray* m);
+
+// For a block with `hydrostatic` set: scales the masses of its particles [begin, end) by
+// rho(p)/rho0 with p = rho0 |g| depth below the block's top along -g, rho(p) the inverse of the
+// equation of state.
+template <int Dim>
+void apply_hydrostatic_masses(const FluidBlock& block, const Vec<Dim>& gravity, const Eos& eos,
+                              Real rho0, size_t begin, const VecArray<Dim>& x, RealArray* m);
+
+// Appends `layers` layers of solid particles behind every non-periodic face of the domain,
+// corners included, on a lattice of pitch about dx that is continuous across periodic axes.
+template <int Dim>
+void sample_wall_layers(const Vec<Dim>& lo, const Vec<Dim>& hi,
+                        const std::array<bool, Dim>& periodic, Real dx, int layers,
+                        VecArray<Dim>* x);
+
+// Appends the outer `layers` lattice layers of the box [lo, hi] (the whole box if it is thinner).
+template <int Dim>
+void sample_box_shell(const Vec<Dim>& lo, const Vec<Dim>& hi, Real dx, int layers,
+                      VecArray<Dim>* x);
+
+// The mass that gives a particle inside a full lattice of pitch dx exactly the rest density:
+//   m = rho0 / sum_k W(|k| dx)  over the integer lattice k (self included).
+// Plain rho0 dx^d is off by the kernel's discrete partition-of-unity error (+0.09 % for the
+// cubic spline at h = 2 dx in 2D), which with a soft equation of state is a spurious pressure
+// (77 Pa at c0 = 9.5 m/s, 9 % of a 0.9 m hydrostatic head) that throws the free surface up.
+template <int Dim>
+Real lattice_mass(const Kernel<Dim>& kernel, Real dx, Real rho0);
+
+// Akinci et al. (2012), eq. (4)-(5): psi_b = rho0 V_b with V_b = 1 / sum_k W_bk over the solid
+// particles k near b (b itself included). `solids` must be sorted by cell of `grid`.
+template <int Dim>
+void compute_akinci_weights(const Kernel<Dim>& kernel, const GridGeometry<Dim>& grid, Real rho0,
+                            SolidParticles<Dim>* solids);
+
+}  // namespace sph

@@ -1,0 +1,150 @@
+#include "server/engine/step.h"
+
+#include <algorithm>
+#include <chrono>
+#include <utility>
+
+#include "absl/strings/str_format.h"
+#include "server/engine/density.h"
+#include "server/engine/forces.h"
+#include "server/engine/integrate.h"
+#include "server/engine/monitor.h"
+#include "server/engine/pressure.h"
+#include "server/engine/sort_particles.h"
+#include "server/engine/time_step.h"
+
+namespace sph {
+namespace {
+
+class Lap {
+ public:
+  double next() {
+    const auto now = std::chrono::steady_clock::now();
+    const double s = std::chrono::duration<double>(now - last_).count();
+    last_ = now;
+    return s;
+  }
+
+ private:
+  std::chrono::steady_clock::time_point last_ = std::chrono::steady_clock::now();
+};
+
+template <int Dim>
+void fill_diagnostics(const Model<Dim>& model, const Parallel& par, Real dt, DtReason reason,
+                      State<Dim>* s) {
+  Diagnostics& d = s->last;
+  const int64_t n = static_cast<int64_t>(s->num_fluid());
+  d.step = s->step;
+  d.time = s->time;
+  d.dt = dt;
+  d.dt_reason = reason;
+  d.num_fluid = n;
+  d.num_solid = static_cast<int64_t>(model.num_solid());
+  Real v2max = 0, emax = 0;
+#pragma omp parallel for num_threads(par.threads) schedule(static) reduction(max : v2max, emax)
+  for (int64_t i = 0; i < n; ++i) {
+    v2max = std::max(v2max, s->v[i].squaredNorm());
+    emax = std::max(emax, s->rho[i] / model.rho0 - 1);
+  }
+  d.max_speed = std::sqrt(v2max);
+  d.max_density_error = emax;
+  const Real inv_rho0 = 1 / model.rho0;
+  d.mean_density_error =
+      n > 0 ? deterministic_sum(n, par, [&](int64_t i) {
+                return std::max<Real>(0, s->rho[i] * inv_rho0 - 1);
+              }) / n
+            : 0;
+  d.kinetic_energy = deterministic_sum(n, par, [&](int64_t i) {
+    return 0.5 * s->m[i] * s->v[i].squaredNorm();
+  });
+}
+
+template <int Dim>
+void diverge(State<Dim>* s, Diagnosis d) {
+  s->status = RunStatus::kDiverged;
+  s->diagnosis = std::move(d);
+}
+
+}  // namespace
+
+template <int Dim>
+bool step(const Model<Dim>& model, State<Dim>* s, const StepOptions& options) {
+  if (s->diverged()) return false;
+  const Parallel& par = options.parallel;
+  StageTimes t;
+  Lap lap;
+  sort_particles_by_cell(model, par, s);
+  t.grid = lap.next();
+  compute_density(model, par, s);
+  t.density = lap.next();
+  compute_pressure(model, par, s);
+  t.pressure = lap.next();
+  compute_forces(model, par, s);
+  t.forces = lap.next();
+  const TimeStepChoice dt = choose_time_step(model, par, *s, options.dt_limit);
+  t.time_step = lap.next();
+  if (dt.reason != DtReason::kLimit && !(dt.dt >= model.dt_floor)) {
+    Diagnosis d;
+    d.check = DivergenceCheck::kTimeStepFloor;
+    d.step = s->step;
+    d.time = s->time;
+    d.message = absl::StrFormat(
+        "time step %g s (set by the %s criterion, |v|max = %g m/s, |a|max = %g m/s^2) fell "
+        "below the floor %g s in step %d (t = %g s)",
+        dt.dt, to_string(dt.reason), dt.max_speed, dt.max_accel, model.dt_floor, s->step,
+        s->time);
+    diverge(s, std::move(d));
+    return false;
+  }
+  integrate(model, par, dt.dt, s);
+  t.integrate = lap.next();
+  Diagnosis d = check_state(model, par, *s);
+  t.monitor = lap.next();
+  if (d.check != DivergenceCheck::kNone) {
+    diverge(s, std::move(d));
+    return false;
+  }
+  std::swap(s->x, s->x_next);
+  std::swap(s->v, s->v_next);
+  s->step += 1;
+  s->time += dt.dt;
+  fill_diagnostics(model, par, dt.dt, dt.reason, s);
+  t.monitor += lap.next();
+  s->last.stages = t;
+  s->last.wall_seconds = t.total();
+  return true;
+}
+
+template <int Dim>
+int64_t step_n(const Model<Dim>& model, State<Dim>* state, int64_t steps,
+               const StepOptions& options) {
+  int64_t done = 0;
+  while (done < steps && step(model, state, options)) ++done;
+  return done;
+}
+
+template <int Dim>
+int64_t step_until(const Model<Dim>& model, State<Dim>* state, Real t_end,
+                   const StepOptions& options, int64_t max_steps) {
+  int64_t done = 0;
+  StepOptions o = options;
+  // Within a relative 1e-12 of the end time counts as arrived (no sliver steps).
+  const Real tol = 1e-12 * std::max<Real>(1, std::abs(t_end));
+  while (done < max_steps && state->time < t_end - tol) {
+    o.dt_limit = std::min(options.dt_limit, t_end - state->time);
+    if (!step(model, state, o)) break;
+    ++done;
+  }
+  return done;
+}
+
+#define SPH_INSTANTIATE(D)                                                                  \
+  template bool step<D>(const Model<D>&, State<D>*, const StepOptions&);                   \
+  template int64_t step_n<D>(const Model<D>&, State<D>*, int64_t, const StepOptions&);     \
+  template int64_t step_until<D>(const Model<D>&, State<D>*, Real, const StepOptions&,     \
+                                 int64_t);
+SPH_INSTANTIATE(2)
+SPH_INSTANTIATE(3)
+#undef SPH_INSTANTIATE
+
+}  // namespace sph

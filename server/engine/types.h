@@ -1,0 +1,43 @@
+// Basic numeric types of the engine.
+//
+// Units are SI throughout: metres, seconds, kilograms, pascals. `Dim` is the spatial dimension
+// (2 or 3; the kernels also support 1 for their tests). Vectors are fixed-size Eigen vectors.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <vector>
+
+namespace sph {
+
+using Real = double;
+
+template <int Dim>
+using Vec = Eigen::Matrix<Real, Dim, 1>;
+
+template <int Dim>
+using IVec = Eigen::Matrix<int, Dim, 1>;
+
+// Eigen's fixed-size vectorisable types need aligned storage; C++17 aligned new gives it to
+// std::vector, so a plain std::vector is safe here.
+template <int Dim>
+using VecArray = std::vector<Vec<Dim>>;
+
+using RealArray = std::vector<Real>;
+
+// Three components regardless of dimension: the dimension-agnostic scene uses it; in 2D the z
+// component must be zero.
+struct Vec3 {
+  Real x = 0, y = 0, z = 0;
+  Real operator[](int i) const { return i == 0 ? x : (i == 1 ? y : z); }
+  Real& operator[](int i) { return i == 0 ? x : (i == 1 ? y : z); }
+};
+
+template <int Dim>
+Vec<Dim> to_vec(const Vec3& a) {
+  Vec<Dim> r;
+  for (int d = 0; d < Dim; ++d) r[d] = a[d];
+  return r;
+}
+
+}  // namespace sph

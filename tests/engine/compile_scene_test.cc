@@ -1,0 +1,787 @@
+// compile_scene(): every kind of invalid scene is refused with INVALID_ARGUMENT (or
+// RESOURCE_EXHAUSTED for the size limits) and a message that starts with the offending field's
+// path; a valid scene compiles into a model whose particles, masses, support radius and solid
+// weights follow from the scene's definition.
+
+#include "server/engine/compile_scene.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <functional>
+#include <limits>
+#include <set>
+#include <string>
+#include <tuple>
+#include <variant>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "absl/strings/match.h"
+#include "server/engine/kernels.h"
+#include "server/engine/model.h"
+#include "server/engine/scene.h"
+
+namespace sph {
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// A small valid 2D scene: the unit box, spacing 0.05, fluid in [0, 0.5]^2.
+Scene BaseScene() {
+  Scene s;
+  s.dimension = 2;
+  s.domain = {{0, 0, 0}, {1, 1, 0}};
+  s.particle_spacing = 0.05;
+  s.fluid.sound_speed = 20;
+  FluidBlock b;
+  b.box = {{0, 0, 0}, {0.5, 0.5, 0}};
+  s.fluid_blocks.push_back(b);
+  return s;
+}
+
+Scene BaseScene3D() {
+  Scene s = BaseScene();
+  s.dimension = 3;
+  s.domain.hi.z = 1;
+  s.fluid_blocks[0].box.hi.z = 0.5;
+  return s;
+}
+
+FluidBlock Sphere(Vec3 center, double radius) {
+  FluidBlock b;
+  b.shape = FluidShape::kSphere;
+  b.center = center;
+  b.radius = radius;
+  return b;
+}
+
+template <int D>
+ModelPtr<D> CompileOrDie(const Scene& s) {
+  auto m = compile_scene_as<D>(s);
+  EXPECT_TRUE(m.ok()) << m.status();
+  return m.ok() ? *m : nullptr;
+}
+
+// ---- Rejected scenes ----
+
+struct BadCase {
+  std::string name;
+  std::function<void(Scene&)> mutate;
+  absl::StatusCode code;
+  std::string path;      // the message must start with "<path>: "
+  std::string contains;  // and contain this (the received value, a limit's name), if not empty
+  CompileOptions options = {};
+};
+
+std::vector<BadCase> BadCases() {
+  using C = absl::StatusCode;
+  const C kInvalid = C::kInvalidArgument;
+  std::vector<BadCase> v = {
+      // Dimension and geometry.
+      {"dimension_1", [](Scene& s) { s.dimension = 1; }, kInvalid, "dimension", "got 1"},
+      {"dimension_4", [](Scene& s) { s.dimension = 4; }, kInvalid, "dimension", "got 4"},
+      {"domain_hi_below_lo", [](Scene& s) { s.domain.hi.x = -1; }, kInvalid, "domain", "-1"},
+      {"domain_empty_y", [](Scene& s) { s.domain.hi.y = 0; }, kInvalid, "domain", ""},
+      {"domain_nan", [](Scene& s) { s.domain.lo.y = kNaN; }, kInvalid, "domain.lo.y", "nan"},
+      {"domain_z_in_2d", [](Scene& s) { s.domain.hi.z = 1; }, kInvalid, "domain.hi.z", "got 1"},
+      {"domain_thinner_than_spacing",
+       [](Scene& s) {
+         s.domain.hi.y = 0.04;
+         s.fluid_blocks[0].box.hi.y = 0.04;
+       },
+       kInvalid, "domain", "0.04"},
+      {"particle_spacing_zero", [](Scene& s) { s.particle_spacing = 0; }, kInvalid,
+       "particle_spacing", "got 0"},
+      {"particle_spacing_negative", [](Scene& s) { s.particle_spacing = -0.01; }, kInvalid,
+       "particle_spacing", "got -0.01"},
+      {"particle_spacing_nan", [](Scene& s) { s.particle_spacing = kNaN; }, kInvalid,
+       "particle_spacing", ""},
+      {"particle_spacing_inf", [](Scene& s) { s.particle_spacing = kInf; }, kInvalid,
+       "particle_spacing", ""},
+      {"support_factor_low", [](Scene& s) { s.support_factor = 1.1; }, kInvalid, "support_factor",
+       "got 1.1"},
+      {"support_factor_high", [](Scene& s) { s.support_factor = 4.5; }, kInvalid, "support_factor",
+       "got 4.5"},
+      {"support_factor_nan", [](Scene& s) { s.support_factor = kNaN; }, kInvalid, "support_factor",
+       ""},
+      {"gravity_z_in_2d", [](Scene& s) { s.gravity.z = -9.81; }, kInvalid, "gravity.z",
+       "got -9.81"},
+      {"gravity_x_nan", [](Scene& s) { s.gravity.x = kNaN; }, kInvalid, "gravity.x", ""},
+      {"gravity_y_inf", [](Scene& s) { s.gravity.y = -kInf; }, kInvalid, "gravity.y", ""},
+      {"gravity_ramp_negative", [](Scene& s) { s.gravity_ramp_time = -1; }, kInvalid,
+       "gravity_ramp_time", "got -1"},
+      {"periodic_z_in_2d", [](Scene& s) { s.periodic[2] = true; }, kInvalid, "periodic[2]", ""},
+      // Fluid.
+      {"rest_density_zero", [](Scene& s) { s.fluid.rest_density = 0; }, kInvalid,
+       "fluid.rest_density", "got 0"},
+      {"rest_density_negative", [](Scene& s) { s.fluid.rest_density = -1000; }, kInvalid,
+       "fluid.rest_density", "got -1000"},
+      {"rest_density_nan", [](Scene& s) { s.fluid.rest_density = kNaN; }, kInvalid,
+       "fluid.rest_density", ""},
+      {"gamma_low", [](Scene& s) { s.fluid.gamma = 0.5; }, kInvalid, "fluid.gamma", "got 0.5"},
+      {"gamma_high", [](Scene& s) { s.fluid.gamma = 11; }, kInvalid, "fluid.gamma", "got 11"},
+      {"sound_speed_and_stiffness", [](Scene& s) { s.fluid.tait_stiffness = 1e5; }, kInvalid,
+       "fluid.sound_speed", ""},
+      {"neither_sound_speed_nor_stiffness", [](Scene& s) { s.fluid.sound_speed = 0; }, kInvalid,
+       "fluid.sound_speed", ""},
+      {"sound_speed_negative", [](Scene& s) { s.fluid.sound_speed = -20; }, kInvalid,
+       "fluid.sound_speed", "got -20"},
+      {"tait_stiffness_negative",
+       [](Scene& s) {
+         s.fluid.sound_speed = 0;
+         s.fluid.tait_stiffness = -1;
+       },
+       kInvalid, "fluid.tait_stiffness", "got -1"},
+      {"linear_stiffness_with_tait", [](Scene& s) { s.fluid.linear_stiffness = 100; }, kInvalid,
+       "fluid.linear_stiffness", ""},
+      {"linear_eos_without_stiffness", [](Scene& s) { s.fluid.eos = EosKind::kLinear; }, kInvalid,
+       "fluid.linear_stiffness", "got 0"},
+      {"linear_eos_with_sound_speed",
+       [](Scene& s) {
+         s.fluid.eos = EosKind::kLinear;
+         s.fluid.linear_stiffness = 400;
+       },
+       kInvalid, "fluid.sound_speed", ""},
+      {"linear_eos_with_tait_stiffness",
+       [](Scene& s) {
+         s.fluid.eos = EosKind::kLinear;
+         s.fluid.sound_speed = 0;
+         s.fluid.linear_stiffness = 400;
+         s.fluid.tait_stiffness = 1e5;
+       },
+       kInvalid, "fluid.tait_stiffness", ""},
+      {"unknown_eos", [](Scene& s) { s.fluid.eos = static_cast<EosKind>(9); }, kInvalid,
+       "fluid.eos", ""},
+      {"kinematic_viscosity_without_viscosity",
+       [](Scene& s) { s.fluid.kinematic_viscosity = 1e-3; }, kInvalid, "fluid.kinematic_viscosity",
+       ""},
+      {"laminar_viscosity_zero", [](Scene& s) { s.fluid.viscosity = ViscosityKind::kLaminar; },
+       kInvalid, "fluid.kinematic_viscosity", "got 0"},
+      {"laminar_viscosity_negative",
+       [](Scene& s) {
+         s.fluid.viscosity = ViscosityKind::kLaminar;
+         s.fluid.kinematic_viscosity = -0.01;
+       },
+       kInvalid, "fluid.kinematic_viscosity", "got -0.01"},
+      {"laminar_with_alpha",
+       [](Scene& s) {
+         s.fluid.viscosity = ViscosityKind::kLaminar;
+         s.fluid.kinematic_viscosity = 0.01;
+         s.fluid.alpha = 0.1;
+       },
+       kInvalid, "fluid.alpha", ""},
+      {"alpha_without_viscosity", [](Scene& s) { s.fluid.alpha = 0.1; }, kInvalid, "fluid.alpha",
+       ""},
+      {"artificial_without_coefficients",
+       [](Scene& s) { s.fluid.viscosity = ViscosityKind::kArtificial; }, kInvalid, "fluid.alpha",
+       ""},
+      {"artificial_alpha_high",
+       [](Scene& s) {
+         s.fluid.viscosity = ViscosityKind::kArtificial;
+         s.fluid.alpha = 11;
+       },
+       kInvalid, "fluid.alpha", "got 11"},
+      {"artificial_beta_negative",
+       [](Scene& s) {
+         s.fluid.viscosity = ViscosityKind::kArtificial;
+         s.fluid.alpha = 0.1;
+         s.fluid.beta = -1;
+       },
+       kInvalid, "fluid.beta", "got -1"},
+      {"artificial_with_kinematic_viscosity",
+       [](Scene& s) {
+         s.fluid.viscosity = ViscosityKind::kArtificial;
+         s.fluid.alpha = 0.1;
+         s.fluid.kinematic_viscosity = 0.01;
+       },
+       kInvalid, "fluid.kinematic_viscosity", ""},
+      {"unknown_viscosity", [](Scene& s) { s.fluid.viscosity = static_cast<ViscosityKind>(9); },
+       kInvalid, "fluid.viscosity", ""},
+      // Time stepping.
+      {"fixed_dt_zero", [](Scene& s) { s.time_step.mode = TimeStepMode::kFixed; }, kInvalid,
+       "time_step.dt", "got 0"},
+      {"fixed_dt_nan",
+       [](Scene& s) {
+         s.time_step.mode = TimeStepMode::kFixed;
+         s.time_step.dt = kNaN;
+       },
+       kInvalid, "time_step.dt", ""},
+      {"adaptive_dt_negative", [](Scene& s) { s.time_step.dt = -1e-4; }, kInvalid, "time_step.dt",
+       "got -0.0001"},
+      {"unknown_time_step_mode", [](Scene& s) { s.time_step.mode = static_cast<TimeStepMode>(9); },
+       kInvalid, "time_step.mode", ""},
+      {"cfl_zero", [](Scene& s) { s.time_step.cfl = 0; }, kInvalid, "time_step.cfl", "got 0"},
+      {"cfl_above_one", [](Scene& s) { s.time_step.cfl = 1.5; }, kInvalid, "time_step.cfl",
+       "got 1.5"},
+      {"cfl_nan", [](Scene& s) { s.time_step.cfl = kNaN; }, kInvalid, "time_step.cfl", ""},
+      {"force_factor_zero", [](Scene& s) { s.time_step.force_factor = 0; }, kInvalid,
+       "time_step.force_factor", ""},
+      {"viscous_factor_high", [](Scene& s) { s.time_step.viscous_factor = 2; }, kInvalid,
+       "time_step.viscous_factor", "got 2"},
+      {"dt_min_negative", [](Scene& s) { s.time_step.dt_min = -1; }, kInvalid, "time_step.dt_min",
+       "got -1"},
+      {"dt_min_above_dt",
+       [](Scene& s) {
+         s.time_step.mode = TimeStepMode::kFixed;
+         s.time_step.dt = 1e-4;
+         s.time_step.dt_min = 1e-3;
+       },
+       kInvalid, "time_step.dt_min", "0.001"},
+      // Boundaries and monitor.
+      {"layers_negative", [](Scene& s) { s.boundary.layers = -1; }, kInvalid, "boundary.layers",
+       "got -1"},
+      {"layers_too_many", [](Scene& s) { s.boundary.layers = 17; }, kInvalid, "boundary.layers",
+       "got 17"},
+      {"reflect_damping_negative", [](Scene& s) { s.boundary.reflect_damping = -0.1; }, kInvalid,
+       "boundary.reflect_damping", "got -0.1"},
+      {"reflect_damping_above_one", [](Scene& s) { s.boundary.reflect_damping = 1.5; }, kInvalid,
+       "boundary.reflect_damping", "got 1.5"},
+      {"no_slip_without_viscosity", [](Scene& s) { s.boundary.no_slip = true; }, kInvalid,
+       "boundary.no_slip", ""},
+      {"unknown_walls", [](Scene& s) { s.boundary.walls = static_cast<WallKind>(9); }, kInvalid,
+       "boundary.walls", ""},
+      {"unknown_solid_model", [](Scene& s) { s.boundary.solid_model = static_cast<SolidModel>(9); },
+       kInvalid, "boundary.solid_model", ""},
+      {"max_compression_zero", [](Scene& s) { s.monitor.max_compression = 0; }, kInvalid,
+       "monitor.max_compression", "got 0"},
+      {"max_compression_nan", [](Scene& s) { s.monitor.max_compression = kNaN; }, kInvalid,
+       "monitor.max_compression", ""},
+      // Fluid blocks.
+      {"no_fluid_blocks", [](Scene& s) { s.fluid_blocks.clear(); }, kInvalid, "fluid_blocks", ""},
+      {"block_outside_domain", [](Scene& s) { s.fluid_blocks[0].box.hi.x = 1.5; }, kInvalid,
+       "fluid_blocks[0].box", "1.5"},
+      {"block_below_domain", [](Scene& s) { s.fluid_blocks[0].box.lo.y = -0.1; }, kInvalid,
+       "fluid_blocks[0].box", "-0.1"},
+      {"block_hi_equals_lo", [](Scene& s) { s.fluid_blocks[0].box.hi.y = 0; }, kInvalid,
+       "fluid_blocks[0].box", ""},
+      {"block_hi_below_lo",
+       [](Scene& s) {
+         s.fluid_blocks[0].box.lo.x = 0.4;
+         s.fluid_blocks[0].box.hi.x = 0.2;
+       },
+       kInvalid, "fluid_blocks[0].box", "0.2"},
+      {"block_z_in_2d", [](Scene& s) { s.fluid_blocks[0].box.hi.z = 0.5; }, kInvalid,
+       "fluid_blocks[0].box.hi.z", ""},
+      {"block_nan", [](Scene& s) { s.fluid_blocks[0].box.lo.x = kNaN; }, kInvalid,
+       "fluid_blocks[0].box.lo.x", ""},
+      {"sphere_radius_zero",
+       [](Scene& s) {
+         s.fluid_blocks.push_back(Sphere({0.7, 0.7, 0}, 0));
+       },
+       kInvalid, "fluid_blocks[1].radius", "got 0"},
+      {"sphere_radius_negative",
+       [](Scene& s) {
+         s.fluid_blocks.push_back(Sphere({0.7, 0.7, 0}, -0.1));
+       },
+       kInvalid, "fluid_blocks[1].radius", "got -0.1"},
+      {"sphere_pokes_out",
+       [](Scene& s) {
+         s.fluid_blocks.push_back(Sphere({0.7, 0.7, 0}, 0.4));
+       },
+       kInvalid, "fluid_blocks[1].radius", ""},
+      {"sphere_center_z_in_2d",
+       [](Scene& s) {
+         s.fluid_blocks.push_back(Sphere({0.7, 0.7, 0.1}, 0.1));
+       },
+       kInvalid, "fluid_blocks[1].center.z", ""},
+      {"unknown_shape", [](Scene& s) { s.fluid_blocks[0].shape = static_cast<FluidShape>(9); },
+       kInvalid, "fluid_blocks[0].shape", ""},
+      {"block_spacing_negative", [](Scene& s) { s.fluid_blocks[0].spacing = -0.01; }, kInvalid,
+       "fluid_blocks[0].spacing", "got -0.01"},
+      {"block_spacing_too_large", [](Scene& s) { s.fluid_blocks[0].spacing = 0.25; }, kInvalid,
+       "fluid_blocks[0].spacing", "0.25"},
+      {"block_spacing_too_small", [](Scene& s) { s.fluid_blocks[0].spacing = 0.01; }, kInvalid,
+       "fluid_blocks[0].spacing", "0.01"},
+      {"block_velocity_nan", [](Scene& s) { s.fluid_blocks[0].velocity.x = kNaN; }, kInvalid,
+       "fluid_blocks[0].velocity.x", ""},
+      {"block_velocity_z_in_2d", [](Scene& s) { s.fluid_blocks[0].velocity.z = 1; }, kInvalid,
+       "fluid_blocks[0].velocity.z", ""},
+      {"velocity_gradient_z_in_2d", [](Scene& s) { s.fluid_blocks[0].velocity_gradient[2] = 1; },
+       kInvalid, "fluid_blocks[0].velocity_gradient[2]", ""},
+      {"velocity_gradient_zz_in_2d", [](Scene& s) { s.fluid_blocks[0].velocity_gradient[8] = 1; },
+       kInvalid, "fluid_blocks[0].velocity_gradient[8]", ""},
+      {"velocity_gradient_nan", [](Scene& s) { s.fluid_blocks[0].velocity_gradient[1] = kNaN; },
+       kInvalid, "fluid_blocks[0].velocity_gradient[1]", ""},
+      {"block_without_particles_in_obstacle",
+       [](Scene& s) {
+         s.obstacles.push_back({{{0, 0, 0}, {0.6, 0.6, 0}}});
+       },
+       kInvalid, "fluid_blocks[0]", ""},
+      {"block_thinner_than_spacing", [](Scene& s) { s.fluid_blocks[0].box.hi.y = 0.01; }, kInvalid,
+       "fluid_blocks[0]", "0.05"},
+      {"second_block_without_particles",
+       [](Scene& s) {
+         FluidBlock b;
+         b.box = {{0.7, 0.7, 0}, {0.8, 0.8, 0}};
+         s.fluid_blocks.push_back(b);
+         s.obstacles.push_back({{{0.65, 0.65, 0}, {0.85, 0.85, 0}}});
+       },
+       kInvalid, "fluid_blocks[1]", ""},
+      // Obstacles.
+      {"obstacle_outside_domain",
+       [](Scene& s) {
+         s.obstacles.push_back({{{0.8, 0.8, 0}, {1.2, 0.9, 0}}});
+       },
+       kInvalid, "obstacles[0].box", "1.2"},
+      {"obstacle_hi_below_lo",
+       [](Scene& s) {
+         s.obstacles.push_back({{{0.8, 0.8, 0}, {0.7, 0.9, 0}}});
+       },
+       kInvalid, "obstacles[0].box", ""},
+      {"second_obstacle_bad",
+       [](Scene& s) {
+         s.obstacles.push_back({{{0.8, 0.8, 0}, {0.9, 0.9, 0}}});
+         s.obstacles.push_back({{{0.8, 0.8, 0}, {0.9, kNaN, 0}}});
+       },
+       kInvalid, "obstacles[1].box.hi.y", ""},
+      // Periodic axes.
+      {"periodic_axis_too_short",
+       [](Scene& s) {
+         s.periodic[0] = true;
+         s.domain.hi.x = 0.25;  // 3 h = 0.3
+         s.fluid_blocks[0].box.hi.x = 0.25;
+       },
+       kInvalid, "domain", "0.25"},
+      {"spacing_does_not_divide_periodic_extent",
+       [](Scene& s) {
+         s.periodic[1] = true;
+         s.domain.hi.y = 0.99;
+       },
+       kInvalid, "particle_spacing", "0.99"},
+  };
+  // Size limits.
+  BadCase few_particles{"max_particles", [](Scene&) {}, C::kResourceExhausted, "fluid_blocks",
+                        "max_particles"};
+  few_particles.options = CompileOptions{.max_particles = 100};
+  v.push_back(few_particles);
+  BadCase few_cells{"max_grid_cells", [](Scene&) {}, C::kResourceExhausted, "domain",
+                    "max_grid_cells"};
+  few_cells.options = CompileOptions{.max_grid_cells = 50};
+  v.push_back(few_cells);
+  BadCase huge{"huge_scene", [](Scene& s) { s.particle_spacing = 1e-5; }, C::kResourceExhausted, "",
+               "max_"};
+  huge.options = CompileOptions{};
+  v.push_back(huge);
+  return v;
+}
+
+TEST(CompileSceneTest, BaseSceneIsValid) {
+  const Scene s = BaseScene();
+  EXPECT_TRUE(validate_scene(s).ok()) << validate_scene(s);
+  auto m = compile_scene(s);
+  ASSERT_TRUE(m.ok()) << m.status();
+  EXPECT_TRUE(std::holds_alternative<ModelPtr<2>>(*m));
+  auto m3 = compile_scene(BaseScene3D());
+  ASSERT_TRUE(m3.ok()) << m3.status();
+  EXPECT_TRUE(std::holds_alternative<ModelPtr<3>>(*m3));
+}
+
+TEST(CompileSceneTest, RejectsEveryBadField) {
+  for (const BadCase& c : BadCases()) {
+    SCOPED_TRACE(c.name);
+    Scene s = BaseScene();
+    c.mutate(s);
+    auto m = compile_scene(s, c.options);
+    ASSERT_FALSE(m.ok()) << "accepted";
+    const absl::Status st = m.status();
+    EXPECT_EQ(st.code(), c.code) << st;
+    if (!c.path.empty()) {
+      EXPECT_TRUE(absl::StartsWith(st.message(), c.path + ": ")) << st;
+    }
+    if (!c.contains.empty()) EXPECT_TRUE(absl::StrContains(st.message(), c.contains)) << st;
+    // The typed entry point agrees (where the dimension itself is valid).
+    if (s.dimension == 2) {
+      auto typed = compile_scene_as<2>(s, c.options);
+      ASSERT_FALSE(typed.ok());
+      EXPECT_EQ(typed.status(), st);
+    }
+    // validate_scene() reports the same error, except for blocks found empty only by sampling.
+    const absl::Status v = validate_scene(s, c.options);
+    if (c.path.rfind("fluid_blocks[", 0) == 0 && c.path.back() == ']') {
+      EXPECT_TRUE(v.ok() || v == st) << v;
+    } else {
+      EXPECT_EQ(v, st);
+    }
+  }
+}
+
+// The base scene is valid (BaseSceneIsValid), so each case fails because of its mutation alone.
+TEST(CompileSceneTest, TableIsLargeAndNamesAreUnique) {
+  EXPECT_GT(BadCases().size(), 80u);
+  std::set<std::string> names;
+  for (const BadCase& c : BadCases()) EXPECT_TRUE(names.insert(c.name).second) << c.name;
+}
+
+TEST(CompileSceneTest, TypedEntryPointChecksTheDimension) {
+  auto m = compile_scene_as<3>(BaseScene());
+  ASSERT_FALSE(m.ok());
+  EXPECT_EQ(m.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_TRUE(absl::StartsWith(m.status().message(), "dimension: ")) << m.status();
+  auto m2 = compile_scene_as<2>(BaseScene3D());
+  ASSERT_FALSE(m2.ok());
+  EXPECT_TRUE(absl::StartsWith(m2.status().message(), "dimension: ")) << m2.status();
+}
+
+TEST(CompileSceneTest, LimitsAreLimits) {
+  // A generous limit compiles; the refusal depends on the limit, not on the scene.
+  const Scene s = BaseScene();
+  const ModelPtr<2> m = CompileOrDie<2>(s);
+  ASSERT_NE(m, nullptr);
+  const int64_t n = static_cast<int64_t>(m->num_fluid() + m->num_solid());
+  EXPECT_TRUE(compile_scene(s, CompileOptions{.max_particles = 2 * n}).ok());
+  EXPECT_EQ(compile_scene(s, CompileOptions{.max_particles = n / 3}).status().code(),
+            absl::StatusCode::kResourceExhausted);
+  const int64_t cells = m->grid.num_cells();
+  EXPECT_TRUE(compile_scene(s, CompileOptions{.max_grid_cells = 2 * cells}).ok());
+  EXPECT_EQ(compile_scene(s, CompileOptions{.max_grid_cells = cells / 3}).status().code(),
+            absl::StatusCode::kResourceExhausted);
+}
+
+// ---- The compiled model ----
+
+TEST(CompiledModelTest, MassesAndSupportRadius) {
+  Scene s = BaseScene();
+  s.fluid.rest_density = 998;
+  s.support_factor = 2.5;
+  const ModelPtr<2> m = CompileOrDie<2>(s);
+  ASSERT_NE(m, nullptr);
+  const double dx = 0.05, m_expected = 998 * dx * dx;
+  ASSERT_EQ(m->m0.size(), m->num_fluid());
+  for (const double mass : m->m0) EXPECT_NEAR(mass, m_expected, 1e-12 * m_expected);
+  EXPECT_NEAR(m->mass_min, m_expected, 1e-12 * m_expected);
+  EXPECT_NEAR(m->mass_max, m_expected, 1e-12 * m_expected);
+  EXPECT_DOUBLE_EQ(m->spacing, dx);
+  EXPECT_NEAR(m->h, 2.5 * dx, 1e-15);
+  EXPECT_NEAR(m->smoothing_length, 0.5 * m->h, 1e-15);
+  EXPECT_EQ(m->rho0, 998);
+  // The kernel has the model's support; Tait with c0 = 20 gives back c0 = 20.
+  std::visit([&](const auto& w) { EXPECT_NEAR(w.support(), m->h, 1e-15); }, m->kernel);
+  EXPECT_TRUE(std::holds_alternative<CubicSpline<2>>(m->kernel));
+  EXPECT_NEAR(m->c0, 20, 1e-12);
+  ASSERT_EQ(m->v0.size(), m->num_fluid());
+  for (const Vec<2>& v : m->v0) EXPECT_EQ(v, Vec<2>::Zero());
+  // Default gravity.
+  EXPECT_EQ(m->gravity, Vec<2>(0, -9.81));
+  EXPECT_TRUE(m->terms.gravity);
+  EXPECT_FALSE(m->terms.periodic);
+}
+
+TEST(CompiledModelTest, CoarserBlockSetsSupportRadius) {
+  Scene s = BaseScene();
+  FluidBlock coarse;
+  coarse.box = {{0.6, 0.0, 0}, {1.0, 0.4, 0}};
+  coarse.spacing = 0.1;
+  s.fluid_blocks.push_back(coarse);
+  const ModelPtr<2> m = CompileOrDie<2>(s);
+  ASSERT_NE(m, nullptr);
+  // h = support_factor * the largest fluid spacing.
+  EXPECT_NEAR(m->h, 2 * 0.1, 1e-15);
+  ASSERT_EQ(m->num_fluid(), 100u + 16u);
+  for (size_t i = 0; i < m->num_fluid(); ++i) {
+    const double dx = m->x0[i][0] > 0.55 ? 0.1 : 0.05;
+    EXPECT_NEAR(m->m0[i], 1000 * dx * dx, 1e-9) << "particle " << i;
+  }
+  EXPECT_NEAR(m->mass_min, 1000 * 0.05 * 0.05, 1e-9);
+  EXPECT_NEAR(m->mass_max, 1000 * 0.1 * 0.1, 1e-9);
+}
+
+TEST(CompiledModelTest, BoxBlockIsTheCellCentredLattice) {
+  const ModelPtr<2> m = CompileOrDie<2>(BaseScene());
+  ASSERT_NE(m, nullptr);
+  // [0, 0.5]^2 at 0.05: 10 x 10 particles at (i + 1/2, j + 1/2) dx.
+  ASSERT_EQ(m->num_fluid(), 100u);
+  std::set<std::pair<int, int>> cells;
+  for (const Vec<2>& x : m->x0) {
+    for (int d = 0; d < 2; ++d) {
+      EXPECT_GT(x[d], 0);
+      EXPECT_LT(x[d], 0.5);
+    }
+    const double fi = x[0] / 0.05 - 0.5, fj = x[1] / 0.05 - 0.5;
+    EXPECT_NEAR(fi, std::round(fi), 1e-9);
+    EXPECT_NEAR(fj, std::round(fj), 1e-9);
+    cells.insert({static_cast<int>(std::lround(fi)), static_cast<int>(std::lround(fj))});
+  }
+  EXPECT_EQ(cells.size(), 100u) << "no two particles on the same site";
+}
+
+TEST(CompiledModelTest, SphereBlockFillsTheBall) {
+  Scene s = BaseScene();
+  const double r = 0.21, dx = 0.05;  // (r / dx)^2 = 17.64: no lattice point on the circle
+  s.fluid_blocks = {Sphere({0.5, 0.55, 0}, r)};
+  const ModelPtr<2> m = CompileOrDie<2>(s);
+  ASSERT_NE(m, nullptr);
+  int expected = 0;
+  for (int i = -5; i <= 5; ++i) {
+    for (int j = -5; j <= 5; ++j) expected += (i * i + j * j) * dx * dx <= r * r;
+  }
+  EXPECT_EQ(m->num_fluid(), static_cast<size_t>(expected));
+  const Vec<2> c(0.5, 0.55);
+  Vec<2> sum = Vec<2>::Zero();
+  for (const Vec<2>& x : m->x0) {
+    EXPECT_LE((x - c).norm(), r) << x.transpose();
+    sum += x;
+  }
+  // The lattice is centred on the sphere, so the particles' centroid is the centre.
+  EXPECT_NEAR((sum / m->num_fluid() - c).norm(), 0, 1e-12);
+}
+
+TEST(CompiledModelTest, SphereBlock3D) {
+  Scene s = BaseScene3D();
+  const double r = 0.16, dx = 0.05;  // (r / dx)^2 = 10.24
+  s.fluid_blocks = {Sphere({0.5, 0.5, 0.5}, r)};
+  const ModelPtr<3> m = CompileOrDie<3>(s);
+  ASSERT_NE(m, nullptr);
+  int expected = 0;
+  for (int i = -4; i <= 4; ++i) {
+    for (int j = -4; j <= 4; ++j) {
+      for (int k = -4; k <= 4; ++k) expected += (i * i + j * j + k * k) * dx * dx <= r * r;
+    }
+  }
+  EXPECT_EQ(m->num_fluid(), static_cast<size_t>(expected));
+  for (const Vec<3>& x : m->x0) EXPECT_LE((x - Vec<3>(0.5, 0.5, 0.5)).norm(), r);
+}
+
+TEST(CompiledModelTest, InitialVelocityField) {
+  Scene s = BaseScene();
+  s.fluid_blocks[0].velocity = {1, -2, 0};
+  // A rigid rotation about the block centre: v = v0 + omega x (x - c), omega = 3.
+  s.fluid_blocks[0].velocity_gradient = {0, -3, 0, 3, 0, 0, 0, 0, 0};
+  const ModelPtr<2> m = CompileOrDie<2>(s);
+  ASSERT_NE(m, nullptr);
+  const Vec<2> c(0.25, 0.25);
+  for (size_t i = 0; i < m->num_fluid(); ++i) {
+    const Vec<2> r = m->x0[i] - c;
+    const Vec<2> expected(1 - 3 * r[1], -2 + 3 * r[0]);
+    EXPECT_NEAR((m->v0[i] - expected).norm(), 0, 1e-12) << "particle " << i;
+  }
+}
+
+template <int D>
+bool OutsideBox(const Vec<D>& x, const Vec<D>& lo, const Vec<D>& hi) {
+  for (int d = 0; d < D; ++d) {
+    if (x[d] < lo[d] || x[d] > hi[d]) return true;
+  }
+  return false;
+}
+
+TEST(CompiledModelTest, SolidWallsLieOutsideTheDomain) {
+  Scene s = BaseScene();
+  const ModelPtr<2> m = CompileOrDie<2>(s);
+  ASSERT_NE(m, nullptr);
+  ASSERT_GT(m->num_solid(), 0u);
+  EXPECT_TRUE(m->terms.solids);
+  EXPECT_FALSE(m->terms.reflect_walls);
+  // Enough layers to cover the support: some solid lies at least h - dx behind every face.
+  std::array<double, 4> deepest{};  // behind x lo, x hi, y lo, y hi
+  for (const Vec<2>& x : m->solids.x) {
+    EXPECT_TRUE(OutsideBox<2>(x, m->domain_lo, m->domain_hi)) << x.transpose();
+    deepest[0] = std::max(deepest[0], m->domain_lo[0] - x[0]);
+    deepest[1] = std::max(deepest[1], x[0] - m->domain_hi[0]);
+    deepest[2] = std::max(deepest[2], m->domain_lo[1] - x[1]);
+    deepest[3] = std::max(deepest[3], x[1] - m->domain_hi[1]);
+  }
+  for (const double d : deepest) EXPECT_GE(d, m->h - m->spacing - 1e-12);
+  // The wall particles sit on a lattice of pitch dx: no two closer than dx.
+  for (size_t a = 0; a < m->num_solid(); ++a) {
+    for (size_t b = a + 1; b < m->num_solid(); ++b) {
+      ASSERT_GT((m->solids.x[a] - m->solids.x[b]).norm(), 0.05 * (1 - 1e-9));
+    }
+  }
+  // The 3D scene too.
+  const ModelPtr<3> m3 = CompileOrDie<3>(BaseScene3D());
+  ASSERT_NE(m3, nullptr);
+  ASSERT_GT(m3->num_solid(), 0u);
+  for (const Vec<3>& x : m3->solids.x) {
+    EXPECT_TRUE(OutsideBox<3>(x, m3->domain_lo, m3->domain_hi)) << x.transpose();
+  }
+}
+
+TEST(CompiledModelTest, ReflectWallsHaveNoSolids) {
+  Scene s = BaseScene();
+  s.boundary.walls = WallKind::kReflect;
+  const ModelPtr<2> m = CompileOrDie<2>(s);
+  ASSERT_NE(m, nullptr);
+  EXPECT_EQ(m->num_solid(), 0u);
+  EXPECT_FALSE(m->terms.solids);
+  EXPECT_TRUE(m->terms.reflect_walls);
+  // With an obstacle, its shell is the only solid: all of it inside the obstacle box.
+  s.obstacles.push_back({{{0.6, 0.1, 0}, {0.8, 0.3, 0}}});
+  const ModelPtr<2> mo = CompileOrDie<2>(s);
+  ASSERT_NE(mo, nullptr);
+  ASSERT_GT(mo->num_solid(), 0u);
+  for (const Vec<2>& x : mo->solids.x) {
+    EXPECT_FALSE(OutsideBox<2>(x, Vec<2>(0.6, 0.1), Vec<2>(0.8, 0.3))) << x.transpose();
+  }
+}
+
+TEST(CompiledModelTest, PeriodicBoxHasNoSolidsAndWholeCells) {
+  Scene s = BaseScene();
+  s.periodic = {true, true, false};
+  s.fluid_blocks[0].box = s.domain;
+  const ModelPtr<2> m = CompileOrDie<2>(s);
+  ASSERT_NE(m, nullptr);
+  EXPECT_EQ(m->num_solid(), 0u);
+  EXPECT_TRUE(m->terms.periodic);
+  EXPECT_EQ(m->num_fluid(), 400u);
+  for (int d = 0; d < 2; ++d) {
+    EXPECT_GE(m->grid.counts[d], 3);
+    EXPECT_GE(m->grid.cell_size[d], m->h * (1 - 1e-12));
+    EXPECT_NEAR(m->grid.counts[d] * m->grid.cell_size[d], 1.0, 1e-12);
+  }
+  // One periodic axis: solids only behind the y faces.
+  s.periodic = {true, false, false};
+  const ModelPtr<2> m1 = CompileOrDie<2>(s);
+  ASSERT_NE(m1, nullptr);
+  ASSERT_GT(m1->num_solid(), 0u);
+  for (const Vec<2>& x : m1->solids.x) {
+    EXPECT_GE(x[0], 0);
+    EXPECT_LT(x[0], 1);
+    EXPECT_TRUE(x[1] < 0 || x[1] > 1) << x.transpose();
+  }
+}
+
+TEST(CompiledModelTest, NoFluidInsideObstacles) {
+  Scene s = BaseScene();
+  // Obstacle faces on lattice sites (0.175 = 3.5 dx): sites within dx/2 of the obstacle
+  // (documented in sampling.h) are left out, i.e. the 4 x 4 sites 0.175 ... 0.325.
+  const Vec<2> lo(0.175, 0.175), hi(0.325, 0.325);
+  s.obstacles.push_back({{{lo[0], lo[1], 0}, {hi[0], hi[1], 0}}});
+  const ModelPtr<2> m = CompileOrDie<2>(s);
+  ASSERT_NE(m, nullptr);
+  EXPECT_EQ(m->num_fluid(), 100u - 16u);
+  int obstacle_solids = 0;
+  for (const Vec<2>& x : m->x0) {
+    EXPECT_TRUE(OutsideBox<2>(x, lo, hi)) << "fluid inside the obstacle at " << x.transpose();
+  }
+  for (const Vec<2>& x : m->solids.x) obstacle_solids += !OutsideBox<2>(x, lo, hi);
+  EXPECT_GT(obstacle_solids, 0);
+  // No fluid particle closer to a solid particle than half a spacing.
+  for (const Vec<2>& x : m->x0) {
+    for (const Vec<2>& y : m->solids.x) ASSERT_GE((x - y).norm(), 0.5 * 0.05 - 1e-12);
+  }
+}
+
+// Akinci et al. (2012): psi_b = rho0 / sum_k W(x_b - x_k) over the solids. Deep inside a flat
+// wall the solids form a full square lattice, so psi_b = rho0 / lattice sum ~ rho0 dx^2.
+template <int D>
+void CheckAkinciWeights(int layers) {
+  Scene s = D == 2 ? BaseScene() : BaseScene3D();
+  s.boundary.layers = layers;
+  const ModelPtr<D> m = CompileOrDie<D>(s);
+  ASSERT_NE(m, nullptr);
+  const double dx = 0.05, dv = std::pow(dx, D), rho0 = 1000;
+  ASSERT_EQ(m->solids.psi.size(), m->num_solid());
+  for (const double psi : m->solids.psi) {
+    EXPECT_GT(psi, 0);
+    EXPECT_TRUE(std::isfinite(psi));
+  }
+  // The exact value on a full lattice, from the kernel.
+  const CubicSpline<D> w(m->h);
+  double lattice_sum = 0;
+  const int reach = 3;
+  std::array<int, D> k;
+  k.fill(-reach);
+  while (true) {
+    double r2 = 0;
+    for (int d = 0; d < D; ++d) r2 += k[d] * k[d] * dx * dx;
+    lattice_sum += w.W(std::sqrt(r2));
+    int d = 0;
+    while (d < D && ++k[d] > reach) k[d++] = -reach;
+    if (d == D) break;
+  }
+  const double psi_full = rho0 / lattice_sum;
+  EXPECT_NEAR(psi_full, rho0 * dv, 0.25 * rho0 * dv);
+  // Solids below the floor, away from the side walls: depth in layers below y = 0.
+  int interior = 0, surface = 0;
+  for (size_t b = 0; b < m->num_solid(); ++b) {
+    const Vec<D>& x = m->solids.x[b];
+    bool central = x[1] < 0;
+    for (int d = 0; d < D; ++d) {
+      if (d != 1) central = central && x[d] > 0.3 && x[d] < 0.7;
+    }
+    if (!central) continue;
+    const double depth = -x[1] / dx - 0.5;  // 0 for the layer touching the fluid
+    const double psi = m->solids.psi[b];
+    if (depth > m->h / dx - 0.5 && depth < layers - 0.5 - m->h / dx) {
+      // The whole support is solid.
+      ++interior;
+      EXPECT_NEAR(psi, psi_full, 1e-9 * psi_full) << x.transpose();
+      EXPECT_NEAR(psi, rho0 * dv, 0.25 * rho0 * dv) << x.transpose();
+    } else if (depth < 0.5) {
+      // Half of the support is empty: fewer neighbours, a larger weight.
+      ++surface;
+      EXPECT_GT(psi, 1.1 * psi_full) << x.transpose();
+    }
+  }
+  EXPECT_GT(interior, 0);
+  EXPECT_GT(surface, 0);
+}
+
+TEST(CompiledModelTest, AkinciWeights2D) { CheckAkinciWeights<2>(6); }
+TEST(CompiledModelTest, AkinciWeights3D) { CheckAkinciWeights<3>(5); }
+
+TEST(CompiledModelTest, RestDensitySolidModel) {
+  Scene s = BaseScene();
+  s.boundary.solid_model = SolidModel::kRestDensity;
+  const ModelPtr<2> m = CompileOrDie<2>(s);
+  ASSERT_NE(m, nullptr);
+  ASSERT_GT(m->num_solid(), 0u);
+  for (const double psi : m->solids.psi) EXPECT_NEAR(psi, 1000 * 0.05 * 0.05, 1e-12);
+}
+
+TEST(CompiledModelTest, ThreeDimensionalScene) {
+  Scene s = BaseScene3D();
+  s.kernel = KernelKind::kWendlandC2;
+  s.gravity = {0, 0, -9.81};
+  const ModelPtr<3> m = CompileOrDie<3>(s);
+  ASSERT_NE(m, nullptr);
+  EXPECT_EQ(m->num_fluid(), 1000u);
+  for (const double mass : m->m0) EXPECT_NEAR(mass, 1000 * std::pow(0.05, 3), 1e-12);
+  EXPECT_NEAR(m->h, 0.1, 1e-15);
+  EXPECT_TRUE(std::holds_alternative<WendlandC2<3>>(m->kernel));
+  EXPECT_EQ(m->gravity, Vec<3>(0, 0, -9.81));
+  for (const Vec<3>& x : m->x0) {
+    for (int d = 0; d < 3; ++d) {
+      EXPECT_GT(x[d], 0);
+      EXPECT_LT(x[d], 0.5);
+    }
+  }
+}
+
+TEST(CompiledModelTest, LinearEosSoundSpeed) {
+  Scene s = BaseScene();
+  s.fluid.eos = EosKind::kLinear;
+  s.fluid.sound_speed = 0;
+  s.fluid.linear_stiffness = 400;
+  const ModelPtr<2> m = CompileOrDie<2>(s);
+  ASSERT_NE(m, nullptr);
+  EXPECT_NEAR(m->c0, 20, 1e-12);  // c0 = sqrt(k)
+  // Tait given B instead of c0: c0 = sqrt(B gamma / rho0).
+  Scene t = BaseScene();
+  t.fluid.sound_speed = 0;
+  t.fluid.tait_stiffness = 1000 * 30.0 * 30.0 / 7;
+  const ModelPtr<2> mt = CompileOrDie<2>(t);
+  ASSERT_NE(mt, nullptr);
+  EXPECT_NEAR(mt->c0, 30, 1e-9);
+}
+
+TEST(CompileSceneTest, MessagesNameTheReceivedValue) {
+  Scene s = BaseScene();
+  s.fluid_blocks[0].spacing = -0.0123;
+  const std::string spacing_msg(compile_scene(s).status().message());
+  EXPECT_TRUE(absl::StartsWith(spacing_msg, "fluid_blocks[0].spacing: ")) << spacing_msg;
+  EXPECT_TRUE(absl::StrContains(spacing_msg, "got -0.0123")) << spacing_msg;
+  s = BaseScene();
+  s.support_factor = 7.5;
+  const std::string msg(compile_scene(s).status().message());
+  EXPECT_TRUE(absl::StartsWith(msg, "support_factor: ")) << msg;
+  EXPECT_TRUE(absl::StrContains(msg, "7.5")) << msg;
+  EXPECT_TRUE(absl::StrContains(msg, "1.2")) << "names the allowed range: " << msg;
+  EXPECT_TRUE(absl::StrContains(msg, "4")) << msg;
+}
+
+}  // namespace
+}  // namespace sph
