@@ -1,1 +1,4 @@
-
+find_package(benchmark REQUIRED)
+add_executable(sph_engine_bench engine_bench.cc)
+sph_target_defaults(sph_engine_bench)
+target_link_libraries(sph_engine_bench PRIVATE sph_engine sph_scenes benchmark::benchmark)

@@ -44,7 +44,8 @@ int main(int argc, char** argv) {
   o.every = absl::GetFlag(FLAGS_every);
   o.out_dir = absl::GetFlag(FLAGS_out);
   o.threads = absl::GetFlag(FLAGS_threads);
-  if (o.threads == 0) o.threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  if (o.threads == 0)
+    o.threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   const absl::Status st = sph::run_offline(*scene, o);
   if (!st.ok()) {
     spdlog::error("{}", st.ToString());

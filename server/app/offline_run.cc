@@ -49,9 +49,10 @@ absl::Status run(const Model<Dim>& model, const OfflineRunOptions& o) {
   State<Dim> state = make_initial_state(model);
   StepOptions so;
   so.parallel.threads = o.threads;
-  spdlog::info("running {}D scene: {} fluid + {} solid particles, h = {} m, c0 = {:.4g} m/s, "
-               "first dt = {:.3g} s",
-               Dim, model.num_fluid(), model.num_solid(), model.h, model.c0, model.dt_initial);
+  spdlog::info(
+      "running {}D scene: {} fluid + {} solid particles, h = {} m, c0 = {:.4g} m/s, "
+      "first dt = {:.3g} s",
+      Dim, model.num_fluid(), model.num_solid(), model.h, model.c0, model.dt_initial);
   const int frames = static_cast<int>(std::floor(o.until / o.every + 1e-9));
   const auto t0 = std::chrono::steady_clock::now();
   double wall = 0;
@@ -73,15 +74,15 @@ absl::Status run(const Model<Dim>& model, const OfflineRunOptions& o) {
     diag << absl::StrFormat("%d,%d,%.9g,%.6g,%s,%.6g,%.6g,%.6g,%.9g,%.4f\n", k, state.step,
                             state.time, d.dt, to_string(d.dt_reason), d.max_speed,
                             d.max_density_error, d.mean_density_error, d.kinetic_energy, wall);
-    spdlog::info("frame {}/{}  t = {:.4f} s  steps = {}  max|v| = {:.3g} m/s  "
-                 "max density error = {:.2f}%",
-                 k, frames, state.time, state.step, d.max_speed, 100 * d.max_density_error);
+    spdlog::info(
+        "frame {}/{}  t = {:.4f} s  steps = {}  max|v| = {:.3g} m/s  "
+        "max density error = {:.2f}%",
+        k, frames, state.time, state.step, d.max_speed, 100 * d.max_density_error);
   }
   const double total = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  spdlog::info("done: {} steps in {:.2f} s wall ({:.3g} particle-steps/s), frames in {}",
-               state.step, total,
-               state.step * static_cast<double>(model.num_fluid()) / std::max(wall, 1e-9),
-               o.out_dir);
+  spdlog::info(
+      "done: {} steps in {:.2f} s wall ({:.3g} particle-steps/s), frames in {}", state.step, total,
+      state.step * static_cast<double>(model.num_fluid()) / std::max(wall, 1e-9), o.out_dir);
   return absl::OkStatus();
 }
 

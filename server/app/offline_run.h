@@ -11,10 +11,10 @@
 namespace sph {
 
 struct OfflineRunOptions {
-  double until = 1.0;        // simulated end time, s
-  double every = 0.05;       // simulated time between frames, s
-  std::string out_dir;       // frames go to out_dir/frame_NNNNN.csv, diagnostics.csv beside
-  int threads = 1;           // OpenMP threads
+  double until = 1.0;   // simulated end time, s
+  double every = 0.05;  // simulated time between frames, s
+  std::string out_dir;  // frames go to out_dir/frame_NNNNN.csv, diagnostics.csv beside
+  int threads = 1;      // OpenMP threads
 };
 
 // Compiles and runs `scene`, writing one CSV frame per interval (columns id, x, y[, z], vx, vy[,

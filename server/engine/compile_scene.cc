@@ -41,7 +41,8 @@ class Checker {
     }
   }
   void vec(const std::string& field, const Vec3& v) {
-    for (int d = 0; d < 3; ++d) finite_value(absl::StrCat(field, ".", std::string(1, "xyz"[d])), v[d]);
+    for (int d = 0; d < 3; ++d)
+      finite_value(absl::StrCat(field, ".", std::string(1, "xyz"[d])), v[d]);
     if (dim_ == 2 && v.z != 0) {
       fail(absl::StrCat(field, ".z"), absl::StrFormat("must be 0 in a 2D scene, got %g", v.z));
     }
@@ -81,6 +82,9 @@ Real max_fluid_spacing(const Scene& s) {
   return m;
 }
 
+// Whole grid cells of size >= h along a periodic extent L (rounded so that L = 3h gives 3).
+int periodic_cells(Real L, Real h) { return static_cast<int>(std::floor(L / h + 1e-9)); }
+
 int solid_layers(const Scene& s, Real h) {
   if (s.boundary.layers > 0) return s.boundary.layers;
   // Akinci's weights stand in for the missing layers themselves: one layer is the method.
@@ -115,8 +119,9 @@ absl::Status validate_scene(const Scene& s, const CompileOptions& options) {
       c.fail("fluid.sound_speed", "give either sound_speed or tait_stiffness, not both");
     }
     if (c.ok() && !(f.tait_stiffness > 0) && !(f.sound_speed > 0)) {
-      c.fail("fluid.sound_speed", "the Tait equation of state needs sound_speed > 0 or "
-                                  "tait_stiffness > 0");
+      c.fail("fluid.sound_speed",
+             "the Tait equation of state needs sound_speed > 0 or "
+             "tait_stiffness > 0");
     }
     if (c.ok() && f.linear_stiffness != 0) {
       c.fail("fluid.linear_stiffness", "is only used with the linear equation of state");
@@ -133,14 +138,16 @@ absl::Status validate_scene(const Scene& s, const CompileOptions& options) {
   switch (f.viscosity) {
     case ViscosityKind::kNone:
       if (c.ok() && (f.kinematic_viscosity != 0 || f.alpha != 0 || f.beta != 0)) {
-        c.fail(f.kinematic_viscosity != 0 ? "fluid.kinematic_viscosity" : "fluid.alpha",
+        c.fail(f.kinematic_viscosity != 0 ? "fluid.kinematic_viscosity"
+                                          : (f.alpha != 0 ? "fluid.alpha" : "fluid.beta"),
                "is set but fluid.viscosity is NONE");
       }
       break;
     case ViscosityKind::kLaminar:
       c.positive("fluid.kinematic_viscosity", f.kinematic_viscosity);
       if (c.ok() && (f.alpha != 0 || f.beta != 0)) {
-        c.fail("fluid.alpha", "is only used with ARTIFICIAL viscosity");
+        c.fail(f.alpha != 0 ? "fluid.alpha" : "fluid.beta",
+               "is only used with ARTIFICIAL viscosity");
       }
       break;
     case ViscosityKind::kArtificial:
@@ -171,8 +178,8 @@ absl::Status validate_scene(const Scene& s, const CompileOptions& options) {
   c.in_range("time_step.viscous_factor", t.viscous_factor, 1e-6, 1);
   c.non_negative("time_step.dt_min", t.dt_min);
   if (c.ok() && t.dt > 0 && t.dt_min > 0 && t.dt < t.dt_min) {
-    c.fail("time_step.dt_min", absl::StrFormat("must not exceed time_step.dt (%g), got %g",
-                                               t.dt, t.dt_min));
+    c.fail("time_step.dt_min",
+           absl::StrFormat("must not exceed time_step.dt (%g), got %g", t.dt, t.dt_min));
   }
 
   // Boundaries and monitor.
@@ -247,7 +254,7 @@ absl::Status validate_scene(const Scene& s, const CompileOptions& options) {
       }
       continue;
     }
-    if (L < 3 * h) {
+    if (periodic_cells(L, h) < 3) {
       c.fail("domain", absl::StrFormat("a periodic axis needs an extent of at least 3 support "
                                        "radii (%g) along %c, got %g",
                                        3 * h, "xyz"[d], L));
@@ -268,9 +275,8 @@ absl::Status validate_scene(const Scene& s, const CompileOptions& options) {
     const Real L = s.domain.hi[d] - s.domain.lo[d];
     const Real margin = s.periodic[d] ? 0 : layers * s.particle_spacing + h;
     cells *= std::ceil((L + 2 * margin) / h);
-    const Real pad = (s.periodic[d] || s.boundary.walls == WallKind::kReflect)
-                         ? 0
-                         : layers * s.particle_spacing;
+    const Real pad =
+        (s.periodic[d] || s.boundary.walls == WallKind::kReflect) ? 0 : layers * s.particle_spacing;
     outer *= (L + 2 * pad) / s.particle_spacing;
     inner *= L / s.particle_spacing;
   }
@@ -346,8 +352,12 @@ absl::StatusOr<ModelPtr<Dim>> compile_scene_as(const Scene& s, const CompileOpti
 
   const Real eps_h2 = 0.01 * m.smoothing_length * m.smoothing_length;
   switch (f.viscosity) {
-    case ViscosityKind::kNone: m.viscosity = NoViscosity{}; break;
-    case ViscosityKind::kLaminar: m.viscosity = LaminarViscosity{f.kinematic_viscosity, eps_h2}; break;
+    case ViscosityKind::kNone:
+      m.viscosity = NoViscosity{};
+      break;
+    case ViscosityKind::kLaminar:
+      m.viscosity = LaminarViscosity{f.kinematic_viscosity, eps_h2};
+      break;
     case ViscosityKind::kArtificial:
       m.viscosity = ArtificialViscosity{f.alpha, f.beta, m.c0, m.smoothing_length, eps_h2};
       break;
@@ -361,7 +371,7 @@ absl::StatusOr<ModelPtr<Dim>> compile_scene_as(const Scene& s, const CompileOpti
     const Real L = m.domain_hi[d] - m.domain_lo[d];
     g.periodic[d] = m.periodic[d];
     if (m.periodic[d]) {
-      g.counts[d] = static_cast<int>(std::floor(L / m.h));
+      g.counts[d] = periodic_cells(L, m.h);
       g.cell_size[d] = L / g.counts[d];
       g.origin[d] = m.domain_lo[d];
       g.period[d] = L;
@@ -381,8 +391,8 @@ absl::StatusOr<ModelPtr<Dim>> compile_scene_as(const Scene& s, const CompileOpti
     const Real dx = block_spacing(s, fb);
     min_spacing = std::min(min_spacing, dx);
     const size_t before = m.x0.size();
-    sample_fluid_block<Dim>(fb, dx, lattice_mass(m.kernel, dx, m.rho0), s.obstacles, &m.x0,
-                            &m.v0, &m.m0);
+    sample_fluid_block<Dim>(fb, dx, lattice_mass(m.kernel, dx, m.rho0), s.obstacles, &m.x0, &m.v0,
+                            &m.m0);
     if (fb.hydrostatic) {
       apply_hydrostatic_masses<Dim>(fb, m.gravity, m.eos, m.rho0, before, m.x0, &m.m0);
     }
@@ -395,8 +405,7 @@ absl::StatusOr<ModelPtr<Dim>> compile_scene_as(const Scene& s, const CompileOpti
   m.mass_min = *std::min_element(m.m0.begin(), m.m0.end());
   m.mass_max = *std::max_element(m.m0.begin(), m.m0.end());
   m.wall_padding = 0.5 * min_spacing;
-  m.domain_tolerance =
-      s.boundary.walls == WallKind::kSolidParticles ? 0.5 * s.particle_spacing : 0;
+  m.domain_tolerance = s.boundary.walls == WallKind::kSolidParticles ? 0.5 * s.particle_spacing : 0;
 
   // Solid particles: wall layers and obstacle shells.
   VecArray<Dim> solid_x;

@@ -22,50 +22,54 @@ const char* to_string(DtReason r);
 // The stability check that failed.
 enum class DivergenceCheck {
   kNone,
-  kNonFinite,        // NaN or Inf in a density, acceleration, velocity or position
-  kLeftDomain,       // a fluid particle outside the domain box
-  kCompression,      // (rho - rho0)/rho0 above the scene's max_compression
-  kTimeStepFloor,    // the adaptive step fell below the floor
+  kNonFinite,      // NaN or Inf in a density, acceleration, velocity or position
+  kLeftDomain,     // a fluid particle outside the domain box
+  kCompression,    // (rho - rho0)/rho0 above the scene's max_compression
+  kTimeStepFloor,  // the adaptive step fell below the floor
 };
 const char* to_string(DivergenceCheck c);
 
 struct Diagnosis {
   DivergenceCheck check = DivergenceCheck::kNone;
-  int64_t step = 0;      // the step that failed (the state is left as it was before it)
-  Real time = 0;         // s, at the start of that step
-  int64_t particle = -1; // id of the offending fluid particle, -1 if none
-  std::string message;   // one line for a human
+  int64_t step = 0;       // the step that failed (the state is left as it was before it)
+  Real time = 0;          // s, at the start of that step
+  int64_t particle = -1;  // id of the offending fluid particle, -1 if none
+  std::string message;    // one line for a human
 };
 
 // Wall-clock seconds per stage of one step.
 struct StageTimes {
-  double grid = 0, density = 0, pressure = 0, forces = 0, time_step = 0, integrate = 0,
-         monitor = 0;
+  double grid = 0, density = 0, pressure = 0, forces = 0, time_step = 0, integrate = 0, monitor = 0;
   double total() const {
     return grid + density + pressure + forces + time_step + integrate + monitor;
   }
   StageTimes& operator+=(const StageTimes& o) {
-    grid += o.grid; density += o.density; pressure += o.pressure; forces += o.forces;
-    time_step += o.time_step; integrate += o.integrate; monitor += o.monitor;
+    grid += o.grid;
+    density += o.density;
+    pressure += o.pressure;
+    forces += o.forces;
+    time_step += o.time_step;
+    integrate += o.integrate;
+    monitor += o.monitor;
     return *this;
   }
 };
 
 // After a successful step, describing the state it produced.
 struct Diagnostics {
-  int64_t step = 0;           // steps done
-  Real time = 0;              // simulated time, s
-  Real dt = 0;                // the step just taken, s
+  int64_t step = 0;  // steps done
+  Real time = 0;     // simulated time, s
+  Real dt = 0;       // the step just taken, s
   DtReason dt_reason = DtReason::kFixed;
-  Real max_speed = 0;         // max |v|, m/s
+  Real max_speed = 0;  // max |v|, m/s
   // Density errors count compression only ((rho - rho0)/rho0 > 0), since a free surface
   // lowers summation density without meaning an error. Evaluated at the step's start positions.
   Real max_density_error = 0;
   Real mean_density_error = 0;
-  Real kinetic_energy = 0;    // sum 1/2 m |v|^2, J (J/m in 2D)
+  Real kinetic_energy = 0;  // sum 1/2 m |v|^2, J (J/m in 2D)
   int64_t num_fluid = 0;
   int64_t num_solid = 0;
-  double wall_seconds = 0;    // of this step
+  double wall_seconds = 0;  // of this step
   StageTimes stages;
 };
 

@@ -12,10 +12,10 @@ namespace sph {
 // Tait (Monaghan 1994; Becker & Teschner 2007): p = B ((rho/rho0)^gamma - 1).
 // The speed of sound at rest is c0 = sqrt(B gamma / rho0).
 struct TaitEos {
-  Real rho0 = 1000;    // rest density, kg/m^3
-  Real B = 0;          // stiffness, Pa
-  Real gamma = 7;      // exponent
-  bool clamp = true;   // p = max(0, p) (the lecture's free-surface fix)
+  Real rho0 = 1000;   // rest density, kg/m^3
+  Real B = 0;         // stiffness, Pa
+  Real gamma = 7;     // exponent
+  bool clamp = true;  // p = max(0, p) (the lecture's free-surface fix)
   Real pressure(Real rho) const {
     const Real ratio = rho / rho0;
     // Integer exponents (the common 1 and 7) avoid pow().

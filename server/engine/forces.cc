@@ -50,8 +50,8 @@ void force_loop(const Model<Dim>& model, const K& kernel, const Visc& visc, cons
               const Real vr = (vi - v[j]).dot(r);
               if (vr < 0) {
                 const Real mu = visc.l * vr / (r2 + eps);
-                const Real pi_ij = (-visc.alpha * visc.c0 * mu + visc.beta * mu * mu) /
-                                   (0.5 * (rhoi + rho[j]));
+                const Real pi_ij =
+                    (-visc.alpha * visc.c0 * mu + visc.beta * mu * mu) / (0.5 * (rhoi + rho[j]));
                 coef -= mass[j] * pi_ij;
               }
             }
@@ -69,7 +69,8 @@ void force_loop(const Model<Dim>& model, const K& kernel, const Visc& visc, cons
               Real coef = -solids.psi[k] * 2 * pri;
               if constexpr (kSolids == SolidCoupling::kPressureAndViscosity) {
                 if constexpr (kLaminar) {
-                  coef += lap_coef * 2 * solids.psi[k] / (rhoi + model.rho0) * vi.dot(r) / (r2 + eps);
+                  coef +=
+                      lap_coef * 2 * solids.psi[k] / (rhoi + model.rho0) * vi.dot(r) / (r2 + eps);
                 }
                 if constexpr (kArtificial) {
                   const Real vr = vi.dot(r);
@@ -90,8 +91,8 @@ void force_loop(const Model<Dim>& model, const K& kernel, const Visc& visc, cons
 }
 
 template <int Dim, class K, class Visc>
-void dispatch_solids(const Model<Dim>& model, const K& kernel, const Visc& visc,
-                     const Vec<Dim>& g, const Parallel& par, State<Dim>* s) {
+void dispatch_solids(const Model<Dim>& model, const K& kernel, const Visc& visc, const Vec<Dim>& g,
+                     const Parallel& par, State<Dim>* s) {
   if (!model.terms.solids) {
     force_loop<Dim, K, Visc, SolidCoupling::kNone>(model, kernel, visc, g, par, s);
   } else if (std::is_same_v<Visc, NoViscosity> || !model.terms.solid_no_slip) {
@@ -113,11 +114,9 @@ Vec<Dim> body_force_at(const Model<Dim>& model, Real t) {
 template <int Dim>
 void compute_forces(const Model<Dim>& model, const Parallel& par, State<Dim>* state) {
   const Vec<Dim> g = body_force_at(model, state->time);
-  std::visit(
-      [&](const auto& kernel, const auto& visc) {
-        dispatch_solids<Dim>(model, kernel, visc, g, par, state);
-      },
-      model.kernel, model.viscosity);
+  std::visit([&](const auto& kernel,
+                 const auto& visc) { dispatch_solids<Dim>(model, kernel, visc, g, par, state); },
+             model.kernel, model.viscosity);
 }
 
 template Vec<2> body_force_at<2>(const Model<2>&, Real);

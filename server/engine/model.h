@@ -35,8 +35,8 @@ struct ActiveTerms {
 // Static solid particles, sorted by cell of the same grid geometry as the fluid.
 template <int Dim>
 struct SolidParticles {
-  VecArray<Dim> x;   // positions, m
-  RealArray psi;     // weight in the density sum, kg (rho0 * V_b for Akinci; particle mass otherwise)
+  VecArray<Dim> x;  // positions, m
+  RealArray psi;  // weight in the density sum, kg (rho0 * V_b for Akinci; particle mass otherwise)
   CellRanges cells;  // offsets per cell
   size_t size() const { return x.size(); }
 };
@@ -49,10 +49,10 @@ struct Model {
   Vec<Dim> domain_lo, domain_hi;  // m
   std::array<bool, Dim> periodic{};
   GridGeometry<Dim> grid;
-  Real spacing = 0;         // base (largest) fluid spacing, m
-  Real h = 0;               // kernel support radius, m
+  Real spacing = 0;           // base (largest) fluid spacing, m
+  Real h = 0;                 // kernel support radius, m
   Real smoothing_length = 0;  // l = h / 2, the length in the time-step criteria, m
-  Real wall_padding = 0;    // kReflect: particles are kept this far inside the faces, m
+  Real wall_padding = 0;      // kReflect: particles are kept this far inside the faces, m
   // How far past a wall face a fluid particle may be before it counts as having left the
   // domain: half the solid spacing (the first solid layer) with kSolidParticles, else 0. m
   Real domain_tolerance = 0;
@@ -62,9 +62,9 @@ struct Model {
   Eos eos;
   Viscosity viscosity;
   ActiveTerms terms;
-  Real rho0 = 0;        // kg/m^d
-  Real c0 = 0;          // speed of sound at rest, m/s
-  Vec<Dim> gravity;     // m/s^2
+  Real rho0 = 0;               // kg/m^d
+  Real c0 = 0;                 // speed of sound at rest, m/s
+  Vec<Dim> gravity;            // m/s^2
   Real gravity_ramp_time = 0;  // s
   Real reflect_damping = 0;
 
@@ -81,7 +81,7 @@ struct Model {
 
   // Initial fluid particles (what a reset returns to).
   VecArray<Dim> x0, v0;
-  RealArray m0;         // particle masses, kg
+  RealArray m0;  // particle masses, kg
   Real mass_min = 0, mass_max = 0;
 
   size_t num_fluid() const { return x0.size(); }

@@ -71,8 +71,7 @@ Diagnosis check_state(const Model<Dim>& model, const Parallel& par, const State<
           "particle %d compressed by %.1f%% in step %d (t = %g s), above the bound "
           "monitor.max_compression = %g; the fluid is too soft for this flow (raise the sound "
           "speed or stiffness) or the time step too large",
-          d.particle, 100 * (s.rho[first] / model.rho0 - 1), d.step, d.time,
-          model.max_compression);
+          d.particle, 100 * (s.rho[first] / model.rho0 - 1), d.step, d.time, model.max_compression);
       break;
     default:
       break;

@@ -2,8 +2,9 @@
 //
 // Checks, per fluid particle and in this order: finite density, acceleration, velocity and
 // position; position inside the domain box (past a solid wall's face by at most half a spacing,
-// i.e. not beyond its first solid layer); compression within the scene's bound. The first failing particle (lowest index, so the answer does not depend on the thread
-// count) is named in the diagnosis.
+// i.e. not beyond its first solid layer); compression within the scene's bound. The first failing
+// particle (lowest index, so the answer does not depend on the thread count) is named in the
+// diagnosis.
 #pragma once
 
 #include "server/engine/diagnostics.h"

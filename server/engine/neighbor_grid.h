@@ -19,12 +19,12 @@ namespace sph {
 
 template <int Dim>
 struct GridGeometry {
-  Vec<Dim> origin = Vec<Dim>::Zero();  // lower corner of cell (0, ..., 0), m
-  Vec<Dim> cell_size = Vec<Dim>::Ones();  // >= the support radius along every axis, m
+  Vec<Dim> origin = Vec<Dim>::Zero();     // lower corner of cell (0, ..., 0), m
+  Vec<Dim> cell_size = Vec<Dim>::Ones();  // >= the support radius (up to rounding), m
   Vec<Dim> inv_cell_size = Vec<Dim>::Ones();
   IVec<Dim> counts = IVec<Dim>::Ones();  // cells per axis (>= 3 along periodic axes)
   std::array<bool, Dim> periodic{};
-  Vec<Dim> period = Vec<Dim>::Zero();    // domain length along periodic axes, m
+  Vec<Dim> period = Vec<Dim>::Zero();  // domain length along periodic axes, m
 
   int64_t num_cells() const {
     int64_t n = 1;
@@ -33,7 +33,8 @@ struct GridGeometry {
   }
 
   // Cell coordinates of a point. Points outside the grid are clamped into the edge cells along
-  // wall axes (the stability monitor reports such particles) and wrapped along periodic axes.
+  // every axis: integrate() wraps positions into the domain along periodic axes, and the
+  // stability monitor reports particles that leave it across a wall.
   IVec<Dim> cell_of(const Vec<Dim>& x) const {
     IVec<Dim> c;
     for (int d = 0; d < Dim; ++d) {

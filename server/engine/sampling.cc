@@ -43,8 +43,8 @@ bool inside_obstacle(const Vec<Dim>& p, const std::vector<SolidBox>& obstacles, 
 
 template <int Dim>
 void sample_fluid_block(const FluidBlock& block, Real dx, Real mass,
-                        const std::vector<SolidBox>& obstacles, VecArray<Dim>* x,
-                        VecArray<Dim>* v, RealArray* m) {
+                        const std::vector<SolidBox>& obstacles, VecArray<Dim>* x, VecArray<Dim>* v,
+                        RealArray* m) {
   std::array<std::vector<Real>, Dim> coords;
   Vec<Dim> centre;
   if (block.shape == FluidShape::kBox) {
@@ -174,7 +174,8 @@ Real lattice_mass(const Kernel<Dim>& kernel, Real dx, Real rho0) {
           for (int k = -K; k <= K; ++k) coords[d].push_back(k * dx);
         }
         Real sum = 0;
-        for_each_lattice_point<Dim>(coords, [&](const Vec<Dim>& p, const auto&) { sum += W.W(p.norm()); });
+        for_each_lattice_point<Dim>(coords,
+                                    [&](const Vec<Dim>& p, const auto&) { sum += W.W(p.norm()); });
         return rho0 / sum;
       },
       kernel);
@@ -191,13 +192,13 @@ void compute_akinci_weights(const Kernel<Dim>& kernel, const GridGeometry<Dim>& 
 #pragma omp parallel for schedule(static)
         for (size_t b = 0; b < n; ++b) {
           Real sum = 0;
-          for_each_neighbor_cell<Dim>(
-              grid, solids->cells, solids->x[b], [&](uint32_t begin, uint32_t end, const Vec<Dim>& xq) {
-                for (uint32_t k = begin; k < end; ++k) {
-                  const Real r2 = (xq - solids->x[k]).squaredNorm();
-                  if (r2 < h2) sum += W.W(std::sqrt(r2));
-                }
-              });
+          for_each_neighbor_cell<Dim>(grid, solids->cells, solids->x[b],
+                                      [&](uint32_t begin, uint32_t end, const Vec<Dim>& xq) {
+                                        for (uint32_t k = begin; k < end; ++k) {
+                                          const Real r2 = (xq - solids->x[k]).squaredNorm();
+                                          if (r2 < h2) sum += W.W(std::sqrt(r2));
+                                        }
+                                      });
           psi[b] = rho0 / sum;
         }
         solids->psi = std::move(psi);
@@ -205,17 +206,16 @@ void compute_akinci_weights(const Kernel<Dim>& kernel, const GridGeometry<Dim>& 
       kernel);
 }
 
-#define SPH_INSTANTIATE(D)                                                                   \
-  template void sample_fluid_block<D>(const FluidBlock&, Real, Real,                         \
-                                      const std::vector<SolidBox>&, VecArray<D>*,            \
-                                      VecArray<D>*, RealArray*);                             \
-  template void sample_wall_layers<D>(const Vec<D>&, const Vec<D>&,                          \
-                                      const std::array<bool, D>&, Real, int, VecArray<D>*);  \
-  template void sample_box_shell<D>(const Vec<D>&, const Vec<D>&, Real, int, VecArray<D>*);  \
-  template void apply_hydrostatic_masses<D>(const FluidBlock&, const Vec<D>&, const Eos&, Real, \
-                                            size_t, const VecArray<D>&, RealArray*);          \
-  template Real lattice_mass<D>(const Kernel<D>&, Real, Real);                                 \
-  template void compute_akinci_weights<D>(const Kernel<D>&, const GridGeometry<D>&, Real,    \
+#define SPH_INSTANTIATE(D)                                                                         \
+  template void sample_fluid_block<D>(const FluidBlock&, Real, Real, const std::vector<SolidBox>&, \
+                                      VecArray<D>*, VecArray<D>*, RealArray*);                     \
+  template void sample_wall_layers<D>(const Vec<D>&, const Vec<D>&, const std::array<bool, D>&,    \
+                                      Real, int, VecArray<D>*);                                    \
+  template void sample_box_shell<D>(const Vec<D>&, const Vec<D>&, Real, int, VecArray<D>*);        \
+  template void apply_hydrostatic_masses<D>(const FluidBlock&, const Vec<D>&, const Eos&, Real,    \
+                                            size_t, const VecArray<D>&, RealArray*);               \
+  template Real lattice_mass<D>(const Kernel<D>&, Real, Real);                                     \
+  template void compute_akinci_weights<D>(const Kernel<D>&, const GridGeometry<D>&, Real,          \
                                           SolidParticles<D>*);
 SPH_INSTANTIATE(2)
 SPH_INSTANTIATE(3)

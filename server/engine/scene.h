@@ -64,14 +64,14 @@ enum class FluidShape {
 // One block of fluid, sampled on a square/cubic lattice of pitch `spacing`.
 struct FluidBlock {
   FluidShape shape = FluidShape::kBox;
-  Box box;             // kBox: the region to fill, metres
-  Vec3 center;         // kSphere: centre, metres
-  Real radius = 0;     // kSphere: radius, metres, > 0
-  Vec3 velocity;       // initial velocity, m/s (default 0)
+  Box box;          // kBox: the region to fill, metres
+  Vec3 center;      // kSphere: centre, metres
+  Real radius = 0;  // kSphere: radius, metres, > 0
+  Vec3 velocity;    // initial velocity, m/s (default 0)
   // Optional linear initial velocity field: v = velocity + G (x - center) with G row-major
   // (velocity_gradient[3*r + c] = d v_r / d x_c), 1/s. All zero (the default) means uniform.
   std::array<Real, 9> velocity_gradient{};
-  Real spacing = 0;    // rest particle spacing, metres; 0 = the scene's particle_spacing
+  Real spacing = 0;  // rest particle spacing, metres; 0 = the scene's particle_spacing
   // Start at hydrostatic equilibrium instead of uniform density: the block is taken as a
   // column resting under gravity with its free surface at its top (along -gravity), and each
   // particle's mass is scaled by rho_eos(rho0 |g| depth) / rho0, so the summed density starts
@@ -102,11 +102,11 @@ struct TimeStepParams {
   TimeStepMode mode = TimeStepMode::kAdaptive;
   // kFixed: the step, seconds (> 0). kAdaptive: an upper bound on the step (0 = none).
   Real dt = 0;
-  Real cfl = 0.4;             // acoustic criterion dt <= cfl * l / (c0 + |v|max), (0, 1]
-  Real force_factor = 0.25;   // force criterion dt <= force_factor * sqrt(l / |a|max), (0, 1]
+  Real cfl = 0.4;               // acoustic criterion dt <= cfl * l / (c0 + |v|max), (0, 1]
+  Real force_factor = 0.25;     // force criterion dt <= force_factor * sqrt(l / |a|max), (0, 1]
   Real viscous_factor = 0.125;  // viscous criterion dt <= viscous_factor * l^2 / nu, (0, 1]
-  // Floor below which a session is declared diverged, seconds. 0 = automatic: 1e-3 times the
-  // acoustic step of the fluid at rest.
+  // kAdaptive: floor below which the run is declared diverged, seconds. 0 = automatic: 1e-3
+  // times the acoustic step of the fluid at rest.
   Real dt_min = 0;
 };
 
@@ -128,8 +128,8 @@ struct MonitorParams {
 };
 
 struct Scene {
-  int dimension = 2;  // 2 or 3
-  Box domain;         // the simulation box, metres; fluid must stay inside it
+  int dimension = 2;               // 2 or 3
+  Box domain;                      // the simulation box, metres; fluid must stay inside it
   std::array<bool, 3> periodic{};  // periodic axes (x, y, z); others are walls
   Real particle_spacing = 0.02;    // default rest spacing of fluid and solid particles, m, > 0
   // Support radius h = support_factor * max fluid spacing, in [1.2, 4]. The lecture and
@@ -137,7 +137,8 @@ struct Scene {
   Real support_factor = 2.0;
   KernelKind kernel = KernelKind::kCubicSpline;
   Vec3 gravity{0, -9.81, 0};  // body force per unit mass, m/s^2
-  // Body force ramp: g(t) = g * 0.5 (sin(pi (t/T - 1/2)) + 1) for t < T (Adami et al. 2012). 0 = off.
+  // Body force ramp: g(t) = g * 0.5 (sin(pi (t/T - 1/2)) + 1) for t < T (Adami et al. 2012). 0 =
+  // off.
   Real gravity_ramp_time = 0;
   FluidParams fluid;
   TimeStepParams time_step;

@@ -20,21 +20,21 @@ enum class RunStatus { kRunning, kDiverged };
 template <int Dim>
 struct State {
   // --- The state proper (what a checkpoint must keep). ---
-  int64_t step = 0;  // steps done
-  Real time = 0;     // simulated time, s
-  VecArray<Dim> x;   // positions, m
-  VecArray<Dim> v;   // velocities, m/s
-  RealArray m;       // masses, kg (constant per particle; carried along by the re-sort)
+  int64_t step = 0;          // steps done
+  Real time = 0;             // simulated time, s
+  VecArray<Dim> x;           // positions, m
+  VecArray<Dim> v;           // velocities, m/s
+  RealArray m;               // masses, kg (constant per particle; carried along by the re-sort)
   std::vector<uint32_t> id;  // original particle index
   RunStatus status = RunStatus::kRunning;
-  Diagnosis diagnosis;       // set when status == kDiverged
-  Diagnostics last;          // diagnostics of the last successful step
+  Diagnosis diagnosis;  // set when status == kDiverged
+  Diagnostics last;     // diagnostics of the last successful step
 
   // --- Derived each step from the above. ---
-  RealArray rho;      // density, kg/m^d
-  RealArray p;        // pressure, Pa
-  VecArray<Dim> a;    // acceleration, m/s^2
-  CellRanges cells;   // fluid particles per grid cell
+  RealArray rho;     // density, kg/m^d
+  RealArray p;       // pressure, Pa
+  VecArray<Dim> a;   // acceleration, m/s^2
+  CellRanges cells;  // fluid particles per grid cell
 
   // --- Scratch, reused between steps. ---
   RealArray p_over_rho2;  // p / rho^2

@@ -50,13 +50,12 @@ void fill_diagnostics(const Model<Dim>& model, const Parallel& par, Real dt, DtR
   d.max_density_error = emax;
   const Real inv_rho0 = 1 / model.rho0;
   d.mean_density_error =
-      n > 0 ? deterministic_sum(n, par, [&](int64_t i) {
-                return std::max<Real>(0, s->rho[i] * inv_rho0 - 1);
-              }) / n
+      n > 0 ? deterministic_sum(
+                  n, par, [&](int64_t i) { return std::max<Real>(0, s->rho[i] * inv_rho0 - 1); }) /
+                  n
             : 0;
-  d.kinetic_energy = deterministic_sum(n, par, [&](int64_t i) {
-    return 0.5 * s->m[i] * s->v[i].squaredNorm();
-  });
+  d.kinetic_energy =
+      deterministic_sum(n, par, [&](int64_t i) { return 0.5 * s->m[i] * s->v[i].squaredNorm(); });
 }
 
 template <int Dim>
@@ -83,7 +82,9 @@ bool step(const Model<Dim>& model, State<Dim>* s, const StepOptions& options) {
   t.forces = lap.next();
   const TimeStepChoice dt = choose_time_step(model, par, *s, options.dt_limit);
   t.time_step = lap.next();
-  if (dt.reason != DtReason::kLimit && !(dt.dt >= model.dt_floor)) {
+  // The floor guards the adaptive rule only; a fixed step is the user's choice.
+  const bool adaptive = model.time_step.mode == TimeStepMode::kAdaptive;
+  if (adaptive && dt.reason != DtReason::kLimit && !(dt.dt >= model.dt_floor)) {
     Diagnosis d;
     d.check = DivergenceCheck::kTimeStepFloor;
     d.step = s->step;
@@ -91,8 +92,7 @@ bool step(const Model<Dim>& model, State<Dim>* s, const StepOptions& options) {
     d.message = absl::StrFormat(
         "time step %g s (set by the %s criterion, |v|max = %g m/s, |a|max = %g m/s^2) fell "
         "below the floor %g s in step %d (t = %g s)",
-        dt.dt, to_string(dt.reason), dt.max_speed, dt.max_accel, model.dt_floor, s->step,
-        s->time);
+        dt.dt, to_string(dt.reason), dt.max_speed, dt.max_accel, model.dt_floor, s->step, s->time);
     diverge(s, std::move(d));
     return false;
   }
@@ -138,11 +138,10 @@ int64_t step_until(const Model<Dim>& model, State<Dim>* state, Real t_end,
   return done;
 }
 
-#define SPH_INSTANTIATE(D)                                                                  \
-  template bool step<D>(const Model<D>&, State<D>*, const StepOptions&);                   \
-  template int64_t step_n<D>(const Model<D>&, State<D>*, int64_t, const StepOptions&);     \
-  template int64_t step_until<D>(const Model<D>&, State<D>*, Real, const StepOptions&,     \
-                                 int64_t);
+#define SPH_INSTANTIATE(D)                                                             \
+  template bool step<D>(const Model<D>&, State<D>*, const StepOptions&);               \
+  template int64_t step_n<D>(const Model<D>&, State<D>*, int64_t, const StepOptions&); \
+  template int64_t step_until<D>(const Model<D>&, State<D>*, Real, const StepOptions&, int64_t);
 SPH_INSTANTIATE(2)
 SPH_INSTANTIATE(3)
 #undef SPH_INSTANTIATE

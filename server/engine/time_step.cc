@@ -6,8 +6,8 @@
 namespace sph {
 
 template <int Dim>
-TimeStepChoice choose_time_step(const Model<Dim>& model, const Parallel& par,
-                                const State<Dim>& s, Real limit) {
+TimeStepChoice choose_time_step(const Model<Dim>& model, const Parallel& par, const State<Dim>& s,
+                                Real limit) {
   const int64_t n = static_cast<int64_t>(s.num_fluid());
   Real v2max = 0, a2max = 0;
 #pragma omp parallel for num_threads(par.threads) schedule(static) reduction(max : v2max, a2max)

@@ -18,8 +18,8 @@ namespace sph::scenes {
 Scene lecture_demo();
 
 struct DamBreakOptions {
-  Real spacing = 0.02;     // particle spacing, m
-  Real sound_speed = 0;    // c0, m/s; 0 = 10 sqrt(2 g H), H the column height
+  Real spacing = 0.02;   // particle spacing, m
+  Real sound_speed = 0;  // c0, m/s; 0 = 10 sqrt(2 g H), H the column height
   ViscosityKind viscosity = ViscosityKind::kArtificial;
   Real viscosity_value = 0.02;  // alpha for kArtificial, nu (m^2/s) for kLaminar
   WallKind walls = WallKind::kSolidParticles;

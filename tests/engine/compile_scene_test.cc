@@ -65,6 +65,28 @@ ModelPtr<D> CompileOrDie(const Scene& s) {
   return m.ok() ? *m : nullptr;
 }
 
+// Summation density sum_j m_j W(x_i - x_j) over the model's fluid particles, by brute force.
+template <int D>
+double FluidDensityAt(const Model<D>& m, const Vec<D>& xi) {
+  return std::visit(
+      [&](const auto& w) {
+        double rho = 0;
+        for (size_t j = 0; j < m.num_fluid(); ++j) rho += m.m0[j] * w.W((xi - m.x0[j]).norm());
+        return rho;
+      },
+      m.kernel);
+}
+
+// The fluid particle nearest to p.
+template <int D>
+size_t NearestFluid(const Model<D>& m, const Vec<D>& p) {
+  size_t best = 0;
+  for (size_t i = 1; i < m.num_fluid(); ++i) {
+    if ((m.x0[i] - p).norm() < (m.x0[best] - p).norm()) best = i;
+  }
+  return best;
+}
+
 // ---- Rejected scenes ----
 
 struct BadCase {
@@ -391,7 +413,9 @@ TEST(CompileSceneTest, RejectsEveryBadField) {
     if (!c.path.empty()) {
       EXPECT_TRUE(absl::StartsWith(st.message(), c.path + ": ")) << st;
     }
-    if (!c.contains.empty()) EXPECT_TRUE(absl::StrContains(st.message(), c.contains)) << st;
+    if (!c.contains.empty()) {
+      EXPECT_TRUE(absl::StrContains(st.message(), c.contains)) << st;
+    }
     // The typed entry point agrees (where the dimension itself is valid).
     if (s.dimension == 2) {
       auto typed = compile_scene_as<2>(s, c.options);
@@ -442,21 +466,30 @@ TEST(CompileSceneTest, LimitsAreLimits) {
 
 // ---- The compiled model ----
 
+// Particle masses are the rest masses of the lattice: a particle with its whole support inside
+// the block has exactly the rest density (sampling.h: lattice_mass), which is rho0 dx^d up to the
+// kernel's discrete partition-of-unity error (well under 1% for the cubic spline).
 TEST(CompiledModelTest, MassesAndSupportRadius) {
   Scene s = BaseScene();
   s.fluid.rest_density = 998;
   s.support_factor = 2.5;
   const ModelPtr<2> m = CompileOrDie<2>(s);
   ASSERT_NE(m, nullptr);
-  const double dx = 0.05, m_expected = 998 * dx * dx;
+  const double dx = 0.05, rho0 = 998, plain = rho0 * dx * dx;
   ASSERT_EQ(m->m0.size(), m->num_fluid());
-  for (const double mass : m->m0) EXPECT_NEAR(mass, m_expected, 1e-12 * m_expected);
-  EXPECT_NEAR(m->mass_min, m_expected, 1e-12 * m_expected);
-  EXPECT_NEAR(m->mass_max, m_expected, 1e-12 * m_expected);
+  for (const double mass : m->m0) {
+    EXPECT_EQ(mass, m->m0[0]) << "one block, one mass";
+    EXPECT_NEAR(mass, plain, 0.01 * plain);
+  }
+  EXPECT_EQ(m->mass_min, m->m0[0]);
+  EXPECT_EQ(m->mass_max, m->m0[0]);
   EXPECT_DOUBLE_EQ(m->spacing, dx);
   EXPECT_NEAR(m->h, 2.5 * dx, 1e-15);
   EXPECT_NEAR(m->smoothing_length, 0.5 * m->h, 1e-15);
-  EXPECT_EQ(m->rho0, 998);
+  EXPECT_EQ(m->rho0, rho0);
+  // The centre particle of the 10 x 10 block has a full support (h = 2.5 dx): rest density.
+  const size_t c = NearestFluid<2>(*m, Vec<2>(0.25, 0.25));
+  EXPECT_NEAR(FluidDensityAt<2>(*m, m->x0[c]), rho0, 1e-9 * rho0);
   // The kernel has the model's support; Tait with c0 = 20 gives back c0 = 20.
   std::visit([&](const auto& w) { EXPECT_NEAR(w.support(), m->h, 1e-15); }, m->kernel);
   EXPECT_TRUE(std::holds_alternative<CubicSpline<2>>(m->kernel));
@@ -472,20 +505,22 @@ TEST(CompiledModelTest, MassesAndSupportRadius) {
 TEST(CompiledModelTest, CoarserBlockSetsSupportRadius) {
   Scene s = BaseScene();
   FluidBlock coarse;
-  coarse.box = {{0.6, 0.0, 0}, {1.0, 0.4, 0}};
+  coarse.box = {{0.5, 0.0, 0}, {1.0, 0.5, 0}};
   coarse.spacing = 0.1;
   s.fluid_blocks.push_back(coarse);
   const ModelPtr<2> m = CompileOrDie<2>(s);
   ASSERT_NE(m, nullptr);
   // h = support_factor * the largest fluid spacing.
   EXPECT_NEAR(m->h, 2 * 0.1, 1e-15);
-  ASSERT_EQ(m->num_fluid(), 100u + 16u);
+  ASSERT_EQ(m->num_fluid(), 100u + 25u);
   for (size_t i = 0; i < m->num_fluid(); ++i) {
-    const double dx = m->x0[i][0] > 0.55 ? 0.1 : 0.05;
-    EXPECT_NEAR(m->m0[i], 1000 * dx * dx, 1e-9) << "particle " << i;
+    const double dx = m->x0[i][0] > 0.5 ? 0.1 : 0.05;
+    EXPECT_NEAR(m->m0[i], 1000 * dx * dx, 0.01 * 1000 * dx * dx) << "particle " << i;
   }
-  EXPECT_NEAR(m->mass_min, 1000 * 0.05 * 0.05, 1e-9);
-  EXPECT_NEAR(m->mass_max, 1000 * 0.1 * 0.1, 1e-9);
+  EXPECT_NEAR(m->mass_max / m->mass_min, 4, 0.04);
+  // The centre of the coarse 5 x 5 block has a full support of coarse particles.
+  const size_t c = NearestFluid<2>(*m, Vec<2>(0.75, 0.25));
+  EXPECT_NEAR(FluidDensityAt<2>(*m, m->x0[c]), 1000, 1e-9 * 1000);
 }
 
 TEST(CompiledModelTest, BoxBlockIsTheCellCentredLattice) {
@@ -569,6 +604,8 @@ bool OutsideBox(const Vec<D>& x, const Vec<D>& lo, const Vec<D>& hi) {
 
 TEST(CompiledModelTest, SolidWallsLieOutsideTheDomain) {
   Scene s = BaseScene();
+  s.boundary.walls = WallKind::kSolidParticles;
+  s.boundary.solid_model = SolidModel::kRestDensity;
   const ModelPtr<2> m = CompileOrDie<2>(s);
   ASSERT_NE(m, nullptr);
   ASSERT_GT(m->num_solid(), 0u);
@@ -589,6 +626,19 @@ TEST(CompiledModelTest, SolidWallsLieOutsideTheDomain) {
     for (size_t b = a + 1; b < m->num_solid(); ++b) {
       ASSERT_GT((m->solids.x[a] - m->solids.x[b]).norm(), 0.05 * (1 - 1e-9));
     }
+  }
+  // Akinci's model samples a single layer by default (scene.h), also outside the domain.
+  s.boundary.solid_model = SolidModel::kAkinci;
+  const ModelPtr<2> ma = CompileOrDie<2>(s);
+  ASSERT_NE(ma, nullptr);
+  ASSERT_GT(ma->num_solid(), 0u);
+  for (const Vec<2>& x : ma->solids.x) {
+    EXPECT_TRUE(OutsideBox<2>(x, ma->domain_lo, ma->domain_hi)) << x.transpose();
+    double behind = 0;
+    for (int d = 0; d < 2; ++d) {
+      behind = std::max({behind, ma->domain_lo[d] - x[d], x[d] - ma->domain_hi[d]});
+    }
+    EXPECT_NEAR(behind, 0.5 * 0.05, 1e-9) << "one layer, half a spacing behind the face";
   }
   // The 3D scene too.
   const ModelPtr<3> m3 = CompileOrDie<3>(BaseScene3D());
@@ -669,6 +719,7 @@ TEST(CompiledModelTest, NoFluidInsideObstacles) {
 template <int D>
 void CheckAkinciWeights(int layers) {
   Scene s = D == 2 ? BaseScene() : BaseScene3D();
+  s.boundary.solid_model = SolidModel::kAkinci;
   s.boundary.layers = layers;
   const ModelPtr<D> m = CompileOrDie<D>(s);
   ASSERT_NE(m, nullptr);
@@ -723,13 +774,28 @@ void CheckAkinciWeights(int layers) {
 TEST(CompiledModelTest, AkinciWeights2D) { CheckAkinciWeights<2>(6); }
 TEST(CompiledModelTest, AkinciWeights3D) { CheckAkinciWeights<3>(5); }
 
+// kRestDensity solids weigh what a fluid particle of the same lattice weighs: rho0 over the
+// full-lattice kernel sum, ~ rho0 dx^2.
 TEST(CompiledModelTest, RestDensitySolidModel) {
   Scene s = BaseScene();
   s.boundary.solid_model = SolidModel::kRestDensity;
   const ModelPtr<2> m = CompileOrDie<2>(s);
   ASSERT_NE(m, nullptr);
   ASSERT_GT(m->num_solid(), 0u);
-  for (const double psi : m->solids.psi) EXPECT_NEAR(psi, 1000 * 0.05 * 0.05, 1e-12);
+  const double dx = 0.05, plain = 1000 * dx * dx;
+  const CubicSpline<2> w(m->h);
+  double lattice_sum = 0;
+  for (int a = -4; a <= 4; ++a) {
+    for (int b = -4; b <= 4; ++b) lattice_sum += w.W(dx * std::hypot(a, b));
+  }
+  for (const double psi : m->solids.psi) {
+    EXPECT_NEAR(psi * lattice_sum, 1000, 1e-9 * 1000);
+    EXPECT_NEAR(psi, plain, 0.01 * plain);
+  }
+  // Automatic layers cover the support: ceil(h / dx) = 2 layers behind each face.
+  double deepest = 0;
+  for (const Vec<2>& x : m->solids.x) deepest = std::max(deepest, -x[1]);
+  EXPECT_NEAR(deepest, 1.5 * dx, 1e-9);
 }
 
 TEST(CompiledModelTest, ThreeDimensionalScene) {
@@ -739,7 +805,12 @@ TEST(CompiledModelTest, ThreeDimensionalScene) {
   const ModelPtr<3> m = CompileOrDie<3>(s);
   ASSERT_NE(m, nullptr);
   EXPECT_EQ(m->num_fluid(), 1000u);
-  for (const double mass : m->m0) EXPECT_NEAR(mass, 1000 * std::pow(0.05, 3), 1e-12);
+  // Wendland C2 at h = 2 dx is a 3.4% rough quadrature in 3D: the rest mass differs that much
+  // from rho0 dx^3, and the centre particle has exactly the rest density.
+  const double plain = 1000 * std::pow(0.05, 3);
+  for (const double mass : m->m0) EXPECT_NEAR(mass, plain, 0.05 * plain);
+  const size_t c = NearestFluid<3>(*m, Vec<3>(0.25, 0.25, 0.25));
+  EXPECT_NEAR(FluidDensityAt<3>(*m, m->x0[c]), 1000, 1e-9 * 1000);
   EXPECT_NEAR(m->h, 0.1, 1e-15);
   EXPECT_TRUE(std::holds_alternative<WendlandC2<3>>(m->kernel));
   EXPECT_EQ(m->gravity, Vec<3>(0, 0, -9.81));

@@ -240,7 +240,7 @@ const std::array<Vec<2>, 3> kOffsets = {Vec<2>(0, 0), Vec<2>(0.5, 0.5), Vec<2>(0
 TEST(KernelPartitionOfUnity, CubicSpline2DAtTwoSpacings) {
   for (const double dx : {1.0, 0.02, 0.37}) {
     for (const Vec<2>& o : kOffsets) {
-      EXPECT_NEAR(LatticeSum2D<CubicSpline<2>>(dx, 2, dx * o), 1.0, 0.02)
+      EXPECT_NEAR(LatticeSum2D<CubicSpline<2>>(dx, 2, dx * o), 1.0, 0.01)
           << "dx = " << dx << ", offset " << o.transpose();
     }
   }

@@ -45,10 +45,12 @@ void expect_momentum_conserved(const Scene& scene, int steps) {
   o.parallel.threads = 2;
   ASSERT_EQ(step_n(*model, &s, steps, o), steps) << s.diagnosis.message;
   const Vec<Dim> P = testing::total_momentum(s);
-  EXPECT_LT((P - P0).norm(), 1e-11 * scale) << "P0 = " << P0.transpose() << ", P = " << P.transpose();
+  EXPECT_LT((P - P0).norm(), 1e-11 * scale)
+      << "P0 = " << P0.transpose() << ", P = " << P.transpose();
   // The run did something: the particles exchanged momentum (kinetic energy changed).
   Real ke0 = 0;
-  for (size_t i = 0; i < model->num_fluid(); ++i) ke0 += 0.5 * model->m0[i] * model->v0[i].squaredNorm();
+  for (size_t i = 0; i < model->num_fluid(); ++i)
+    ke0 += 0.5 * model->m0[i] * model->v0[i].squaredNorm();
   EXPECT_GT(std::abs(s.last.kinetic_energy - ke0), 1e-3 * ke0);
 }
 

@@ -70,6 +70,21 @@ TEST(Monitor, TimeStepFloorIsDiagnosed) {
   EXPECT_EQ(s.step, 0);
 }
 
+TEST(Monitor, TinyFixedStepIsNotADivergence) {
+  // The adaptive floor does not apply to a step the user fixed, however small.
+  scenes::DamBreakOptions opt;
+  opt.spacing = 0.05;
+  Scene scene = scenes::dam_break_2d(opt);
+  auto probe = testing::compile_or_die<2>(scene);
+  scene.time_step.mode = TimeStepMode::kFixed;
+  scene.time_step.dt = 1e-5 * probe->dt_initial;
+  auto model = testing::compile_or_die<2>(scene);
+  State<2> s = make_initial_state(*model);
+  ASSERT_EQ(step_n(*model, &s, 50), 50) << s.diagnosis.message;
+  EXPECT_NEAR(s.time, 50 * scene.time_step.dt, 1e-12 * s.time);
+  EXPECT_EQ(s.last.dt_reason, DtReason::kFixed);
+}
+
 TEST(Monitor, StableRunReportsDiagnostics) {
   scenes::DamBreakOptions opt;
   opt.spacing = 0.05;

@@ -509,5 +509,30 @@ TEST(NeighborGridPipeline, Periodic3DBox) {
   EXPECT_GT(CheckModelGrid(m, m.x0, m.solids.x, m.solids.cells, id), m.x0.size());
 }
 
+// A periodic extent of exactly 3 support radii (the smallest validation accepts): 1.17 / 0.39
+// rounds to 2.9999999999999996, so the grid may end up with fewer than 3 cells along x. The
+// neighbour sets must still be right (each pair is seen through one image only, as L > 2 h).
+TEST(NeighborGridPipeline, PeriodicExtentOfExactlyThreeSupportRadii) {
+  Scene sc;
+  sc.dimension = 2;
+  sc.domain = {{0, 0, 0}, {1.17, 1.04, 0}};
+  sc.periodic = {true, false, false};
+  sc.particle_spacing = 0.13;
+  sc.support_factor = 3;
+  sc.fluid.sound_speed = 20;
+  FluidBlock b;
+  b.box = {{0, 0, 0}, {1.17, 0.52, 0}};
+  sc.fluid_blocks.push_back(b);
+  auto compiled = compile_scene_as<2>(sc);
+  ASSERT_TRUE(compiled.ok()) << compiled.status();
+  const Model<2>& m = **compiled;
+  EXPECT_GE(m.grid.cell_size[0], m.h * (1 - 1e-12));  // equal to h up to rounding
+  const Sorted s = SortByCell(m.grid, m.x0);
+  CheckSortInvariants(m.grid, m.x0, s);
+  VecArray<2> xs(m.x0.size());
+  for (size_t k = 0; k < xs.size(); ++k) xs[k] = m.x0[s.order[k]];
+  EXPECT_GT(CheckModelGrid(m, m.x0, xs, s.ranges, s.order), 5 * m.x0.size());
+}
+
 }  // namespace
 }  // namespace sph
