@@ -1,2 +1,32 @@
-# The sph.v1 API (proto/sph/v1/) and its generated code arrive with the gRPC service (issue 3).
-# Protobuf and gRPC are already found at the top level so that a missing dependency shows now.
+# sph.v1: the API contract. Generated C++ (messages and gRPC stubs) is its own library target,
+# sph_proto, linked by the service adapters and by sphctl.
+set(SPH_PROTOS sph/v1/scene.proto sph/v1/simulation_service.proto)
+set(SPH_PROTO_OUT ${CMAKE_CURRENT_BINARY_DIR}/gen)
+file(MAKE_DIRECTORY ${SPH_PROTO_OUT})
+
+find_program(SPH_GRPC_CPP_PLUGIN grpc_cpp_plugin REQUIRED)
+set(gen_srcs)
+foreach(proto ${SPH_PROTOS})
+  string(REGEX REPLACE "\\.proto$" "" base ${proto})
+  set(outs ${SPH_PROTO_OUT}/${base}.pb.cc ${SPH_PROTO_OUT}/${base}.pb.h
+           ${SPH_PROTO_OUT}/${base}.grpc.pb.cc ${SPH_PROTO_OUT}/${base}.grpc.pb.h)
+  add_custom_command(
+    OUTPUT ${outs}
+    COMMAND protobuf::protoc
+      --proto_path=${CMAKE_CURRENT_SOURCE_DIR}
+      --cpp_out=${SPH_PROTO_OUT}
+      --grpc_out=${SPH_PROTO_OUT}
+      --plugin=protoc-gen-grpc=${SPH_GRPC_CPP_PLUGIN}
+      ${CMAKE_CURRENT_SOURCE_DIR}/${proto}
+    DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${proto} ${SPH_PROTOS}
+    COMMENT "protoc ${proto}"
+    VERBATIM)
+  list(APPEND gen_srcs ${SPH_PROTO_OUT}/${base}.pb.cc ${SPH_PROTO_OUT}/${base}.grpc.pb.cc)
+endforeach()
+
+add_library(sph_proto ${gen_srcs})
+target_include_directories(sph_proto PUBLIC ${SPH_PROTO_OUT})
+target_link_libraries(sph_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)
+
+# The .proto files, for clients in other languages (tests generate Python stubs from them).
+set(SPH_PROTO_DIR ${CMAKE_CURRENT_SOURCE_DIR} CACHE INTERNAL "sph.v1 proto root")

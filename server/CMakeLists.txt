@@ -1,3 +1,4 @@
 add_subdirectory(engine)
 add_subdirectory(scenes)
+add_subdirectory(service)
 add_subdirectory(app)

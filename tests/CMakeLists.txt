@@ -1,3 +1,8 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 add_subdirectory(engine)
+foreach(dir service client integration)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
+    add_subdirectory(${dir})
+  endif()
+endforeach()

@@ -1,6 +1,11 @@
-// sphd: the simulation server. Today it runs example scenes offline (--example); the gRPC
-// listener arrives with the service (issue 3).
+// sphd: the WCSPH simulation server (sph.v1.SimulationService over gRPC).
+//
+//   sphd [--listen HOST:PORT] [--port_file F] [--core_budget N] [--threads_per_session N] ...
+//   sphd --example NAME [--until S] [--every S] [--out DIR]   (offline: no server, CSV frames)
 #include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
 #include <string>
 #include <thread>
 
@@ -8,32 +13,39 @@
 #include "absl/flags/parse.h"
 #include "absl/flags/usage.h"
 #include "absl/strings/str_join.h"
+#include "absl/strings/strip.h"
 #include "server/app/offline_run.h"
+#include "server/app/server.h"
 #include "server/scenes/example_scenes.h"
 #include "spdlog/spdlog.h"
 
-ABSL_FLAG(std::string, example, "", "run this example scene offline and write frames");
-ABSL_FLAG(double, until, 1.0, "offline run: simulated end time, seconds");
-ABSL_FLAG(double, every, 0.05, "offline run: simulated time between frames, seconds");
-ABSL_FLAG(std::string, out, "frames", "offline run: folder for the frames");
-ABSL_FLAG(int, threads, 0, "OpenMP threads per run (0 = all cores)");
+ABSL_FLAG(std::string, listen, "127.0.0.1:50051", "address to listen on, HOST:PORT (port 0: any free port)");
+ABSL_FLAG(std::string, port_file, "", "write the bound port to this file once listening");
+ABSL_FLAG(int, core_budget, 0, "cores for stepping sessions (0 = all cores)");
+ABSL_FLAG(int, threads_per_session, 1,
+          "OpenMP threads per stepping session; core_budget / threads_per_session sessions step at once");
+ABSL_FLAG(int, max_sessions, 64, "open sessions at most");
+ABSL_FLAG(int64_t, max_particles_per_session, 2'000'000, "fluid + solid particles of one session at most");
+ABSL_FLAG(int64_t, max_total_particles, 8'000'000, "particles of all open sessions at most");
+ABSL_FLAG(int64_t, max_steps_per_call, 1'000'000, "steps one StepSession call may take");
+ABSL_FLAG(double, idle_timeout, 3600, "seconds a session may sit unused before it is deleted (0 = never)");
+ABSL_FLAG(int64_t, frame_chunk_bytes, 1 << 20, "payload bytes per frame chunk, in [1024, 1048576]");
+ABSL_FLAG(int, max_receive_message_bytes, 4 << 20, "largest request message accepted");
+ABSL_FLAG(std::string, auth_token_file, "",
+          "require 'authorization: Bearer <token>' with the token in this file (or in $SPHD_AUTH_TOKEN)");
+ABSL_FLAG(std::string, tls_cert_file, "", "TLS certificate chain (PEM); with --tls_key_file");
+ABSL_FLAG(std::string, tls_key_file, "", "TLS private key (PEM); with --tls_cert_file");
+ABSL_FLAG(double, shutdown_grace, 5, "seconds open calls get after SIGTERM/SIGINT");
 ABSL_FLAG(std::string, log_level, "info", "trace, debug, info, warn, error or off");
+ABSL_FLAG(std::string, example, "", "offline: run this example scene in-process, no server");
+ABSL_FLAG(double, until, 1.0, "offline: simulated end time, seconds");
+ABSL_FLAG(double, every, 0.05, "offline: simulated time between frames, seconds");
+ABSL_FLAG(std::string, out, "frames", "offline: folder for the CSV frames");
+ABSL_FLAG(int, threads, 0, "offline: OpenMP threads (0 = all cores)");
 
-int main(int argc, char** argv) {
-  absl::SetProgramUsageMessage(
-      "WCSPH simulation server.\n\n"
-      "  sphd --example NAME [--until S] [--every S] [--out DIR] [--threads N]\n\n"
-      "runs an example scene in-process and writes CSV frames to DIR. Examples: " +
-      absl::StrJoin(sph::scenes::names(), ", ") + ".");
-  absl::ParseCommandLine(argc, argv);
-  spdlog::set_level(spdlog::level::from_str(absl::GetFlag(FLAGS_log_level)));
+namespace {
 
-  const std::string example = absl::GetFlag(FLAGS_example);
-  if (example.empty()) {
-    std::fprintf(stderr, "%s\nsphd: nothing to do: give --example NAME (see --help)\n",
-                 absl::ProgramUsageMessage().data());
-    return 2;
-  }
+int run_example(const std::string& example) {
   absl::StatusOr<sph::Scene> scene = sph::scenes::by_name(example);
   if (!scene.ok()) {
     spdlog::error("{}", std::string(scene.status().message()));
@@ -44,12 +56,72 @@ int main(int argc, char** argv) {
   o.every = absl::GetFlag(FLAGS_every);
   o.out_dir = absl::GetFlag(FLAGS_out);
   o.threads = absl::GetFlag(FLAGS_threads);
-  if (o.threads == 0)
-    o.threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  if (o.threads == 0) o.threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   const absl::Status st = sph::run_offline(*scene, o);
   if (!st.ok()) {
     spdlog::error("{}", st.ToString());
     return st.code() == absl::StatusCode::kAborted ? 4 : 1;
+  }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  absl::SetProgramUsageMessage(
+      "WCSPH simulation server: hosts sph.v1.SimulationService sessions over gRPC.\n\n"
+      "  sphd [--listen HOST:PORT] [--core_budget N] [--threads_per_session N] [limits...]\n"
+      "  sphd --example NAME [--until S] [--every S] [--out DIR]   (offline, no server)\n\n"
+      "Examples: " + absl::StrJoin(sph::scenes::names(), ", ") + ".");
+  absl::ParseCommandLine(argc, argv);
+  const auto level = spdlog::level::from_str(absl::GetFlag(FLAGS_log_level));
+  spdlog::set_level(level);
+
+  if (const std::string example = absl::GetFlag(FLAGS_example); !example.empty()) {
+    return run_example(example);
+  }
+
+  sph::ServerOptions o;
+  o.listen = absl::GetFlag(FLAGS_listen);
+  o.port_file = absl::GetFlag(FLAGS_port_file);
+  o.core_budget = absl::GetFlag(FLAGS_core_budget);
+  o.threads_per_session = absl::GetFlag(FLAGS_threads_per_session);
+  o.limits.max_sessions = absl::GetFlag(FLAGS_max_sessions);
+  o.limits.max_particles_per_session = absl::GetFlag(FLAGS_max_particles_per_session);
+  o.limits.max_total_particles = absl::GetFlag(FLAGS_max_total_particles);
+  o.limits.max_steps_per_call = absl::GetFlag(FLAGS_max_steps_per_call);
+  o.limits.idle_timeout_seconds = absl::GetFlag(FLAGS_idle_timeout);
+  o.frame_chunk_bytes = absl::GetFlag(FLAGS_frame_chunk_bytes);
+  o.max_receive_message_bytes = absl::GetFlag(FLAGS_max_receive_message_bytes);
+  o.tls_cert_file = absl::GetFlag(FLAGS_tls_cert_file);
+  o.tls_key_file = absl::GetFlag(FLAGS_tls_key_file);
+  o.shutdown_grace_seconds = absl::GetFlag(FLAGS_shutdown_grace);
+  if (const std::string f = absl::GetFlag(FLAGS_auth_token_file); !f.empty()) {
+    std::ifstream in(f);
+    if (!in) {
+      spdlog::error("--auth_token_file: cannot read {}", f);
+      return 2;
+    }
+    std::stringstream ss;
+    ss << in.rdbuf();
+    o.auth_token = std::string(absl::StripAsciiWhitespace(ss.str()));
+    if (o.auth_token.empty()) {
+      spdlog::error("--auth_token_file: {} is empty", f);
+      return 2;
+    }
+  } else if (const char* env = std::getenv("SPHD_AUTH_TOKEN"); env && *env) {
+    o.auth_token = std::string(absl::StripAsciiWhitespace(env));
+  }
+  if (o.limits.max_sessions < 1 || o.limits.max_particles_per_session < 1 ||
+      o.limits.max_total_particles < 1 || o.limits.max_steps_per_call < 1 ||
+      o.limits.idle_timeout_seconds < 0) {
+    spdlog::error("limits must be positive (idle_timeout >= 0)");
+    return 2;
+  }
+  const absl::Status st = sph::run_server(o);
+  if (!st.ok()) {
+    spdlog::error("{}", std::string(st.message()));
+    return 1;
   }
   return 0;
 }

@@ -68,7 +68,8 @@ struct FluidBlock {
   Vec3 center;      // kSphere: centre, metres
   Real radius = 0;  // kSphere: radius, metres, > 0
   Vec3 velocity;    // initial velocity, m/s (default 0)
-  // Optional linear initial velocity field: v = velocity + G (x - center) with G row-major
+  // Optional linear initial velocity field: v = velocity + G (x - c), c the block centre (the
+  // middle of the box, or the sphere's centre), G row-major
   // (velocity_gradient[3*r + c] = d v_r / d x_c), 1/s. All zero (the default) means uniform.
   std::array<Real, 9> velocity_gradient{};
   Real spacing = 0;  // rest particle spacing, metres; 0 = the scene's particle_spacing

@@ -1,0 +1,148 @@
+#include "server/app/server.h"
+
+#include <pthread.h>
+#include <signal.h>
+
+#include <chrono>
+#include <condition_variable>
+#include <fstream>
+#include <mutex>
+#include <sstream>
+#include <thread>
+
+#include "absl/strings/str_format.h"
+#include "grpcpp/ext/proto_server_reflection_plugin.h"
+#include "grpcpp/grpcpp.h"
+#include "grpcpp/health_check_service_interface.h"
+#include "server/service/simulation_service.h"
+#include "server/service/step_pool.h"
+#include "spdlog/spdlog.h"
+
+namespace sph {
+namespace {
+
+absl::StatusOr<std::string> read_file(const std::string& path, const char* what) {
+  std::ifstream f(path);
+  if (!f) return absl::InvalidArgumentError(absl::StrFormat("%s: cannot read %s", what, path));
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+}  // namespace
+
+absl::Status run_server(const ServerOptions& o) {
+  // Signals are taken by one thread with sigwait(); every other thread (gRPC's, the workers,
+  // OpenMP's) inherits the blocked mask from here.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGTERM);
+  sigaddset(&signals, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+
+  const int cores = o.core_budget > 0 ? o.core_budget
+                                      : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  if (o.threads_per_session < 1 || o.threads_per_session > cores) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "--threads_per_session: must be in [1, core_budget = %d], got %d", cores,
+        o.threads_per_session));
+  }
+  if (o.frame_chunk_bytes < 1024 || o.frame_chunk_bytes > (1 << 20)) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "--frame_chunk_bytes: must be in [1024, 1048576], got %d", o.frame_chunk_bytes));
+  }
+  std::shared_ptr<grpc::ServerCredentials> creds = grpc::InsecureServerCredentials();
+  if (!o.tls_cert_file.empty() || !o.tls_key_file.empty()) {
+    if (o.tls_cert_file.empty() || o.tls_key_file.empty()) {
+      return absl::InvalidArgumentError("--tls_cert_file and --tls_key_file go together");
+    }
+    auto cert = read_file(o.tls_cert_file, "--tls_cert_file");
+    if (!cert.ok()) return cert.status();
+    auto key = read_file(o.tls_key_file, "--tls_key_file");
+    if (!key.ok()) return key.status();
+    grpc::SslServerCredentialsOptions ssl;
+    ssl.pem_key_cert_pairs.push_back({*key, *cert});
+    creds = grpc::SslServerCredentials(ssl);
+  }
+
+  service::SessionManager sessions(o.limits, o.threads_per_session);
+  service::StepPool pool(cores / o.threads_per_session);
+  service::ServiceOptions so;
+  so.frame_chunk_bytes = o.frame_chunk_bytes;
+  so.auth_token = o.auth_token;
+  so.core_budget = cores;
+  so.threads_per_session = o.threads_per_session;
+  service::SimulationServiceImpl service(&sessions, &pool, so);
+
+  grpc::EnableDefaultHealthCheckService(true);
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  grpc::ServerBuilder builder;
+  int port = 0;
+  builder.AddListeningPort(o.listen, creds, &port);
+  builder.RegisterService(&service);
+  builder.SetMaxReceiveMessageSize(o.max_receive_message_bytes);
+  std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
+  if (!server || port == 0) {
+    return absl::UnavailableError("cannot listen on " + o.listen +
+                                  " (bad address or port in use)");
+  }
+  server->GetHealthCheckService()->SetServingStatus(true);
+  if (!o.port_file.empty()) {
+    std::ofstream pf(o.port_file + ".tmp");
+    pf << port << "\n";
+    pf.close();
+    std::rename((o.port_file + ".tmp").c_str(), o.port_file.c_str());
+  }
+  spdlog::info("sphd listening on {} (port {}), {} workers x {} threads (core budget {}), "
+               "auth {}, tls {}",
+               o.listen, port, pool.workers(), o.threads_per_session, cores,
+               o.auth_token.empty() ? "off" : "on", o.tls_cert_file.empty() ? "off" : "on");
+  spdlog::info("limits: {} sessions, {} particles per session, {} in total, {} steps per call, "
+               "idle timeout {} s, frame chunks of {} bytes",
+               o.limits.max_sessions, o.limits.max_particles_per_session,
+               o.limits.max_total_particles, o.limits.max_steps_per_call,
+               o.limits.idle_timeout_seconds, o.frame_chunk_bytes);
+
+  // Expire idle sessions once a second until shutdown.
+  std::mutex m;
+  std::condition_variable cv;
+  bool stopping = false;
+  std::thread reaper([&] {
+    std::unique_lock lock(m);
+    while (!cv.wait_for(lock, std::chrono::seconds(1), [&] { return stopping; })) {
+      lock.unlock();
+      for (const std::string& name : sessions.expire_idle()) spdlog::info("{} expired", name);
+      lock.lock();
+    }
+  });
+
+  int sig = 0;
+  sigwait(&signals, &sig);
+  spdlog::info("{} received: shutting down (grace {} s)", sig == SIGTERM ? "SIGTERM" : "SIGINT",
+               o.shutdown_grace_seconds);
+  server->GetHealthCheckService()->SetServingStatus(false);
+  service.begin_shutdown();
+  sessions.close_all();
+  spdlog::debug("streams told to end; shutting down the listener");
+  // Our calls end by themselves within a poll interval once told to; wait for them (at most the
+  // grace), then shut down with an immediate deadline. (A later deadline would make gRPC wait
+  // for idle client connections too.)
+  const auto grace_end = std::chrono::steady_clock::now() +
+                         std::chrono::milliseconds(static_cast<int64_t>(1000 * o.shutdown_grace_seconds));
+  while (service.calls_in_flight() > 0 && std::chrono::steady_clock::now() < grace_end) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  server->Shutdown(std::chrono::system_clock::now());
+  {
+    std::lock_guard lock(m);
+    stopping = true;
+  }
+  cv.notify_all();
+  reaper.join();
+  spdlog::debug("calls drained; waiting for the server's threads");
+  server->Wait();
+  spdlog::info("sphd stopped");
+  return absl::OkStatus();
+}
+
+}  // namespace sph

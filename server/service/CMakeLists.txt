@@ -1,0 +1,12 @@
+# The service layer: sessions, workers, frame fan-out and encoding, and the gRPC adapter.
+add_library(sph_service
+  frame_encoder.cc
+  frame_hub.cc
+  scene_convert.cc
+  session.cc
+  session_manager.cc
+  simulation_service.cc
+  step_pool.cc
+)
+sph_target_defaults(sph_service)
+target_link_libraries(sph_service PUBLIC sph_engine sph_proto gRPC::grpc++ PRIVATE spdlog::spdlog)

@@ -1,0 +1,338 @@
+#include "server/service/session.h"
+
+#include <cmath>
+#include <limits>
+
+#include "google/protobuf/util/time_util.h"
+#include "server/engine/step.h"
+
+namespace sph::service {
+namespace {
+
+using google::protobuf::util::TimeUtil;
+
+google::protobuf::Timestamp to_timestamp(std::chrono::system_clock::time_point t) {
+  return TimeUtil::NanosecondsToTimestamp(
+      std::chrono::duration_cast<std::chrono::nanoseconds>(t.time_since_epoch()).count());
+}
+
+template <int Dim>
+v1::CompiledFacts facts_of(const Model<Dim>& m) {
+  v1::CompiledFacts f;
+  f.set_dimension(Dim);
+  f.set_num_fluid(static_cast<int64_t>(m.num_fluid()));
+  f.set_num_solid(static_cast<int64_t>(m.num_solid()));
+  f.set_support_radius(m.h);
+  f.set_particle_spacing(m.spacing);
+  f.set_particle_mass_min(m.mass_min);
+  f.set_particle_mass_max(m.mass_max);
+  f.set_sound_speed(m.c0);
+  f.set_initial_dt(m.dt_initial);
+  const bool fixed = m.time_step.mode == TimeStepMode::kFixed;
+  f.set_initial_dt_reason(fixed ? v1::DT_REASON_FIXED : v1::DT_REASON_ACOUSTIC);
+  f.set_dt_floor(fixed ? 0 : m.dt_floor);
+  f.add_active_terms(std::string("kernel:") + to_string(m.scene.kernel));
+  f.add_active_terms(std::string("eos:") + to_string(m.scene.fluid.eos));
+  if (m.terms.viscosity != ViscosityKind::kNone) {
+    f.add_active_terms(std::string("viscosity:") + to_string(m.terms.viscosity));
+  }
+  if (m.terms.solids) f.add_active_terms("solids");
+  if (m.terms.solid_no_slip) f.add_active_terms("solids:no_slip");
+  if (m.terms.periodic) f.add_active_terms("periodic");
+  if (m.terms.reflect_walls) f.add_active_terms("walls:reflect");
+  if (m.terms.gravity) f.add_active_terms("gravity");
+  // State: x, v, x_next, v_next, a (vectors); m, rho, p, p/rho^2 (scalars); id, order, cell
+  // scratch (uint32); plus the model's copies of the initial state, the solids and the grids.
+  const int64_t n = static_cast<int64_t>(m.num_fluid());
+  const int64_t vec = sizeof(Vec<Dim>);
+  const int64_t per_fluid = 5 * vec + 4 * sizeof(Real) + 3 * sizeof(uint32_t) + 2 * vec + sizeof(Real);
+  const int64_t per_solid = vec + sizeof(Real);
+  f.set_estimated_bytes(n * per_fluid + static_cast<int64_t>(m.num_solid()) * per_solid +
+                        2 * m.grid.num_cells() * static_cast<int64_t>(sizeof(uint32_t)));
+  return f;
+}
+
+}  // namespace
+
+FieldMask& FieldMask::operator|=(const FieldMask& o) {
+  position |= o.position;
+  velocity |= o.velocity;
+  density |= o.density;
+  pressure |= o.pressure;
+  kind |= o.kind;
+  id |= o.id;
+  solids |= o.solids;
+  return *this;
+}
+
+FieldMask FieldMask::of(const v1::FrameRequestOptions& options) {
+  FieldMask m;
+  if (options.fields().empty()) m.position = true;
+  for (int f : options.fields()) {
+    switch (f) {
+      case v1::FIELD_POSITION: m.position = true; break;
+      case v1::FIELD_VELOCITY: m.velocity = true; break;
+      case v1::FIELD_DENSITY: m.density = true; break;
+      case v1::FIELD_PRESSURE: m.pressure = true; break;
+      case v1::FIELD_KIND: m.kind = true; break;
+      case v1::FIELD_ID: m.id = true; break;
+      default: break;
+    }
+  }
+  m.solids = options.particles() == v1::PARTICLE_SET_ALL;
+  return m;
+}
+
+Session::Session(std::string name, v1::Scene scene, AnyModel model, int threads)
+    : name_(std::move(name)),
+      scene_(std::move(scene)),
+      threads_(threads),
+      created_(std::chrono::system_clock::now()) {
+  std::visit(
+      [&](const auto& m) {
+        using M = std::decay_t<decltype(*m)>;
+        constexpr int D = std::decay_t<decltype(m->domain_lo)>::RowsAtCompileTime;
+        static_assert(std::is_same_v<M, Model<D>>);
+        run_ = Run<D>{m, make_initial_state(*m)};
+        facts_ = facts_of(*m);
+        num_particles_ = static_cast<int64_t>(m->num_fluid() + m->num_solid());
+      },
+      model);
+  estimated_bytes_ = facts_.estimated_bytes();
+  last_use_ = std::chrono::steady_clock::now();
+  last_use_wall_ = created_;
+  std::lock_guard lock(run_mutex_);
+  refresh_summary_locked();
+}
+
+AdvanceResult Session::advance(int64_t max_steps, double until_time,
+                               const std::function<bool()>& should_stop) {
+  std::lock_guard lock(run_mutex_);
+  AdvanceResult r;
+  const auto t0 = std::chrono::steady_clock::now();
+  std::visit(
+      [&](auto& run) {
+        StepOptions o;
+        o.parallel.threads = threads_;
+        auto& s = run.state;
+        const Real tol = 1e-12 * std::max<Real>(1, std::abs(until_time));
+        while (true) {
+          if (s.diverged()) {
+            r.reason = StopReason::kDiverged;
+            break;
+          }
+          if (std::isfinite(until_time) && s.time >= until_time - tol) {
+            r.reason = StopReason::kReached;
+            break;
+          }
+          if (r.steps >= max_steps) {
+            r.reason = std::isfinite(until_time) ? StopReason::kStepLimit : StopReason::kReached;
+            break;
+          }
+          if (should_stop && should_stop()) {
+            r.reason = StopReason::kStopped;
+            break;
+          }
+          o.dt_limit = std::isfinite(until_time) ? until_time - s.time
+                                                 : std::numeric_limits<Real>::infinity();
+          if (!step(*run.model, &s, o)) {
+            r.reason = StopReason::kDiverged;
+            break;
+          }
+          ++r.steps;
+        }
+      },
+      run_);
+  r.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  {
+    std::lock_guard s(summary_mutex_);
+    total_wall_ += r.wall_seconds;
+  }
+  refresh_summary_locked();
+  return r;
+}
+
+void Session::reset() {
+  std::lock_guard lock(run_mutex_);
+  std::visit([](auto& run) { run.state = make_initial_state(*run.model); }, run_);
+  refresh_summary_locked();
+}
+
+std::shared_ptr<const FrameData> Session::snapshot(const FieldMask& mask) {
+  std::lock_guard lock(run_mutex_);
+  auto out = std::make_shared<FrameData>();
+  FrameData& f = *out;
+  std::visit(
+      [&](const auto& run) {
+        const auto& m = *run.model;
+        const auto& s = run.state;
+        constexpr int D = std::decay_t<decltype(m.domain_lo)>::RowsAtCompileTime;
+        const size_t nf = s.num_fluid();
+        const size_t ns = mask.solids ? m.num_solid() : 0;
+        const size_t n = nf + ns;
+        f.dimension = D;
+        f.step = s.step;
+        f.time = s.time;
+        f.num_particles = static_cast<int64_t>(n);
+        f.num_fluid = static_cast<int64_t>(nf);
+        for (int d = 0; d < D; ++d) {
+          f.domain_lo[d] = m.domain_lo[d];
+          f.domain_hi[d] = m.domain_hi[d];
+        }
+        f.diagnostics = to_proto(s.last);
+        // Row of particle id k in the state's (cell-sorted) arrays.
+        std::vector<uint32_t> at(nf);
+        for (size_t k = 0; k < nf; ++k) at[s.id[k]] = static_cast<uint32_t>(k);
+        // Density and pressure exist once a step has run; at t = 0 they are the rest values.
+        const bool derived = s.rho.size() == nf;
+        const auto eos_p = [&](Real rho) {
+          return std::visit([&](const auto& e) { return e.pressure(rho); }, m.eos);
+        };
+        if (mask.position) {
+          f.position.resize(n * D);
+          for (size_t i = 0; i < nf; ++i) {
+            for (int d = 0; d < D; ++d) f.position[i * D + d] = s.x[at[i]][d];
+          }
+          for (size_t b = 0; b < ns; ++b) {
+            for (int d = 0; d < D; ++d) f.position[(nf + b) * D + d] = m.solids.x[b][d];
+          }
+        }
+        if (mask.velocity) {
+          f.velocity.assign(n * D, 0.0);
+          for (size_t i = 0; i < nf; ++i) {
+            for (int d = 0; d < D; ++d) f.velocity[i * D + d] = s.v[at[i]][d];
+          }
+        }
+        if (mask.density) {
+          f.density.assign(n, m.rho0);
+          if (derived) {
+            for (size_t i = 0; i < nf; ++i) f.density[i] = s.rho[at[i]];
+          }
+        }
+        if (mask.pressure) {
+          f.pressure.assign(n, eos_p(m.rho0));
+          if (derived) {
+            for (size_t i = 0; i < nf; ++i) f.pressure[i] = s.p[at[i]];
+          }
+          // Solid particles mirror the pressure of the fluid next to them; they carry 0 here.
+          for (size_t b = 0; b < ns; ++b) f.pressure[nf + b] = 0;
+        }
+        if (mask.kind) {
+          f.kind.assign(n, 0);
+          std::fill(f.kind.begin() + static_cast<std::ptrdiff_t>(nf), f.kind.end(), 1);
+        }
+        if (mask.id) {
+          f.id.resize(n);
+          for (size_t k = 0; k < n; ++k) f.id[k] = static_cast<uint32_t>(k);
+        }
+      },
+      run_);
+  return out;
+}
+
+void Session::refresh_summary_locked() {
+  std::visit(
+      [&](const auto& run) {
+        const auto& s = run.state;
+        std::lock_guard lock(summary_mutex_);
+        diagnostics_ = to_proto(s.last);
+        diagnostics_.set_step(s.step);
+        diagnostics_.set_time(s.time);
+        diverged_ = s.diverged();
+        diagnosis_ = diverged_ ? to_proto(s.diagnosis) : v1::Diagnosis();
+        time_ = s.time;
+      },
+      run_);
+}
+
+double Session::time() const {
+  std::lock_guard lock(summary_mutex_);
+  return time_;
+}
+
+bool Session::diverged() const {
+  std::lock_guard lock(summary_mutex_);
+  return diverged_;
+}
+
+v1::Diagnosis Session::diagnosis() const {
+  std::lock_guard lock(summary_mutex_);
+  return diagnosis_;
+}
+
+void Session::touch() {
+  std::lock_guard lock(summary_mutex_);
+  last_use_ = std::chrono::steady_clock::now();
+  last_use_wall_ = std::chrono::system_clock::now();
+}
+
+double Session::idle_seconds() const {
+  std::lock_guard lock(summary_mutex_);
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - last_use_).count();
+}
+
+v1::Session Session::describe(bool with_scene) const {
+  v1::Session out;
+  out.set_name(name_);
+  if (with_scene) *out.mutable_scene() = scene_;
+  *out.mutable_facts() = facts_;
+  *out.mutable_create_time() = to_timestamp(created_);
+  std::lock_guard lock(summary_mutex_);
+  out.set_state(diverged_ ? v1::SESSION_STATE_DIVERGED : v1::SESSION_STATE_READY);
+  *out.mutable_diagnostics() = diagnostics_;
+  if (diverged_) *out.mutable_diagnosis() = diagnosis_;
+  *out.mutable_last_use_time() = to_timestamp(last_use_wall_);
+  out.set_total_wall_seconds(total_wall_);
+  return out;
+}
+
+v1::DtReason to_proto(DtReason r) {
+  switch (r) {
+    case DtReason::kFixed: return v1::DT_REASON_FIXED;
+    case DtReason::kAcoustic: return v1::DT_REASON_ACOUSTIC;
+    case DtReason::kForce: return v1::DT_REASON_FORCE;
+    case DtReason::kViscous: return v1::DT_REASON_VISCOUS;
+    case DtReason::kCap: return v1::DT_REASON_CAP;
+    case DtReason::kLimit: return v1::DT_REASON_LIMIT;
+  }
+  return v1::DT_REASON_UNSPECIFIED;
+}
+
+v1::DivergenceCheck to_proto(DivergenceCheck c) {
+  switch (c) {
+    case DivergenceCheck::kNone: return v1::DIVERGENCE_CHECK_UNSPECIFIED;
+    case DivergenceCheck::kNonFinite: return v1::DIVERGENCE_CHECK_NON_FINITE;
+    case DivergenceCheck::kLeftDomain: return v1::DIVERGENCE_CHECK_LEFT_DOMAIN;
+    case DivergenceCheck::kCompression: return v1::DIVERGENCE_CHECK_COMPRESSION;
+    case DivergenceCheck::kTimeStepFloor: return v1::DIVERGENCE_CHECK_TIME_STEP_FLOOR;
+  }
+  return v1::DIVERGENCE_CHECK_UNSPECIFIED;
+}
+
+v1::Diagnostics to_proto(const Diagnostics& d) {
+  v1::Diagnostics p;
+  p.set_step(d.step);
+  p.set_time(d.time);
+  p.set_dt(d.dt);
+  p.set_dt_reason(to_proto(d.dt_reason));
+  p.set_max_speed(d.max_speed);
+  p.set_max_density_error(d.max_density_error);
+  p.set_mean_density_error(d.mean_density_error);
+  p.set_kinetic_energy(d.kinetic_energy);
+  p.set_num_fluid(d.num_fluid);
+  p.set_num_solid(d.num_solid);
+  p.set_step_wall_seconds(d.wall_seconds);
+  return p;
+}
+
+v1::Diagnosis to_proto(const Diagnosis& d) {
+  v1::Diagnosis p;
+  p.set_check(to_proto(d.check));
+  p.set_step(d.step);
+  p.set_time(d.time);
+  p.set_particle(d.particle);
+  p.set_message(d.message);
+  return p;
+}
+
+}  // namespace sph::service

@@ -1,0 +1,14 @@
+# Integration tests: the real sphd binary on a loopback port, driven over gRPC.
+include(GoogleTest)
+foreach(t service_test streaming_test)
+  sph_add_test(${t} SOURCES ${t}.cc LIBS sph_client_core sph_service sph_scenes LABELS integration
+               TIMEOUT 300)
+  target_compile_definitions(${t} PRIVATE SPHD_BINARY="$<TARGET_FILE:sphd>")
+  add_dependencies(${t} sphd)
+endforeach()
+
+# A Python client generated from the protos runs a scene end to end.
+add_test(NAME python_client_test
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python_client_test.py
+                 $<TARGET_FILE:sphd> ${PROJECT_SOURCE_DIR}/proto)
+set_tests_properties(python_client_test PROPERTIES LABELS integration TIMEOUT 120)

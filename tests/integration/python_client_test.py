@@ -1,0 +1,116 @@
+#!/usr/bin/python3
+"""A Python client generated from the protos (Debian's python3-grpcio) runs a scene end to end
+against the real sphd: health check, create, step, stream and decode frames, delete.
+
+usage: python_client_test.py SPHD_BINARY PROTO_DIR
+"""
+import os
+import signal
+import struct
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+
+def main():
+    sphd, proto_dir = sys.argv[1], sys.argv[2]
+    work = tempfile.mkdtemp(prefix="sphd-py-")
+    # Generate the stubs with protoc and gRPC's Python plugin.
+    subprocess.run(["protoc", f"-I{proto_dir}", f"--python_out={work}", f"--grpc_out={work}",
+                    "--plugin=protoc-gen-grpc=/usr/bin/grpc_python_plugin",
+                    f"{proto_dir}/sph/v1/scene.proto",
+                    f"{proto_dir}/sph/v1/simulation_service.proto"], check=True)
+    for d in ("sph", "sph/v1"):
+        open(os.path.join(work, d, "__init__.py"), "a").close()
+    sys.path.insert(0, work)
+    import grpc
+    from sph.v1 import scene_pb2 as sc
+    from sph.v1 import simulation_service_pb2 as pb
+    from sph.v1 import simulation_service_pb2_grpc as rpc
+
+    port_file = os.path.join(work, "port")
+    log = open(os.path.join(work, "sphd.log"), "w")
+    proc = subprocess.Popen([sphd, "--listen", "127.0.0.1:0", "--port_file", port_file],
+                            stdout=log, stderr=log)
+    try:
+        for _ in range(500):
+            if os.path.exists(port_file) and open(port_file).read().strip():
+                break
+            time.sleep(0.02)
+        port = open(port_file).read().strip()
+        channel = grpc.insecure_channel(f"127.0.0.1:{port}")
+        grpc.channel_ready_future(channel).result(timeout=10)
+
+        # The standard health service answers SERVING (field 1 = 1), with no token.
+        check = channel.unary_unary("/grpc.health.v1.Health/Check",
+                                    request_serializer=lambda b: b,
+                                    response_deserializer=lambda b: b)
+        assert check(b"") == b"\x08\x01", "health check is not SERVING"
+
+        stub = rpc.SimulationServiceStub(channel)
+        scene = sc.Scene(
+            dimension=2,
+            domain=sc.Box(lo=sc.Vec3(), hi=sc.Vec3(x=5, y=3)),
+            particle_spacing=0.05,
+            fluid=sc.FluidParams(sound_speed=62.6, viscosity=sc.VISCOSITY_ARTIFICIAL, alpha=0.02),
+            fluid_blocks=[sc.FluidBlock(box=sc.Box(lo=sc.Vec3(), hi=sc.Vec3(x=1, y=2)))])
+        session = stub.CreateSession(pb.CreateSessionRequest(scene=scene)).session
+        assert session.name.startswith("sessions/"), session.name
+        assert session.facts.num_fluid == 800, session.facts.num_fluid
+
+        r = stub.StepSession(pb.StepSessionRequest(name=session.name, until_time=0.1))
+        assert abs(r.diagnostics.time - 0.1) < 1e-12 and r.steps_taken > 0
+
+        # Stream 5 frames of positions (quantised) and velocities (float16) and decode them.
+        req = pb.StreamFramesRequest(
+            name=session.name, every_time=0.05, until_time=0.3,
+            frame=pb.FrameRequestOptions(fields=[pb.FIELD_POSITION, pb.FIELD_VELOCITY],
+                                         encoding=pb.ENCODING_QUANTIZED16))
+        frames, payload, header = [], b"", None
+        for msg in stub.StreamFrames(req):
+            if not msg.HasField("chunk"):
+                continue
+            if msg.chunk.chunk_index == 0:
+                header, payload = msg.chunk.header, b""
+            payload += msg.chunk.data
+            if msg.chunk.chunk_index == header.num_chunks - 1:
+                assert len(payload) == header.payload_bytes
+                arrays = {}
+                for b in header.blocks:
+                    raw = payload[b.offset:b.offset + b.length]
+                    dt = {"f32": "<f4", "f16": "<f2", "u16": "<u2"}[b.dtype]
+                    a = np.frombuffer(raw, dtype=dt).astype(np.float64).reshape(-1, b.components)
+                    if b.dtype == "u16":
+                        lo, hi = np.array(b.quantization_lo), np.array(b.quantization_hi)
+                        a = lo + a / 65535.0 * (hi - lo)
+                    arrays[b.field] = a
+                frames.append((header.time, arrays))
+        assert [round(t, 9) for t, _ in frames] == [0.1, 0.15, 0.2, 0.25, 0.3], [t for t, _ in frames]
+        pos = frames[-1][1][pb.FIELD_POSITION]
+        vel = frames[-1][1][pb.FIELD_VELOCITY]
+        assert pos.shape == (800, 2) and vel.shape == (800, 2)
+        assert np.all(np.isfinite(pos)) and np.all(np.isfinite(vel))
+        assert pos[:, 0].min() >= -0.03 and pos[:, 0].max() > 1.2, "the column collapsed forwards"
+        assert np.abs(vel).max() > 0.5
+
+        # An invalid request names its field.
+        try:
+            stub.StepSession(pb.StepSessionRequest(name=session.name, steps=-1))
+            raise AssertionError("negative steps accepted")
+        except grpc.RpcError as e:
+            assert e.code() == grpc.StatusCode.INVALID_ARGUMENT and "steps" in e.details()
+
+        stub.DeleteSession(pb.DeleteSessionRequest(name=session.name))
+        assert len(stub.ListSessions(pb.ListSessionsRequest()).sessions) == 0
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        rc = proc.wait(timeout=15)
+    assert rc == 0, f"sphd exited {rc}"
+    print("python client: 1 passed, 0 failed")
+
+
+if __name__ == "__main__":
+    main()
