@@ -17,7 +17,7 @@ build_pkgs=(
   libabsl-dev libspdlog-dev libfmt-dev libgtest-dev libgmock-dev libbenchmark-dev
 )
 runtime_pkgs=(libgrpc++1.51 libgrpc29 libprotobuf32 libspdlog1.10 libgomp1)
-test_pkgs=(python3 python3-numpy python3-matplotlib python3-vtk9 python3-grpcio python3-yaml)
+test_pkgs=(openssl python3 python3-numpy python3-matplotlib python3-vtk9 python3-grpcio python3-yaml)
 
 case "$mode" in
   build) pkgs=("${build_pkgs[@]}") ;;

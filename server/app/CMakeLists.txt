@@ -6,7 +6,7 @@ add_library(sph_server server.cc)
 sph_target_defaults(sph_server)
 target_link_libraries(sph_server PUBLIC sph_service PRIVATE gRPC::grpc++_reflection spdlog::spdlog)
 
-add_executable(sphd main.cc)
+add_executable(sphd sphd_main.cc)
 sph_target_defaults(sphd)
 target_link_libraries(sphd PRIVATE sph_server sph_offline sph_scenes spdlog::spdlog absl::flags
                                    absl::flags_parse absl::flags_usage)

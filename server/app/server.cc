@@ -40,12 +40,13 @@ absl::Status run_server(const ServerOptions& o) {
   sigaddset(&signals, SIGINT);
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
 
-  const int cores = o.core_budget > 0 ? o.core_budget
-                                      : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  const int cores = o.core_budget > 0
+                        ? o.core_budget
+                        : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   if (o.threads_per_session < 1 || o.threads_per_session > cores) {
-    return absl::InvalidArgumentError(absl::StrFormat(
-        "--threads_per_session: must be in [1, core_budget = %d], got %d", cores,
-        o.threads_per_session));
+    return absl::InvalidArgumentError(
+        absl::StrFormat("--threads_per_session: must be in [1, core_budget = %d], got %d", cores,
+                        o.threads_per_session));
   }
   if (o.frame_chunk_bytes < 1024 || o.frame_chunk_bytes > (1 << 20)) {
     return absl::InvalidArgumentError(absl::StrFormat(
@@ -83,8 +84,7 @@ absl::Status run_server(const ServerOptions& o) {
   builder.SetMaxReceiveMessageSize(o.max_receive_message_bytes);
   std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
   if (!server || port == 0) {
-    return absl::UnavailableError("cannot listen on " + o.listen +
-                                  " (bad address or port in use)");
+    return absl::UnavailableError("cannot listen on " + o.listen + " (bad address or port in use)");
   }
   server->GetHealthCheckService()->SetServingStatus(true);
   if (!o.port_file.empty()) {
@@ -93,15 +93,16 @@ absl::Status run_server(const ServerOptions& o) {
     pf.close();
     std::rename((o.port_file + ".tmp").c_str(), o.port_file.c_str());
   }
-  spdlog::info("sphd listening on {} (port {}), {} workers x {} threads (core budget {}), "
-               "auth {}, tls {}",
-               o.listen, port, pool.workers(), o.threads_per_session, cores,
-               o.auth_token.empty() ? "off" : "on", o.tls_cert_file.empty() ? "off" : "on");
-  spdlog::info("limits: {} sessions, {} particles per session, {} in total, {} steps per call, "
-               "idle timeout {} s, frame chunks of {} bytes",
-               o.limits.max_sessions, o.limits.max_particles_per_session,
-               o.limits.max_total_particles, o.limits.max_steps_per_call,
-               o.limits.idle_timeout_seconds, o.frame_chunk_bytes);
+  spdlog::info(
+      "sphd listening on {} (port {}), {} workers x {} threads (core budget {}), "
+      "auth {}, tls {}",
+      o.listen, port, pool.workers(), o.threads_per_session, cores,
+      o.auth_token.empty() ? "off" : "on", o.tls_cert_file.empty() ? "off" : "on");
+  spdlog::info(
+      "limits: {} sessions, {} particles per session, {} in total, {} steps per call, "
+      "idle timeout {} s, frame chunks of {} bytes",
+      o.limits.max_sessions, o.limits.max_particles_per_session, o.limits.max_total_particles,
+      o.limits.max_steps_per_call, o.limits.idle_timeout_seconds, o.frame_chunk_bytes);
 
   // Expire idle sessions once a second until shutdown.
   std::mutex m;
@@ -127,8 +128,9 @@ absl::Status run_server(const ServerOptions& o) {
   // Our calls end by themselves within a poll interval once told to; wait for them (at most the
   // grace), then shut down with an immediate deadline. (A later deadline would make gRPC wait
   // for idle client connections too.)
-  const auto grace_end = std::chrono::steady_clock::now() +
-                         std::chrono::milliseconds(static_cast<int64_t>(1000 * o.shutdown_grace_seconds));
+  const auto grace_end =
+      std::chrono::steady_clock::now() +
+      std::chrono::milliseconds(static_cast<int64_t>(1000 * o.shutdown_grace_seconds));
   while (service.calls_in_flight() > 0 && std::chrono::steady_clock::now() < grace_end) {
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }

@@ -12,15 +12,15 @@ namespace sph {
 
 struct ServerOptions {
   std::string listen = "127.0.0.1:50051";  // host:port; port 0 picks a free one
-  std::string port_file;                  // if set, the bound port is written here
-  int core_budget = 0;                    // cores for stepping; 0 = all
-  int threads_per_session = 1;            // OpenMP threads of one session's step
+  std::string port_file;                   // if set, the bound port is written here
+  int core_budget = 0;                     // cores for stepping; 0 = all
+  int threads_per_session = 1;             // OpenMP threads of one session's step
   service::Limits limits;
   int64_t frame_chunk_bytes = 1 << 20;
   int max_receive_message_bytes = 4 << 20;
-  std::string auth_token;                 // empty: no authentication
+  std::string auth_token;                   // empty: no authentication
   std::string tls_cert_file, tls_key_file;  // both or neither
-  double shutdown_grace_seconds = 5;      // open calls get this long after SIGTERM
+  double shutdown_grace_seconds = 5;        // open calls get this long after SIGTERM
 };
 
 // Builds and starts the server, serves until SIGTERM or SIGINT, then shuts down gracefully

@@ -20,12 +20,12 @@ struct FrameData {
   std::array<double, 3> domain_hi{};
   // Row-major per particle, in id order (fluid first, then solids when asked for). Empty
   // when not requested.
-  std::vector<double> position;       // num_particles * dimension, m
-  std::vector<double> velocity;       // num_particles * dimension, m/s
-  std::vector<double> density;        // num_particles, kg/m^3
-  std::vector<double> pressure;       // num_particles, Pa
-  std::vector<uint8_t> kind;          // num_particles: 0 fluid, 1 solid
-  std::vector<uint32_t> id;           // num_particles
+  std::vector<double> position;  // num_particles * dimension, m
+  std::vector<double> velocity;  // num_particles * dimension, m/s
+  std::vector<double> density;   // num_particles, kg/m^3
+  std::vector<double> pressure;  // num_particles, Pa
+  std::vector<uint8_t> kind;     // num_particles: 0 fluid, 1 solid
+  std::vector<uint32_t> id;      // num_particles
   v1::Diagnostics diagnostics;
 };
 

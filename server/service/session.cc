@@ -45,7 +45,8 @@ v1::CompiledFacts facts_of(const Model<Dim>& m) {
   // scratch (uint32); plus the model's copies of the initial state, the solids and the grids.
   const int64_t n = static_cast<int64_t>(m.num_fluid());
   const int64_t vec = sizeof(Vec<Dim>);
-  const int64_t per_fluid = 5 * vec + 4 * sizeof(Real) + 3 * sizeof(uint32_t) + 2 * vec + sizeof(Real);
+  const int64_t per_fluid =
+      5 * vec + 4 * sizeof(Real) + 3 * sizeof(uint32_t) + 2 * vec + sizeof(Real);
   const int64_t per_solid = vec + sizeof(Real);
   f.set_estimated_bytes(n * per_fluid + static_cast<int64_t>(m.num_solid()) * per_solid +
                         2 * m.grid.num_cells() * static_cast<int64_t>(sizeof(uint32_t)));
@@ -70,13 +71,26 @@ FieldMask FieldMask::of(const v1::FrameRequestOptions& options) {
   if (options.fields().empty()) m.position = true;
   for (int f : options.fields()) {
     switch (f) {
-      case v1::FIELD_POSITION: m.position = true; break;
-      case v1::FIELD_VELOCITY: m.velocity = true; break;
-      case v1::FIELD_DENSITY: m.density = true; break;
-      case v1::FIELD_PRESSURE: m.pressure = true; break;
-      case v1::FIELD_KIND: m.kind = true; break;
-      case v1::FIELD_ID: m.id = true; break;
-      default: break;
+      case v1::FIELD_POSITION:
+        m.position = true;
+        break;
+      case v1::FIELD_VELOCITY:
+        m.velocity = true;
+        break;
+      case v1::FIELD_DENSITY:
+        m.density = true;
+        break;
+      case v1::FIELD_PRESSURE:
+        m.pressure = true;
+        break;
+      case v1::FIELD_KIND:
+        m.kind = true;
+        break;
+      case v1::FIELD_ID:
+        m.id = true;
+        break;
+      default:
+        break;
     }
   }
   m.solids = options.particles() == v1::PARTICLE_SET_ALL;
@@ -288,23 +302,34 @@ v1::Session Session::describe(bool with_scene) const {
 
 v1::DtReason to_proto(DtReason r) {
   switch (r) {
-    case DtReason::kFixed: return v1::DT_REASON_FIXED;
-    case DtReason::kAcoustic: return v1::DT_REASON_ACOUSTIC;
-    case DtReason::kForce: return v1::DT_REASON_FORCE;
-    case DtReason::kViscous: return v1::DT_REASON_VISCOUS;
-    case DtReason::kCap: return v1::DT_REASON_CAP;
-    case DtReason::kLimit: return v1::DT_REASON_LIMIT;
+    case DtReason::kFixed:
+      return v1::DT_REASON_FIXED;
+    case DtReason::kAcoustic:
+      return v1::DT_REASON_ACOUSTIC;
+    case DtReason::kForce:
+      return v1::DT_REASON_FORCE;
+    case DtReason::kViscous:
+      return v1::DT_REASON_VISCOUS;
+    case DtReason::kCap:
+      return v1::DT_REASON_CAP;
+    case DtReason::kLimit:
+      return v1::DT_REASON_LIMIT;
   }
   return v1::DT_REASON_UNSPECIFIED;
 }
 
 v1::DivergenceCheck to_proto(DivergenceCheck c) {
   switch (c) {
-    case DivergenceCheck::kNone: return v1::DIVERGENCE_CHECK_UNSPECIFIED;
-    case DivergenceCheck::kNonFinite: return v1::DIVERGENCE_CHECK_NON_FINITE;
-    case DivergenceCheck::kLeftDomain: return v1::DIVERGENCE_CHECK_LEFT_DOMAIN;
-    case DivergenceCheck::kCompression: return v1::DIVERGENCE_CHECK_COMPRESSION;
-    case DivergenceCheck::kTimeStepFloor: return v1::DIVERGENCE_CHECK_TIME_STEP_FLOOR;
+    case DivergenceCheck::kNone:
+      return v1::DIVERGENCE_CHECK_UNSPECIFIED;
+    case DivergenceCheck::kNonFinite:
+      return v1::DIVERGENCE_CHECK_NON_FINITE;
+    case DivergenceCheck::kLeftDomain:
+      return v1::DIVERGENCE_CHECK_LEFT_DOMAIN;
+    case DivergenceCheck::kCompression:
+      return v1::DIVERGENCE_CHECK_COMPRESSION;
+    case DivergenceCheck::kTimeStepFloor:
+      return v1::DIVERGENCE_CHECK_TIME_STEP_FLOOR;
   }
   return v1::DIVERGENCE_CHECK_UNSPECIFIED;
 }

@@ -87,8 +87,14 @@ class Session {
   // RAII marker for a call in progress (keeps the session from expiring under it).
   class Use {
    public:
-    explicit Use(Session* s) : s_(s) { ++s_->busy_; s_->touch(); }
-    ~Use() { s_->touch(); --s_->busy_; }
+    explicit Use(Session* s) : s_(s) {
+      ++s_->busy_;
+      s_->touch();
+    }
+    ~Use() {
+      s_->touch();
+      --s_->busy_;
+    }
     Use(const Use&) = delete;
     Use& operator=(const Use&) = delete;
 

@@ -155,8 +155,8 @@ grpc::Status SimulationServiceImpl::StepSession(grpc::ServerContext* ctx,
     case v1::StepSessionRequest::kSteps:
       if (req->steps() <= 0 || req->steps() > max_steps) {
         return {grpc::StatusCode::INVALID_ARGUMENT,
-                absl::StrFormat("steps: must be in [1, %d] (max_steps_per_call), got %d",
-                                max_steps, req->steps())};
+                absl::StrFormat("steps: must be in [1, %d] (max_steps_per_call), got %d", max_steps,
+                                req->steps())};
       }
       steps = req->steps();
       break;
@@ -238,8 +238,8 @@ grpc::Status SimulationServiceImpl::StreamFrames(
   }
   if (!watch && req->until_time() > 0 && req->until_time() < s->time()) {
     return {grpc::StatusCode::INVALID_ARGUMENT,
-            absl::StrFormat("until_time: %g s is before the session's time %g s",
-                            req->until_time(), s->time())};
+            absl::StrFormat("until_time: %g s is before the session's time %g s", req->until_time(),
+                            s->time())};
   }
   if (!watch && s->diverged()) {
     return {grpc::StatusCode::FAILED_PRECONDITION,
@@ -376,8 +376,8 @@ grpc::Status SimulationServiceImpl::GetServerInfo(grpc::ServerContext* ctx,
   resp->add_encodings(v1::ENCODING_FLOAT32);
   resp->add_encodings(v1::ENCODING_FLOAT16);
   resp->add_encodings(v1::ENCODING_QUANTIZED16);
-  for (v1::Field f : {v1::FIELD_POSITION, v1::FIELD_VELOCITY, v1::FIELD_DENSITY,
-                      v1::FIELD_PRESSURE, v1::FIELD_KIND, v1::FIELD_ID}) {
+  for (v1::Field f : {v1::FIELD_POSITION, v1::FIELD_VELOCITY, v1::FIELD_DENSITY, v1::FIELD_PRESSURE,
+                      v1::FIELD_KIND, v1::FIELD_ID}) {
     resp->add_fields(f);
   }
   const Limits& l = sessions_->limits();

@@ -50,6 +50,13 @@ def main():
                                     response_deserializer=lambda b: b)
         assert check(b"") == b"\x08\x01", "health check is not SERVING"
 
+        # Server reflection lists the service, so generic tools need no .proto files.
+        reflect = channel.stream_stream(
+            "/grpc.reflection.v1alpha.ServerReflection/ServerReflectionInfo",
+            request_serializer=lambda b: b, response_deserializer=lambda b: b)
+        listing = next(reflect(iter([b"\x3a\x00"])))  # list_services: ""
+        assert b"sph.v1.SimulationService" in listing, listing
+
         stub = rpc.SimulationServiceStub(channel)
         scene = sc.Scene(
             dimension=2,

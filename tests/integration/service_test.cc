@@ -4,6 +4,9 @@
 
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
 #include <thread>
 
 #include "client/frame_decoder.h"
@@ -22,8 +25,7 @@ v1::Scene small_dam_break(double spacing = 0.05) {
   return service::scene_to_proto(scenes::dam_break_2d(o));
 }
 
-grpc::Status create(v1::SimulationService::Stub* stub, const v1::Scene& scene,
-                    v1::Session* out) {
+grpc::Status create(v1::SimulationService::Stub* stub, const v1::Scene& scene, v1::Session* out) {
   grpc::ClientContext ctx;
   v1::CreateSessionRequest req;
   *req.mutable_scene() = scene;
@@ -51,7 +53,8 @@ absl::StatusOr<client::DecodedFrame> get_frame(v1::SimulationService::Stub* stub
     if (*r) frame = std::move(**r);
   }
   grpc::Status st = reader->Finish();
-  if (!st.ok()) return absl::Status(static_cast<absl::StatusCode>(st.error_code()), st.error_message());
+  if (!st.ok())
+    return absl::Status(static_cast<absl::StatusCode>(st.error_code()), st.error_message());
   if (!frame) return absl::DataLossError("no frame");
   return *frame;
 }
@@ -376,7 +379,8 @@ TEST(Service, DeadlineAndCancellationStopStepping) {
     v1::StepSessionResponse resp;
     const auto t0 = std::chrono::steady_clock::now();
     grpc::Status st = stub->StepSession(&ctx, req, &resp);
-    const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const double secs =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     EXPECT_LT(secs, 1.0);
     EXPECT_TRUE(st.ok() || st.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED)
         << st.error_message();
@@ -459,6 +463,47 @@ TEST(Service, SigtermDuringAStreamEndsItCleanlyAndExitsZero) {
   term.join();
   EXPECT_EQ(st.error_code(), grpc::StatusCode::UNAVAILABLE) << st.error_message();
   EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 6.0);
+}
+
+TEST(Service, IdleSessionsExpire) {
+  SphdProcess sphd({"--idle_timeout", "1"});
+  ASSERT_TRUE(sphd.started()) << sphd.log();
+  auto stub = sphd.stub();
+  v1::Session s;
+  ASSERT_TRUE(create(stub.get(), small_dam_break(0.1), &s).ok());
+  std::this_thread::sleep_for(std::chrono::milliseconds(2600));
+  grpc::ClientContext ctx;
+  v1::GetSessionRequest req;
+  req.set_name(s.name());
+  v1::GetSessionResponse resp;
+  EXPECT_EQ(stub->GetSession(&ctx, req, &resp).error_code(), grpc::StatusCode::NOT_FOUND);
+  EXPECT_NE(sphd.log().find(s.name() + " expired"), std::string::npos) << sphd.log();
+}
+
+TEST(Service, ServesOverTls) {
+  const std::string dir = ::testing::TempDir() + "/sphd-tls";
+  std::filesystem::create_directories(dir);
+  const std::string cert = dir + "/cert.pem", key = dir + "/key.pem";
+  const std::string cmd =
+      "openssl req -x509 -newkey rsa:2048 -nodes -days 1 -subj /CN=localhost "
+      "-addext subjectAltName=IP:127.0.0.1,DNS:localhost -keyout " +
+      key + " -out " + cert + " 2>/dev/null";
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << "openssl could not make a test certificate";
+  SphdProcess sphd({"--tls_cert_file", cert, "--tls_key_file", key});
+  ASSERT_TRUE(sphd.started()) << sphd.log();
+  std::ifstream f(cert);
+  grpc::SslCredentialsOptions ssl;
+  ssl.pem_root_certs = std::string(std::istreambuf_iterator<char>(f), {});
+  auto secure = v1::SimulationService::NewStub(
+      grpc::CreateChannel(sphd.address(), grpc::SslCredentials(ssl)));
+  grpc::ClientContext ctx;
+  v1::GetServerInfoResponse info;
+  grpc::Status st = secure->GetServerInfo(&ctx, v1::GetServerInfoRequest(), &info);
+  EXPECT_TRUE(st.ok()) << st.error_message();
+  // A plaintext client cannot talk to it.
+  grpc::ClientContext ctx2;
+  ctx2.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(2));
+  EXPECT_FALSE(sphd.stub()->GetServerInfo(&ctx2, v1::GetServerInfoRequest(), &info).ok());
 }
 
 }  // namespace

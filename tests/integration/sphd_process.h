@@ -1,7 +1,7 @@
-// Starts the real sphd binary on a loopback port for an integration test, and stops it.
+// Starts the real sphd binary on a loopback port (for integration tests and benchmarks), and
+// stops it.
 #pragma once
 
-#include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/types.h>
 #include <sys/wait.h>
@@ -32,8 +32,8 @@ class SphdProcess {
     std::filesystem::create_directories(dir_);
     const std::string port_file = (dir_ / "port").string();
     const std::string log_file = (dir_ / "sphd.log").string();
-    std::vector<std::string> args = {SPHD_BINARY, "--listen", "127.0.0.1:0", "--port_file",
-                                     port_file, "--log_level", "info"};
+    std::vector<std::string> args = {SPHD_BINARY, "--listen",    "127.0.0.1:0", "--port_file",
+                                     port_file,   "--log_level", "info"};
     for (auto& a : extra_args) args.push_back(a);
     pid_ = ::fork();
     if (pid_ == 0) {

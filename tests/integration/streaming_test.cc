@@ -136,9 +136,8 @@ TEST(Streaming, LosslessGetsEveryFrameLatestOnlyDropsForAStalledViewer) {
     req.set_every_steps(2);
     req.set_max_frames(20);
     req.set_delivery(v1::DELIVERY_LOSSLESS);
-    StreamResult r = read_stream(stub.get(), req, [](int) {
-      std::this_thread::sleep_for(std::chrono::milliseconds(20));
-    });
+    StreamResult r = read_stream(
+        stub.get(), req, [](int) { std::this_thread::sleep_for(std::chrono::milliseconds(20)); });
     ASSERT_TRUE(r.status.ok()) << r.status.error_message();
     ASSERT_EQ(r.frames.size(), 20u);
     for (int k = 0; k < 20; ++k) EXPECT_EQ(r.frames[k].header.step(), 2 * k);
@@ -159,17 +158,20 @@ TEST(Streaming, LosslessGetsEveryFrameLatestOnlyDropsForAStalledViewer) {
     long rss_start = 0, rss_end = 0;
     int64_t steps_during_stall = 0;
     std::thread viewer([&] {
-      read_stream(stub.get(), req, [&](int n) {
-        if (n == 3) {
-          rss_start = rss_kib(sphd.pid());
-          const int64_t s0 = session_step(stub.get(), name);
-          stalled = true;
-          std::this_thread::sleep_for(std::chrono::milliseconds(1500));
-          steps_during_stall = session_step(stub.get(), name) - s0;
-          rss_end = rss_kib(sphd.pid());
-          ctx.TryCancel();
-        }
-      }, &ctx, false);
+      read_stream(
+          stub.get(), req,
+          [&](int n) {
+            if (n == 3) {
+              rss_start = rss_kib(sphd.pid());
+              const int64_t s0 = session_step(stub.get(), name);
+              stalled = true;
+              std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+              steps_during_stall = session_step(stub.get(), name) - s0;
+              rss_end = rss_kib(sphd.pid());
+              ctx.TryCancel();
+            }
+          },
+          &ctx, false);
     });
     viewer.join();
     ASSERT_TRUE(stalled);
@@ -183,9 +185,9 @@ TEST(Streaming, LosslessGetsEveryFrameLatestOnlyDropsForAStalledViewer) {
     v1::StepSessionResponse sresp;
     stub->StepSession(&sctx, sreq, &sresp);
     const int64_t solo_steps = session_step(stub.get(), solo);
-    std::printf("latest-only stall: %ld steps in 1.5 s while stalled vs %ld solo; RSS %ld -> %ld KiB\n",
-                static_cast<long>(steps_during_stall), static_cast<long>(solo_steps), rss_start,
-                rss_end);
+    std::printf(
+        "latest-only stall: %ld steps in 1.5 s while stalled vs %ld solo; RSS %ld -> %ld KiB\n",
+        static_cast<long>(steps_during_stall), static_cast<long>(solo_steps), rss_start, rss_end);
     EXPECT_GT(steps_during_stall, solo_steps / 2) << "a stalled latest-only viewer slowed the run";
     EXPECT_LT(rss_end - rss_start, 20 * 1024) << "server memory grew while the viewer stalled";
   }

@@ -2,6 +2,8 @@
 //
 //   sphd [--listen HOST:PORT] [--port_file F] [--core_budget N] [--threads_per_session N] ...
 //   sphd --example NAME [--until S] [--every S] [--out DIR]   (offline: no server, CSV frames)
+#include <malloc.h>
+
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -19,20 +21,25 @@
 #include "server/scenes/example_scenes.h"
 #include "spdlog/spdlog.h"
 
-ABSL_FLAG(std::string, listen, "127.0.0.1:50051", "address to listen on, HOST:PORT (port 0: any free port)");
+ABSL_FLAG(std::string, listen, "127.0.0.1:50051",
+          "address to listen on, HOST:PORT (port 0: any free port)");
 ABSL_FLAG(std::string, port_file, "", "write the bound port to this file once listening");
 ABSL_FLAG(int, core_budget, 0, "cores for stepping sessions (0 = all cores)");
-ABSL_FLAG(int, threads_per_session, 1,
-          "OpenMP threads per stepping session; core_budget / threads_per_session sessions step at once");
+ABSL_FLAG(
+    int, threads_per_session, 1,
+    "OpenMP threads per stepping session; core_budget / threads_per_session sessions step at once");
 ABSL_FLAG(int, max_sessions, 64, "open sessions at most");
-ABSL_FLAG(int64_t, max_particles_per_session, 2'000'000, "fluid + solid particles of one session at most");
+ABSL_FLAG(int64_t, max_particles_per_session, 2'000'000,
+          "fluid + solid particles of one session at most");
 ABSL_FLAG(int64_t, max_total_particles, 8'000'000, "particles of all open sessions at most");
 ABSL_FLAG(int64_t, max_steps_per_call, 1'000'000, "steps one StepSession call may take");
-ABSL_FLAG(double, idle_timeout, 3600, "seconds a session may sit unused before it is deleted (0 = never)");
+ABSL_FLAG(double, idle_timeout, 3600,
+          "seconds a session may sit unused before it is deleted (0 = never)");
 ABSL_FLAG(int64_t, frame_chunk_bytes, 1 << 20, "payload bytes per frame chunk, in [1024, 1048576]");
 ABSL_FLAG(int, max_receive_message_bytes, 4 << 20, "largest request message accepted");
-ABSL_FLAG(std::string, auth_token_file, "",
-          "require 'authorization: Bearer <token>' with the token in this file (or in $SPHD_AUTH_TOKEN)");
+ABSL_FLAG(
+    std::string, auth_token_file, "",
+    "require 'authorization: Bearer <token>' with the token in this file (or in $SPHD_AUTH_TOKEN)");
 ABSL_FLAG(std::string, tls_cert_file, "", "TLS certificate chain (PEM); with --tls_key_file");
 ABSL_FLAG(std::string, tls_key_file, "", "TLS private key (PEM); with --tls_cert_file");
 ABSL_FLAG(double, shutdown_grace, 5, "seconds open calls get after SIGTERM/SIGINT");
@@ -56,7 +63,8 @@ int run_example(const std::string& example) {
   o.every = absl::GetFlag(FLAGS_every);
   o.out_dir = absl::GetFlag(FLAGS_out);
   o.threads = absl::GetFlag(FLAGS_threads);
-  if (o.threads == 0) o.threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  if (o.threads == 0)
+    o.threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   const absl::Status st = sph::run_offline(*scene, o);
   if (!st.ok()) {
     spdlog::error("{}", st.ToString());
@@ -68,11 +76,17 @@ int run_example(const std::string& example) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // Frames allocate megabytes per snapshot and chunk; let malloc reuse freed blocks instead of
+  // mapping fresh (page-faulting, kernel-zeroed) memory for each frame. Measured on 200k-particle
+  // frames: page faults and zeroing were 60 % of the server's streaming time.
+  mallopt(M_MMAP_THRESHOLD, 256 << 20);
+  mallopt(M_TRIM_THRESHOLD, 512 << 20);
   absl::SetProgramUsageMessage(
       "WCSPH simulation server: hosts sph.v1.SimulationService sessions over gRPC.\n\n"
       "  sphd [--listen HOST:PORT] [--core_budget N] [--threads_per_session N] [limits...]\n"
       "  sphd --example NAME [--until S] [--every S] [--out DIR]   (offline, no server)\n\n"
-      "Examples: " + absl::StrJoin(sph::scenes::names(), ", ") + ".");
+      "Examples: " +
+      absl::StrJoin(sph::scenes::names(), ", ") + ".");
   absl::ParseCommandLine(argc, argv);
   const auto level = spdlog::level::from_str(absl::GetFlag(FLAGS_log_level));
   spdlog::set_level(level);
