@@ -198,8 +198,17 @@ absl::Status validate_scene(const Scene& s, const CompileOptions& options) {
   c.in_range("monitor.max_compression", s.monitor.max_compression, 1e-6, 100);
   if (!c.ok()) return c.status();
 
-  // Geometry of blocks and obstacles.
+  // Geometry of blocks and obstacles. Their counts are bounded because sampling checks every
+  // fluid particle against every obstacle.
   if (s.fluid_blocks.empty()) c.fail("fluid_blocks", "a scene needs at least one fluid block");
+  if (s.fluid_blocks.size() > kMaxFluidBlocks) {
+    c.fail("fluid_blocks", absl::StrFormat("at most %d blocks, got %d", kMaxFluidBlocks,
+                                           s.fluid_blocks.size()));
+  }
+  if (s.obstacles.size() > kMaxObstacles) {
+    c.fail("obstacles", absl::StrFormat("at most %d obstacles, got %d", kMaxObstacles,
+                                        s.obstacles.size()));
+  }
   for (size_t i = 0; i < s.fluid_blocks.size() && c.ok(); ++i) {
     const FluidBlock& fb = s.fluid_blocks[i];
     const std::string p = absl::StrCat("fluid_blocks[", i, "]");
@@ -211,6 +220,8 @@ absl::Status validate_scene(const Scene& s, const CompileOptions& options) {
         c.fail(absl::StrCat(p, ".velocity_gradient[", k, "]"), "must be 0 in a 2D scene");
       }
     }
+    c.finite_value(p + ".taylor_green_speed", fb.taylor_green_speed);
+    c.non_negative(p + ".taylor_green_wavelength", fb.taylor_green_wavelength);
     if (fb.shape == FluidShape::kBox) {
       c.box(p + ".box", fb.box);
       c.inside(p + ".box", fb.box, s.domain);

@@ -20,6 +20,10 @@ struct CompileOptions {
   int64_t max_grid_cells = int64_t{1} << 27;
 };
 
+// Most fluid blocks and obstacles a scene may have.
+inline constexpr size_t kMaxFluidBlocks = 256;
+inline constexpr size_t kMaxObstacles = 256;
+
 template <int Dim>
 using ModelPtr = std::shared_ptr<const Model<Dim>>;
 

@@ -1,6 +1,7 @@
 #include "server/engine/sampling.h"
 
 #include <cmath>
+#include <numbers>
 #include <type_traits>
 
 namespace sph {
@@ -66,12 +67,30 @@ void sample_fluid_block(const FluidBlock& block, Real dx, Real mass,
     for (int c = 0; c < Dim; ++c) G(r, c) = block.velocity_gradient[3 * r + c];
   }
   const Vec<Dim> v0 = to_vec<Dim>(block.velocity);
+  // Taylor-Green vortex, relative to the block's lower corner.
+  const Real tg_u = block.taylor_green_speed;
+  Vec<Dim> corner = centre;
+  Real tg_l = block.taylor_green_wavelength;
+  if (block.shape == FluidShape::kBox) {
+    corner = to_vec<Dim>(block.box.lo);
+    if (tg_l == 0) tg_l = block.box.hi.x - block.box.lo.x;
+  } else {
+    for (int d = 0; d < Dim; ++d) corner[d] = block.center[d] - block.radius;
+    if (tg_l == 0) tg_l = 2 * block.radius;
+  }
+  const Real k = 2 * std::numbers::pi / tg_l;
   const Real r2 = block.radius * block.radius * (1 + 1e-12);
   for_each_lattice_point<Dim>(coords, [&](const Vec<Dim>& p, const auto&) {
     if (block.shape == FluidShape::kSphere && (p - centre).squaredNorm() > r2) return;
     if (inside_obstacle<Dim>(p, obstacles, 0.5 * dx)) return;
     x->push_back(p);
-    v->push_back(v0 + G * (p - centre));
+    Vec<Dim> vel = v0 + G * (p - centre);
+    if (tg_u != 0) {
+      const Real a = k * (p[0] - corner[0]), b = k * (p[1] - corner[1]);
+      vel[0] += -tg_u * std::cos(a) * std::sin(b);
+      vel[1] += tg_u * std::sin(a) * std::cos(b);
+    }
+    v->push_back(vel);
     m->push_back(mass);
   });
 }

@@ -78,6 +78,11 @@ struct FluidBlock {
   // particle's mass is scaled by rho_eos(rho0 |g| depth) / rho0, so the summed density starts
   // at the hydrostatic state instead of ringing towards it. Default off.
   bool hydrostatic = false;
+  // Optional Taylor-Green vortex added to the initial velocity, in the x-y plane, with x, y
+  // measured from the block's lower corner (Taylor & Green 1937):
+  //   u += -U cos(2 pi x / L) sin(2 pi y / L),  v += U sin(2 pi x / L) cos(2 pi y / L)
+  Real taylor_green_speed = 0;       // U, m/s; 0 = off
+  Real taylor_green_wavelength = 0;  // L, m, >= 0; 0 = the block's extent along x
 };
 
 // A static solid obstacle: its surface is sampled with solid particles.

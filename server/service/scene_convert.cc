@@ -258,6 +258,8 @@ absl::Status block_from_proto(const v1::FluidBlock& p, const std::string& path, 
   for (int k = 0; k < n; ++k) b->velocity_gradient[k] = p.velocity_gradient(k);
   b->spacing = p.spacing();
   b->hydrostatic = p.hydrostatic();
+  b->taylor_green_speed = p.taylor_green_speed();
+  b->taylor_green_wavelength = p.taylor_green_wavelength();
   return absl::OkStatus();
 }
 
@@ -418,6 +420,8 @@ v1::Scene scene_to_proto(const sph::Scene& s) {
     }
     out->set_spacing(fb.spacing);
     out->set_hydrostatic(fb.hydrostatic);
+    out->set_taylor_green_speed(fb.taylor_green_speed);
+    out->set_taylor_green_wavelength(fb.taylor_green_wavelength);
   }
   for (const SolidBox& ob : s.obstacles) to_proto(ob.box, p.add_obstacles()->mutable_box());
   return p;

@@ -465,6 +465,43 @@ TEST(Service, SigtermDuringAStreamEndsItCleanlyAndExitsZero) {
   EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 6.0);
 }
 
+TEST(Service, OversizedAndHugeScenesAreRefusedAndTheServerKeepsServing) {
+  SphdProcess sphd;
+  ASSERT_TRUE(sphd.started()) << sphd.log();
+  auto stub = sphd.stub();
+  {  // A 6 MB request: past the 4 MiB receive limit.
+    v1::Scene sc = small_dam_break(0.1);
+    for (int i = 0; i < 120000; ++i) {
+      v1::SolidBox* b = sc.add_obstacles();
+      b->mutable_box()->mutable_lo()->set_x(1 + i * 1e-6);
+      b->mutable_box()->mutable_hi()->set_x(2);
+      b->mutable_box()->mutable_hi()->set_y(0.1);
+    }
+    grpc::Status st = create(stub.get(), sc, nullptr);
+    EXPECT_EQ(st.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << st.error_message();
+  }
+  {  // Within the size limit but too many obstacles.
+    v1::Scene sc = small_dam_break(0.1);
+    for (int i = 0; i < 300; ++i) {
+      v1::SolidBox* b = sc.add_obstacles();
+      b->mutable_box()->mutable_lo()->set_x(2);
+      b->mutable_box()->mutable_hi()->set_x(2.1);
+      b->mutable_box()->mutable_hi()->set_y(0.1);
+    }
+    grpc::Status st = create(stub.get(), sc, nullptr);
+    EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_NE(st.error_message().find("obstacles: at most"), std::string::npos)
+        << st.error_message();
+  }
+  {  // A billion particles: refused from the estimate, before anything is allocated.
+    v1::Scene sc = small_dam_break(0.0001);
+    grpc::Status st = create(stub.get(), sc, nullptr);
+    EXPECT_EQ(st.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << st.error_message();
+  }
+  v1::Session s;
+  EXPECT_TRUE(create(stub.get(), small_dam_break(0.1), &s).ok());
+}
+
 TEST(Service, IdleSessionsExpire) {
   SphdProcess sphd({"--idle_timeout", "1"});
   ASSERT_TRUE(sphd.started()) << sphd.log();

@@ -98,6 +98,9 @@ void ExpectSceneEq(const Scene& a, const Scene& b) {
     }
     EXPECT_TRUE(same(x.spacing, y.spacing)) << p << ".spacing";
     EXPECT_EQ(x.hydrostatic, y.hydrostatic) << p << ".hydrostatic";
+    EXPECT_EQ(x.taylor_green_speed, y.taylor_green_speed) << p << ".taylor_green_speed";
+    EXPECT_EQ(x.taylor_green_wavelength, y.taylor_green_wavelength)
+        << p << ".taylor_green_wavelength";
   }
   ASSERT_EQ(a.obstacles.size(), b.obstacles.size()) << "obstacles";
   for (size_t i = 0; i < a.obstacles.size(); ++i) {
@@ -147,6 +150,8 @@ Scene EverythingScene() {
   box.velocity_gradient = {0, 0.1, 0, -0.1, 0, 0, 0, 0, 0.3};
   box.spacing = 0.04;
   box.hydrostatic = true;
+  box.taylor_green_speed = 0.5;
+  box.taylor_green_wavelength = 0.4;
   s.fluid_blocks.push_back(box);
   FluidBlock ball;
   ball.shape = FluidShape::kSphere;
