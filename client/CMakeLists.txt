@@ -1,7 +1,11 @@
 # Client-side code: depends on the protos only, never on the server.
 add_library(sph_client_core frame_decoder.cc)
 sph_target_defaults(sph_client_core)
-target_link_libraries(sph_client_core PUBLIC sph_proto absl::status absl::statusor)
+target_link_libraries(sph_client_core PUBLIC sph_proto absl::status absl::statusor absl::strings)
 
-add_executable(sphctl main.cc)
+add_subdirectory(output)
+
+add_executable(sphctl sphctl_main.cc cli.cc)
 sph_target_defaults(sphctl)
+target_link_libraries(sphctl PRIVATE sph_client_core sph_client_output sph_health_proto
+                                     absl::strings absl::str_format)

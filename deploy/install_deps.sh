@@ -14,9 +14,9 @@ mode=${1:-test}
 build_pkgs=(
   ca-certificates cmake g++ make pkg-config
   libeigen3-dev libgrpc++-dev libprotobuf-dev protobuf-compiler protobuf-compiler-grpc
-  libabsl-dev libspdlog-dev libfmt-dev libgtest-dev libgmock-dev libbenchmark-dev
+  libabsl-dev libspdlog-dev libfmt-dev libgtest-dev libgmock-dev libbenchmark-dev zlib1g-dev
 )
-runtime_pkgs=(libgrpc++1.51 libgrpc29 libprotobuf32 libspdlog1.10 libgomp1)
+runtime_pkgs=(libgrpc++1.51 libgrpc29 libprotobuf32 libspdlog1.10 libgomp1 zlib1g)
 test_pkgs=(openssl python3 python3-numpy python3-matplotlib python3-vtk9 python3-grpcio python3-yaml)
 
 case "$mode" in

@@ -1,12 +1,14 @@
 # sph.v1: the API contract. Generated C++ (messages and gRPC stubs) is its own library target,
 # sph_proto, linked by the service adapters and by sphctl.
 set(SPH_PROTOS sph/v1/scene.proto sph/v1/simulation_service.proto)
+# The standard health API, for clients only (the server uses gRPC's built-in health service).
+set(SPH_HEALTH_PROTOS grpc/health/v1/health.proto)
 set(SPH_PROTO_OUT ${CMAKE_CURRENT_BINARY_DIR}/gen)
 file(MAKE_DIRECTORY ${SPH_PROTO_OUT})
 
 find_program(SPH_GRPC_CPP_PLUGIN grpc_cpp_plugin REQUIRED)
 set(gen_srcs)
-foreach(proto ${SPH_PROTOS})
+foreach(proto ${SPH_PROTOS} ${SPH_HEALTH_PROTOS})
   string(REGEX REPLACE "\\.proto$" "" base ${proto})
   set(outs ${SPH_PROTO_OUT}/${base}.pb.cc ${SPH_PROTO_OUT}/${base}.pb.h
            ${SPH_PROTO_OUT}/${base}.grpc.pb.cc ${SPH_PROTO_OUT}/${base}.grpc.pb.h)
@@ -18,15 +20,23 @@ foreach(proto ${SPH_PROTOS})
       --grpc_out=${SPH_PROTO_OUT}
       --plugin=protoc-gen-grpc=${SPH_GRPC_CPP_PLUGIN}
       ${CMAKE_CURRENT_SOURCE_DIR}/${proto}
-    DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${proto} ${SPH_PROTOS}
+    DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${proto}
     COMMENT "protoc ${proto}"
     VERBATIM)
-  list(APPEND gen_srcs ${SPH_PROTO_OUT}/${base}.pb.cc ${SPH_PROTO_OUT}/${base}.grpc.pb.cc)
+  if(proto IN_LIST SPH_HEALTH_PROTOS)
+    list(APPEND health_srcs ${SPH_PROTO_OUT}/${base}.pb.cc ${SPH_PROTO_OUT}/${base}.grpc.pb.cc)
+  else()
+    list(APPEND gen_srcs ${SPH_PROTO_OUT}/${base}.pb.cc ${SPH_PROTO_OUT}/${base}.grpc.pb.cc)
+  endif()
 endforeach()
 
 add_library(sph_proto ${gen_srcs})
 target_include_directories(sph_proto PUBLIC ${SPH_PROTO_OUT})
 target_link_libraries(sph_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)
+
+add_library(sph_health_proto ${health_srcs})
+target_include_directories(sph_health_proto PUBLIC ${SPH_PROTO_OUT})
+target_link_libraries(sph_health_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)
 
 # The .proto files, for clients in other languages (tests generate Python stubs from them).
 set(SPH_PROTO_DIR ${CMAKE_CURRENT_SOURCE_DIR} CACHE INTERNAL "sph.v1 proto root")

@@ -12,3 +12,9 @@ add_test(NAME python_client_test
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python_client_test.py
                  $<TARGET_FILE:sphd> ${PROJECT_SOURCE_DIR}/proto)
 set_tests_properties(python_client_test PROPERTIES LABELS integration TIMEOUT 120)
+
+# sphctl against the real sphd: every command, --json, frames read back with VTK.
+add_test(NAME sphctl_test
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/sphctl_test.py
+                 $<TARGET_FILE:sphd> $<TARGET_FILE:sphctl> ${PROJECT_SOURCE_DIR}/client/scenes)
+set_tests_properties(sphctl_test PROPERTIES LABELS integration TIMEOUT 600)

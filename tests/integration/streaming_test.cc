@@ -270,16 +270,19 @@ TEST(Streaming, ManySessionsAndViewersAtOnce) {
   // Viewers first (watching needs a driver to come), then one driver per session.
   for (int i = 0; i < kSessions; ++i) {
     for (int v = 0; v < kViewers; ++v) {
-      threads.emplace_back([&, i] {
+      threads.emplace_back([&, i, v] {
         v1::StreamFramesRequest req;
         req.set_name(names[i]);
         req.set_watch(true);
-        req.set_delivery(v1::DELIVERY_LATEST_ONLY);
-        req.set_max_frames(5);
+        // Lossless watchers get every frame and stop after 5; a latest-only one may miss any
+        // but the newest, so it asks for one.
+        const bool latest = v == 0;
+        req.set_delivery(latest ? v1::DELIVERY_LATEST_ONLY : v1::DELIVERY_LOSSLESS);
+        req.set_max_frames(latest ? 1 : 5);
         grpc::ClientContext ctx;
         ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
         StreamResult r = read_stream(stub.get(), req, nullptr, &ctx);
-        if (!r.status.ok() || r.frames.size() != 5) ++failures;
+        if (!r.status.ok() || r.frames.size() != (latest ? 1u : 5u)) ++failures;
         frames += static_cast<int>(r.frames.size());
       });
     }
@@ -298,7 +301,7 @@ TEST(Streaming, ManySessionsAndViewersAtOnce) {
   }
   for (auto& t : threads) t.join();
   EXPECT_EQ(failures.load(), 0);
-  EXPECT_EQ(frames.load(), kSessions * 25 + kSessions * kViewers * 5);
+  EXPECT_EQ(frames.load(), kSessions * 25 + kSessions * (1 + (kViewers - 1) * 5));
 }
 
 }  // namespace

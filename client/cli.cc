@@ -1,0 +1,187 @@
+#include "client/cli.h"
+
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+
+#include "google/protobuf/util/json_util.h"
+
+namespace sph::cli {
+namespace {
+
+double now_seconds() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+std::string json_escape(const std::string& s) {
+  std::string out;
+  for (char c : s) {
+    switch (c) {
+      case '"':
+        out += "\\\"";
+        break;
+      case '\\':
+        out += "\\\\";
+        break;
+      case '\n':
+        out += "\\n";
+        break;
+      case '\t':
+        out += "\\t";
+        break;
+      default:
+        if (static_cast<unsigned char>(c) < 0x20) {
+          char buf[8];
+          std::snprintf(buf, sizeof buf, "\\u%04x", c);
+          out += buf;
+        } else {
+          out += c;
+        }
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+std::string Args::get(const std::string& name, const std::string& fallback) const {
+  auto it = flags.find(name);
+  return it == flags.end() ? fallback : it->second;
+}
+
+absl::Status parse_args(const std::vector<std::string>& argv, const FlagSpec& spec, Args* out) {
+  for (size_t i = 0; i < argv.size(); ++i) {
+    const std::string& a = argv[i];
+    if (a.size() > 1 && a[0] == '-' && a != "-") {
+      std::string name = a, value;
+      bool inline_value = false;
+      if (const size_t eq = a.find('='); eq != std::string::npos) {
+        name = a.substr(0, eq);
+        value = a.substr(eq + 1);
+        inline_value = true;
+      }
+      auto it = spec.find(name);
+      if (it == spec.end()) return absl::InvalidArgumentError("unknown flag " + name);
+      if (it->second) {
+        if (!inline_value) {
+          if (i + 1 >= argv.size()) return absl::InvalidArgumentError(name + " needs a value");
+          value = argv[++i];
+        }
+      } else {
+        if (inline_value) return absl::InvalidArgumentError(name + " takes no value");
+        value = "true";
+      }
+      out->flags[name] = value;
+    } else {
+      out->positional.push_back(a);
+    }
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<std::unique_ptr<Client>> Client::connect(const Globals& g) {
+  auto c = std::make_unique<Client>();
+  c->g_ = g;
+  std::shared_ptr<grpc::ChannelCredentials> creds = grpc::InsecureChannelCredentials();
+  if (!g.tls_ca.empty()) {
+    std::ifstream f(g.tls_ca);
+    if (!f) return absl::InvalidArgumentError("--tls-ca: cannot read " + g.tls_ca);
+    std::stringstream ss;
+    ss << f.rdbuf();
+    grpc::SslCredentialsOptions ssl;
+    ssl.pem_root_certs = ss.str();
+    creds = grpc::SslCredentials(ssl);
+  }
+  c->channel_ = grpc::CreateChannel(g.server, creds);
+  c->stub_ = v1::SimulationService::NewStub(c->channel_);
+  return c;
+}
+
+std::unique_ptr<grpc::ClientContext> Client::context(double timeout_override) const {
+  auto ctx = std::make_unique<grpc::ClientContext>();
+  if (!g_.token.empty()) ctx->AddMetadata("authorization", "Bearer " + g_.token);
+  const double t = timeout_override >= 0 ? timeout_override : g_.timeout;
+  if (t > 0) {
+    ctx->set_deadline(std::chrono::system_clock::now() +
+                      std::chrono::milliseconds(static_cast<int64_t>(1000 * t)));
+  }
+  return ctx;
+}
+
+int exit_code_for(const grpc::Status& st) {
+  switch (st.error_code()) {
+    case grpc::StatusCode::OK:
+      return kOk;
+    case grpc::StatusCode::NOT_FOUND:
+      return kNotFound;
+    case grpc::StatusCode::INVALID_ARGUMENT:
+    case grpc::StatusCode::OUT_OF_RANGE:
+      return kInvalid;
+    case grpc::StatusCode::FAILED_PRECONDITION:
+      return kDiverged;
+    case grpc::StatusCode::UNAVAILABLE:
+    case grpc::StatusCode::DEADLINE_EXCEEDED:
+      return kUnavailable;
+    case grpc::StatusCode::UNAUTHENTICATED:
+    case grpc::StatusCode::PERMISSION_DENIED:
+      return kUnauthenticated;
+    default:
+      return kError;
+  }
+}
+
+int exit_code_for(const absl::Status& st) {
+  return exit_code_for(
+      grpc::Status(static_cast<grpc::StatusCode>(st.code()), std::string(st.message())));
+}
+
+int fail(const Globals& g, int code, const std::string& message) {
+  if (g.json) {
+    std::fprintf(stderr, "{\"error\":{\"exit_code\":%d,\"message\":\"%s\"}}\n", code,
+                 json_escape(message).c_str());
+  } else {
+    std::fprintf(stderr, "sphctl: %s\n", message.c_str());
+  }
+  return code;
+}
+
+std::string to_json_line(const google::protobuf::Message& m) {
+  std::string out;
+  google::protobuf::util::JsonPrintOptions o;
+  o.preserve_proto_field_names = true;
+  o.always_print_primitive_fields = true;
+  (void)google::protobuf::util::MessageToJsonString(m, &out, o);
+  return out;
+}
+
+Progress::Progress(const Globals& g, double t_end)
+    : on_(!g.quiet && ::isatty(2)), t_end_(t_end), wall_start_(now_seconds()) {}
+
+Progress::~Progress() {
+  if (on_) std::fprintf(stderr, "\n");
+}
+
+void Progress::update(double t, int64_t frames, int64_t steps) {
+  if (!on_) return;
+  if (t_start_ < 0) {
+    t_start_ = t;
+    steps_start_ = steps;
+  }
+  const double wall = now_seconds() - wall_start_;
+  const double done =
+      t_end_ > t_start_ ? std::clamp((t - t_start_) / (t_end_ - t_start_), 0.0, 1.0) : 0.0;
+  const double sps = wall > 0 ? (steps - steps_start_) / wall : 0;
+  const double left = done > 0 ? wall * (1 - done) / done : 0;
+  const int width = 30;
+  std::string bar(static_cast<size_t>(done * width), '#');
+  bar.resize(width, '.');
+  std::fprintf(stderr, "\r[%s] t = %.4g / %.4g s  frames %ld  %.0f steps/s  %.0f s left   ",
+               bar.c_str(), t, t_end_, static_cast<long>(frames), sps, left);
+  std::fflush(stderr);
+}
+
+}  // namespace sph::cli

@@ -1,0 +1,94 @@
+// sphctl's plumbing: command-line parsing, the connection to sphd, exit codes, output.
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "grpcpp/grpcpp.h"
+#include "sph/v1/simulation_service.grpc.pb.h"
+
+namespace sph::cli {
+
+// Exit codes (stable: scripts depend on them).
+enum ExitCode : int {
+  kOk = 0,
+  kError = 1,            // anything else (I/O, internal)
+  kUsage = 2,            // bad flags or arguments
+  kNotFound = 3,         // unknown session or file
+  kInvalid = 4,          // invalid scene or request (the message names the field)
+  kDiverged = 5,         // the session diverged (the diagnosis is printed)
+  kUnavailable = 6,      // server unreachable, shutting down, or not serving
+  kUnauthenticated = 7,  // missing or wrong token
+};
+
+// Parsed command line: global flags, the command, its flags and positional arguments.
+struct Args {
+  std::map<std::string, std::string> flags;  // "--name" -> value ("true" for switches)
+  std::vector<std::string> positional;
+  bool has(const std::string& name) const { return flags.count(name) > 0; }
+  std::string get(const std::string& name, const std::string& fallback = "") const;
+};
+
+// Flag specs: name -> takes a value.
+using FlagSpec = std::map<std::string, bool>;
+
+// Parses argv[begin, end) against `spec`; "--name value", "--name=value" and switches.
+// INVALID_ARGUMENT naming the flag for an unknown flag or a missing value.
+absl::Status parse_args(const std::vector<std::string>& argv, const FlagSpec& spec, Args* out);
+
+// Global options, shared by every command.
+struct Globals {
+  std::string server = "127.0.0.1:50051";
+  std::string token;   // bearer token, empty = none
+  std::string tls_ca;  // PEM file; non-empty = TLS
+  double timeout = 0;  // seconds per call, 0 = none
+  bool json = false;   // JSON lines on stdout
+  bool quiet = false;  // no progress, no informational lines
+};
+
+class Client {
+ public:
+  // INVALID_ARGUMENT if the CA file cannot be read.
+  static absl::StatusOr<std::unique_ptr<Client>> connect(const Globals& g);
+  // A context with the token and the deadline set.
+  std::unique_ptr<grpc::ClientContext> context(double timeout_override = -1) const;
+  v1::SimulationService::Stub* stub() { return stub_.get(); }
+  std::shared_ptr<grpc::Channel> channel() { return channel_; }
+
+ private:
+  Globals g_;
+  std::shared_ptr<grpc::Channel> channel_;
+  std::unique_ptr<v1::SimulationService::Stub> stub_;
+};
+
+// The exit code for a failed call, and the message printed for it.
+int exit_code_for(const grpc::Status& st);
+int exit_code_for(const absl::Status& st);
+
+// Prints "sphctl: <message>" (or a JSON error object with --json) on stderr; returns `code`.
+int fail(const Globals& g, int code, const std::string& message);
+
+// A protobuf message as one line of JSON (proto field names).
+std::string to_json_line(const google::protobuf::Message& m);
+
+// Progress on stderr, only when stderr is a terminal and not --quiet.
+class Progress {
+ public:
+  Progress(const Globals& g, double t_end);
+  ~Progress();
+  void update(double t, int64_t frames, int64_t steps);
+
+ private:
+  bool on_ = false;
+  double t_end_ = 0, t_start_ = -1;
+  int64_t steps_start_ = 0;
+  double wall_start_ = 0;
+};
+
+}  // namespace sph::cli

@@ -1,0 +1,678 @@
+// sphctl: the scripting CLI of sphd.
+//
+//   sphctl [--server HOST:PORT] [--token T | --token-file F] [--tls-ca PEM] [--timeout S]
+//          [--json] [-q] COMMAND [flags] [args]
+//
+// Results go to stdout (one JSON object per line with --json), diagnostics and progress to
+// stderr. Exit codes are in cli.h and `sphctl --help`.
+#include <unistd.h>
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <iostream>
+#include <optional>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "absl/strings/str_format.h"
+#include "absl/strings/str_split.h"
+#include "client/cli.h"
+#include "client/frame_decoder.h"
+#include "client/output/frame_writers.h"
+#include "client/output/png_render.h"
+#include "google/protobuf/util/json_util.h"
+#include "grpc/health/v1/health.grpc.pb.h"
+
+namespace sph::cli {
+namespace {
+
+constexpr const char* kVersion = "0.1.0";
+
+constexpr const char* kUsageText = R"(sphctl: drive sphd, the WCSPH simulation server.
+
+usage: sphctl [global flags] COMMAND [flags] [args]
+
+commands:
+  health                      is the server serving? (exit 0 yes, 6 no)
+  info                        server version, capabilities and limits
+  create SCENE.json           create a session from a scene file; prints its name
+  list                        the open sessions
+  get NAME                    one session: state, compiled facts, diagnostics
+  step NAME (--steps N | --until S)
+                              advance a session; prints the diagnostics
+  stream NAME (--every S | --every-steps N) (--until S | --frames N) [frame flags]
+                              advance a session and write frames as it goes
+  snapshot NAME [--fields F] [--format FMT] [--out FILE]
+                              write the current state as one frame
+  reset NAME                  back to t = 0
+  delete NAME                 delete a session
+  run SCENE.json --until S --every S [frame flags]
+                              create, stream to files, delete: a scene file to a folder of frames
+
+frame flags:
+  --fields F      comma-separated: position,velocity,density,pressure,kind,id (default position)
+  --format FMT    vtp (ParaView, with a .pvd time series), ply (Blender), csv, raw (stdout), png
+  --out PATH      folder for the frames (default frames), or the file for snapshot
+  --encoding E    on the wire: f32 (default), f16, q16 (positions quantised to 16 bits)
+  --solids        include the solid boundary particles
+  --latest        latest-only delivery (a slow writer skips frames instead of slowing the run)
+  --watch         stream: watch frames another client produces instead of advancing
+  --color-by F    png: speed (default), density, pressure, vx, vy, vz, kind, id, none
+  --size WxH      png: image size (default 800x600)
+  --keep          run: keep the session instead of deleting it
+
+global flags:
+  --server HOST:PORT  sphd's address (default $SPHCTL_SERVER or 127.0.0.1:50051)
+  --token T           bearer token (default $SPHCTL_TOKEN)
+  --token-file F      read the bearer token from a file
+  --tls-ca PEM        use TLS, trusting this CA certificate
+  --timeout S         deadline per call in seconds (default: none)
+  --json              results as JSON lines on stdout, errors as JSON on stderr
+  -q, --quiet         no progress or informational lines
+  --help, --version
+
+exit codes:
+  0 success   1 error   2 usage   3 not found   4 invalid scene or request
+  5 diverged  6 unavailable   7 unauthenticated
+)";
+
+const FlagSpec kGlobalFlags = {{"--server", true}, {"--token", true},   {"--token-file", true},
+                               {"--tls-ca", true}, {"--timeout", true}, {"--json", false},
+                               {"-q", false},      {"--quiet", false},  {"--help", false},
+                               {"-h", false},      {"--version", false}};
+
+const FlagSpec kFrameFlags = {{"--fields", true},   {"--format", true},      {"--out", true},
+                              {"--encoding", true}, {"--solids", false},     {"--latest", false},
+                              {"--watch", false},   {"--color-by", true},    {"--size", true},
+                              {"--every", true},    {"--every-steps", true}, {"--until", true},
+                              {"--frames", true},   {"--keep", false},       {"--help", false}};
+
+bool parse_double(const std::string& s, double* out) {
+  char* end = nullptr;
+  *out = std::strtod(s.c_str(), &end);
+  return !s.empty() && end && *end == '\0' && std::isfinite(*out);
+}
+
+bool parse_int(const std::string& s, int64_t* out) {
+  char* end = nullptr;
+  *out = std::strtoll(s.c_str(), &end, 10);
+  return !s.empty() && end && *end == '\0';
+}
+
+// The parts of a frame request and where frames go, from the frame flags.
+struct FrameOutput {
+  v1::FrameRequestOptions request;
+  std::string format = "vtp";
+  std::string out = "frames";
+  client::RenderOptions render;
+};
+
+absl::Status parse_frame_output(const Args& a, bool single_file, FrameOutput* fo) {
+  std::string fields = a.get("--fields", "position");
+  for (const auto& f : absl::StrSplit(fields, ',', absl::SkipEmpty())) {
+    const std::string name(f);
+    v1::Field v;
+    if (name == "position")
+      v = v1::FIELD_POSITION;
+    else if (name == "velocity")
+      v = v1::FIELD_VELOCITY;
+    else if (name == "density")
+      v = v1::FIELD_DENSITY;
+    else if (name == "pressure")
+      v = v1::FIELD_PRESSURE;
+    else if (name == "kind")
+      v = v1::FIELD_KIND;
+    else if (name == "id")
+      v = v1::FIELD_ID;
+    else {
+      return absl::InvalidArgumentError("--fields: unknown field '" + name +
+                                        "' (position, velocity, density, pressure, kind, id)");
+    }
+    fo->request.add_fields(v);
+  }
+  const std::string enc = a.get("--encoding", "f32");
+  if (enc == "f32")
+    fo->request.set_encoding(v1::ENCODING_FLOAT32);
+  else if (enc == "f16")
+    fo->request.set_encoding(v1::ENCODING_FLOAT16);
+  else if (enc == "q16")
+    fo->request.set_encoding(v1::ENCODING_QUANTIZED16);
+  else
+    return absl::InvalidArgumentError("--encoding: must be f32, f16 or q16, got " + enc);
+  if (a.has("--solids")) fo->request.set_particles(v1::PARTICLE_SET_ALL);
+  fo->out = a.get("--out", single_file ? "" : "frames");
+  std::string fmt = a.get("--format", "");
+  if (fmt.empty() && single_file && !fo->out.empty()) {
+    fmt = std::filesystem::path(fo->out).extension().string();
+    if (!fmt.empty()) fmt = fmt.substr(1);
+  }
+  fo->format = fmt.empty() ? "vtp" : fmt;
+  if (fo->format != "vtp" && fo->format != "ply" && fo->format != "csv" && fo->format != "raw" &&
+      fo->format != "png") {
+    return absl::InvalidArgumentError("--format: must be vtp, ply, csv, raw or png, got " +
+                                      fo->format);
+  }
+  fo->render.color_field = a.get("--color-by", "speed");
+  if (a.has("--size")) {
+    int w = 0, h = 0;
+    if (std::sscanf(a.get("--size").c_str(), "%dx%d", &w, &h) != 2 || w < 16 || h < 16 ||
+        w > 8192 || h > 8192) {
+      return absl::InvalidArgumentError("--size: must be WxH within 16..8192, got " +
+                                        a.get("--size"));
+    }
+    fo->render.width = w;
+    fo->render.height = h;
+  }
+  // Fields the PNG colouring needs.
+  if (fo->format == "png") {
+    const std::string& c = fo->render.color_field;
+    auto need = [&](v1::Field f) {
+      for (int x : fo->request.fields()) {
+        if (x == f) return;
+      }
+      fo->request.add_fields(f);
+    };
+    need(v1::FIELD_POSITION);
+    if (c == "speed" || c == "vx" || c == "vy" || c == "vz") need(v1::FIELD_VELOCITY);
+    if (c == "density") need(v1::FIELD_DENSITY);
+    if (c == "pressure") need(v1::FIELD_PRESSURE);
+    if (c == "kind") need(v1::FIELD_KIND);
+    if (c == "id") need(v1::FIELD_ID);
+  }
+  return absl::OkStatus();
+}
+
+// Writes decoded frames in the chosen format: one file per frame in a folder (a .pvd
+// collection beside .vtp files), or the raw stream on stdout.
+class FrameSink {
+ public:
+  FrameSink(const FrameOutput& fo, std::array<double, 3> lo, std::array<double, 3> hi)
+      : fo_(fo), lo_(lo), hi_(hi), pvd_(fo.out, "frames") {}
+
+  absl::Status open() {
+    if (fo_.format == "raw") return absl::OkStatus();
+    std::error_code ec;
+    std::filesystem::create_directories(fo_.out, ec);
+    if (ec)
+      return absl::PermissionDeniedError("--out: cannot create " + fo_.out + ": " + ec.message());
+    return absl::OkStatus();
+  }
+
+  // Returns the file written ("" for raw).
+  absl::StatusOr<std::string> write(const client::DecodedFrame& f, int64_t index) {
+    if (fo_.format == "raw") {
+      if (absl::Status st = client::write_raw(f, std::cout); !st.ok()) return st;
+      std::cout.flush();
+      return std::string();
+    }
+    const std::string name = client::frame_file_name(index, fo_.format);
+    const std::string path = (std::filesystem::path(fo_.out) / name).string();
+    absl::Status st;
+    if (fo_.format == "vtp") st = client::write_vtp(f, path);
+    if (fo_.format == "ply") st = client::write_ply(f, path);
+    if (fo_.format == "csv") st = client::write_csv(f, path);
+    if (fo_.format == "png") st = client::render_png(f, lo_, hi_, fo_.render, path);
+    if (!st.ok()) return st;
+    if (fo_.format == "vtp") {
+      pvd_.add(f.header.time(), name);
+      if (absl::Status s2 = pvd_.write(); !s2.ok()) return s2;
+    }
+    return path;
+  }
+
+ private:
+  FrameOutput fo_;
+  std::array<double, 3> lo_, hi_;
+  client::PvdCollection pvd_;
+};
+
+struct Context {
+  Globals g;
+  std::unique_ptr<Client> client;
+};
+
+void print_line(const Context& c, const google::protobuf::Message& m, const std::string& human) {
+  if (c.g.json) {
+    std::printf("%s\n", to_json_line(m).c_str());
+  } else if (!human.empty()) {
+    std::printf("%s\n", human.c_str());
+  }
+}
+
+int grpc_fail(const Context& c, const grpc::Status& st, const std::string& prefix = "") {
+  return fail(c.g, exit_code_for(st), prefix + st.error_message());
+}
+
+absl::StatusOr<v1::Scene> load_scene(const std::string& path) {
+  std::ifstream f(path);
+  if (!f) return absl::NotFoundError(path + ": cannot read the scene file");
+  std::stringstream ss;
+  ss << f.rdbuf();
+  v1::Scene scene;
+  google::protobuf::util::JsonParseOptions o;
+  o.ignore_unknown_fields = false;
+  const auto st = google::protobuf::util::JsonStringToMessage(ss.str(), &scene, o);
+  if (!st.ok()) {
+    return absl::InvalidArgumentError(
+        path + ": not a valid sph.v1.Scene in JSON: " + std::string(st.message()));
+  }
+  return scene;
+}
+
+std::string describe_session(const v1::Session& s) {
+  return absl::StrFormat("%s  %s  %dD  %d fluid + %d solid  t = %.6g s  step %d", s.name(),
+                         s.state() == v1::SESSION_STATE_DIVERGED ? "DIVERGED" : "READY",
+                         s.facts().dimension(), s.facts().num_fluid(), s.facts().num_solid(),
+                         s.diagnostics().time(), s.diagnostics().step());
+}
+
+absl::StatusOr<v1::Session> fetch_session(Context& c, const std::string& name) {
+  auto ctx = c.client->context();
+  v1::GetSessionRequest req;
+  req.set_name(name);
+  v1::GetSessionResponse resp;
+  grpc::Status st = c.client->stub()->GetSession(ctx.get(), req, &resp);
+  if (!st.ok())
+    return absl::Status(static_cast<absl::StatusCode>(st.error_code()), st.error_message());
+  return resp.session();
+}
+
+int cmd_health(Context& c, const Args&) {
+  auto stub = grpc::health::v1::Health::NewStub(c.client->channel());
+  auto ctx = c.client->context(c.g.timeout > 0 ? c.g.timeout : 5.0);
+  grpc::health::v1::HealthCheckResponse resp;
+  grpc::Status st = stub->Check(ctx.get(), grpc::health::v1::HealthCheckRequest(), &resp);
+  if (!st.ok()) return grpc_fail(c, st, c.g.server + ": ");
+  const bool serving = resp.status() == grpc::health::v1::HealthCheckResponse::SERVING;
+  print_line(c, resp, serving ? "SERVING" : "NOT_SERVING");
+  return serving ? kOk : kUnavailable;
+}
+
+int cmd_info(Context& c, const Args&) {
+  auto ctx = c.client->context();
+  v1::GetServerInfoResponse resp;
+  grpc::Status st = c.client->stub()->GetServerInfo(ctx.get(), v1::GetServerInfoRequest(), &resp);
+  if (!st.ok()) return grpc_fail(c, st);
+  print_line(c, resp,
+             absl::StrFormat(
+                 "sphd %s: %d sessions, %d particles; limits: %d sessions, %d "
+                 "particles per session, %d steps per call; auth %s",
+                 resp.version(), resp.sessions(), resp.total_particles(),
+                 resp.limits().max_sessions(), resp.limits().max_particles_per_session(),
+                 resp.limits().max_steps_per_call(), resp.auth_required() ? "required" : "off"));
+  return kOk;
+}
+
+absl::StatusOr<v1::Session> create_session(Context& c, const std::string& path) {
+  auto scene = load_scene(path);
+  if (!scene.ok()) return scene.status();
+  auto ctx = c.client->context();
+  v1::CreateSessionRequest req;
+  *req.mutable_scene() = *scene;
+  v1::CreateSessionResponse resp;
+  grpc::Status st = c.client->stub()->CreateSession(ctx.get(), req, &resp);
+  if (!st.ok()) {
+    const std::string prefix =
+        st.error_code() == grpc::StatusCode::INVALID_ARGUMENT ? path + ": " : "";
+    return absl::Status(static_cast<absl::StatusCode>(st.error_code()),
+                        prefix + st.error_message());
+  }
+  return resp.session();
+}
+
+int cmd_create(Context& c, const Args& a) {
+  if (a.positional.size() != 1) return fail(c.g, kUsage, "usage: sphctl create SCENE.json");
+  auto s = create_session(c, a.positional[0]);
+  if (!s.ok()) return fail(c.g, exit_code_for(s.status()), std::string(s.status().message()));
+  v1::Session out = *s;
+  out.clear_scene();
+  print_line(c, out, s->name());
+  return kOk;
+}
+
+int cmd_list(Context& c, const Args&) {
+  auto ctx = c.client->context();
+  v1::ListSessionsResponse resp;
+  grpc::Status st = c.client->stub()->ListSessions(ctx.get(), v1::ListSessionsRequest(), &resp);
+  if (!st.ok()) return grpc_fail(c, st);
+  for (const auto& s : resp.sessions()) print_line(c, s, describe_session(s));
+  return kOk;
+}
+
+int cmd_get(Context& c, const Args& a) {
+  if (a.positional.size() != 1) return fail(c.g, kUsage, "usage: sphctl get NAME");
+  auto s = fetch_session(c, a.positional[0]);
+  if (!s.ok()) return fail(c.g, exit_code_for(s.status()), std::string(s.status().message()));
+  print_line(c, *s, describe_session(*s));
+  return kOk;
+}
+
+int cmd_simple(Context& c, const Args& a, const std::string& what) {
+  if (a.positional.size() != 1) return fail(c.g, kUsage, "usage: sphctl " + what + " NAME");
+  auto ctx = c.client->context();
+  grpc::Status st;
+  if (what == "reset") {
+    v1::ResetSessionRequest req;
+    req.set_name(a.positional[0]);
+    v1::ResetSessionResponse resp;
+    st = c.client->stub()->ResetSession(ctx.get(), req, &resp);
+    if (st.ok()) print_line(c, resp.session(), describe_session(resp.session()));
+  } else {
+    v1::DeleteSessionRequest req;
+    req.set_name(a.positional[0]);
+    v1::DeleteSessionResponse resp;
+    st = c.client->stub()->DeleteSession(ctx.get(), req, &resp);
+    if (st.ok()) print_line(c, req, "deleted " + a.positional[0]);
+  }
+  return st.ok() ? kOk : grpc_fail(c, st);
+}
+
+int cmd_step(Context& c, const Args& a) {
+  if (a.positional.size() != 1 || (a.has("--steps") == a.has("--until"))) {
+    return fail(c.g, kUsage, "usage: sphctl step NAME (--steps N | --until SECONDS)");
+  }
+  v1::StepSessionRequest req;
+  req.set_name(a.positional[0]);
+  if (a.has("--steps")) {
+    int64_t n = 0;
+    if (!parse_int(a.get("--steps"), &n)) return fail(c.g, kUsage, "--steps: not an integer");
+    req.set_steps(n);
+  } else {
+    double t = 0;
+    if (!parse_double(a.get("--until"), &t)) return fail(c.g, kUsage, "--until: not a number");
+    req.set_until_time(t);
+  }
+  auto ctx = c.client->context();
+  v1::StepSessionResponse resp;
+  grpc::Status st = c.client->stub()->StepSession(ctx.get(), req, &resp);
+  if (!st.ok()) return grpc_fail(c, st);
+  const auto& d = resp.diagnostics();
+  print_line(c, resp,
+             absl::StrFormat("%d steps in %.3f s: t = %.6g s, step %d, dt = %.3g s, max|v| = "
+                             "%.3g m/s, max density error %.2f%%%s",
+                             resp.steps_taken(), resp.wall_seconds(), d.time(), d.step(), d.dt(),
+                             d.max_speed(), 100 * d.max_density_error(),
+                             resp.truncated() ? " (truncated)" : ""));
+  if (resp.state() == v1::SESSION_STATE_DIVERGED) {
+    return fail(c.g, kDiverged, "diverged: " + resp.diagnosis().message());
+  }
+  return kOk;
+}
+
+// Streams frames of `name` into `sink`; the common part of stream and run.
+int stream_frames(Context& c, const std::string& name, const Args& a, const FrameOutput& fo,
+                  double until, FrameSink* sink) {
+  v1::StreamFramesRequest req;
+  req.set_name(name);
+  *req.mutable_frame() = fo.request;
+  if (a.has("--every")) {
+    double e = 0;
+    if (!parse_double(a.get("--every"), &e)) return fail(c.g, kUsage, "--every: not a number");
+    req.set_every_time(e);
+  }
+  if (a.has("--every-steps")) {
+    int64_t n = 0;
+    if (!parse_int(a.get("--every-steps"), &n))
+      return fail(c.g, kUsage, "--every-steps: not an integer");
+    req.set_every_steps(n);
+  }
+  if (until > 0) req.set_until_time(until);
+  if (a.has("--frames")) {
+    int64_t n = 0;
+    if (!parse_int(a.get("--frames"), &n)) return fail(c.g, kUsage, "--frames: not an integer");
+    req.set_max_frames(n);
+  }
+  if (a.has("--latest")) req.set_delivery(v1::DELIVERY_LATEST_ONLY);
+  if (a.has("--watch")) req.set_watch(true);
+  auto ctx = c.client->context();
+  auto reader = c.client->stub()->StreamFrames(ctx.get(), req);
+  client::FrameAssembler assembler;
+  v1::StreamFramesResponse msg;
+  Progress progress(c.g, until);
+  int64_t frames = 0;
+  std::optional<v1::Diagnosis> diagnosis;
+  while (reader->Read(&msg)) {
+    if (msg.has_diagnosis()) diagnosis = msg.diagnosis();
+    if (!msg.has_chunk()) continue;
+    auto frame = assembler.add(msg.chunk());
+    if (!frame.ok()) {
+      ctx->TryCancel();
+      return fail(c.g, kError,
+                  "bad frame from the server: " + std::string(frame.status().message()));
+    }
+    if (!*frame) continue;
+    auto file = sink->write(**frame, frames);
+    if (!file.ok()) {
+      ctx->TryCancel();
+      return fail(c.g, kError, std::string(file.status().message()));
+    }
+    const v1::FrameHeader& h = (*frame)->header;
+    if (c.g.json && fo.format != "raw") {
+      std::printf(
+          "{\"frame\":%ld,\"step\":%ld,\"time\":%.17g,\"particles\":%ld,"
+          "\"frames_missed\":%ld,\"file\":\"%s\",\"diagnostics\":%s}\n",
+          static_cast<long>(frames), static_cast<long>(h.step()), h.time(),
+          static_cast<long>(h.num_particles()), static_cast<long>(h.frames_missed()), file->c_str(),
+          to_json_line(h.diagnostics()).c_str());
+      std::fflush(stdout);
+    }
+    ++frames;
+    progress.update(h.time(), frames, h.step());
+  }
+  grpc::Status st = reader->Finish();
+  if (!st.ok()) return grpc_fail(c, st);
+  if (diagnosis) return fail(c.g, kDiverged, "diverged: " + diagnosis->message());
+  if (!c.g.quiet && !c.g.json && fo.format != "raw") {
+    std::fprintf(stderr, "%ld frames written to %s\n", static_cast<long>(frames), fo.out.c_str());
+  }
+  return kOk;
+}
+
+std::array<double, 3> vec(const v1::Vec3& v) { return {v.x(), v.y(), v.z()}; }
+
+int cmd_stream(Context& c, const Args& a) {
+  if (a.positional.size() != 1) return fail(c.g, kUsage, "usage: sphctl stream NAME ...");
+  FrameOutput fo;
+  if (absl::Status st = parse_frame_output(a, false, &fo); !st.ok()) {
+    return fail(c.g, kUsage, std::string(st.message()));
+  }
+  double until = 0;
+  if (a.has("--until") && !parse_double(a.get("--until"), &until)) {
+    return fail(c.g, kUsage, "--until: not a number");
+  }
+  auto s = fetch_session(c, a.positional[0]);
+  if (!s.ok()) return fail(c.g, exit_code_for(s.status()), std::string(s.status().message()));
+  FrameSink sink(fo, vec(s->scene().domain().lo()), vec(s->scene().domain().hi()));
+  if (absl::Status st = sink.open(); !st.ok()) return fail(c.g, kError, std::string(st.message()));
+  return stream_frames(c, s->name(), a, fo, until, &sink);
+}
+
+int cmd_run(Context& c, const Args& a) {
+  if (a.positional.size() != 1 || !a.has("--until") ||
+      (!a.has("--every") && !a.has("--every-steps"))) {
+    return fail(c.g, kUsage,
+                "usage: sphctl run SCENE.json --until SECONDS --every SECONDS [--format FMT] "
+                "[--fields F] [--out DIR]");
+  }
+  FrameOutput fo;
+  if (absl::Status st = parse_frame_output(a, false, &fo); !st.ok()) {
+    return fail(c.g, kUsage, std::string(st.message()));
+  }
+  double until = 0;
+  if (!parse_double(a.get("--until"), &until) || until <= 0) {
+    return fail(c.g, kUsage, "--until: must be a number > 0");
+  }
+  auto s = create_session(c, a.positional[0]);
+  if (!s.ok()) return fail(c.g, exit_code_for(s.status()), std::string(s.status().message()));
+  if (!c.g.quiet && !c.g.json) {
+    std::fprintf(stderr, "%s: %ld fluid + %ld solid particles\n", s->name().c_str(),
+                 static_cast<long>(s->facts().num_fluid()),
+                 static_cast<long>(s->facts().num_solid()));
+  }
+  FrameSink sink(fo, vec(s->scene().domain().lo()), vec(s->scene().domain().hi()));
+  int rc = kOk;
+  if (absl::Status st = sink.open(); !st.ok()) {
+    rc = fail(c.g, kError, std::string(st.message()));
+  } else {
+    rc = stream_frames(c, s->name(), a, fo, until, &sink);
+  }
+  if (!a.has("--keep")) {
+    auto ctx = c.client->context();
+    v1::DeleteSessionRequest req;
+    req.set_name(s->name());
+    v1::DeleteSessionResponse resp;
+    c.client->stub()->DeleteSession(ctx.get(), req, &resp);
+  } else if (!c.g.json) {
+    std::printf("%s\n", s->name().c_str());
+  }
+  return rc;
+}
+
+int cmd_snapshot(Context& c, const Args& a) {
+  if (a.positional.size() != 1)
+    return fail(c.g, kUsage, "usage: sphctl snapshot NAME [--out FILE]");
+  FrameOutput fo;
+  if (absl::Status st = parse_frame_output(a, true, &fo); !st.ok()) {
+    return fail(c.g, kUsage, std::string(st.message()));
+  }
+  auto s = fetch_session(c, a.positional[0]);
+  if (!s.ok()) return fail(c.g, exit_code_for(s.status()), std::string(s.status().message()));
+  auto ctx = c.client->context();
+  v1::GetFrameRequest req;
+  req.set_name(s->name());
+  *req.mutable_frame() = fo.request;
+  auto reader = c.client->stub()->GetFrame(ctx.get(), req);
+  client::FrameAssembler assembler;
+  v1::GetFrameResponse msg;
+  std::optional<client::DecodedFrame> frame;
+  while (reader->Read(&msg)) {
+    auto f = assembler.add(msg.chunk());
+    if (!f.ok())
+      return fail(c.g, kError, "bad frame from the server: " + std::string(f.status().message()));
+    if (*f) frame = std::move(**f);
+  }
+  grpc::Status st = reader->Finish();
+  if (!st.ok()) return grpc_fail(c, st);
+  if (!frame) return fail(c.g, kError, "the server sent no frame");
+  std::string path = fo.out;
+  if (fo.format == "raw" || path.empty() || path == "-") {
+    if (fo.format != "raw")
+      return fail(c.g, kUsage, "snapshot: give --out FILE (or --format raw for stdout)");
+    absl::Status ws = client::write_raw(*frame, std::cout);
+    return ws.ok() ? kOk : fail(c.g, kError, std::string(ws.message()));
+  }
+  absl::Status ws;
+  if (fo.format == "vtp") ws = client::write_vtp(*frame, path);
+  if (fo.format == "ply") ws = client::write_ply(*frame, path);
+  if (fo.format == "csv") ws = client::write_csv(*frame, path);
+  if (fo.format == "png") {
+    ws = client::render_png(*frame, vec(s->scene().domain().lo()), vec(s->scene().domain().hi()),
+                            fo.render, path);
+  }
+  if (!ws.ok()) return fail(c.g, exit_code_for(ws), std::string(ws.message()));
+  if (c.g.json) {
+    std::printf("{\"file\":\"%s\",\"step\":%ld,\"time\":%.17g,\"particles\":%ld}\n", path.c_str(),
+                static_cast<long>(frame->header.step()), frame->header.time(),
+                static_cast<long>(frame->num_particles));
+  } else if (!c.g.quiet) {
+    std::printf("%s\n", path.c_str());
+  }
+  return kOk;
+}
+
+}  // namespace
+}  // namespace sph::cli
+
+int main(int argc, char** argv) {
+  using namespace sph::cli;
+  std::vector<std::string> all(argv + 1, argv + argc);
+  // Global flags come before the command.
+  size_t k = 0;
+  std::vector<std::string> global_part;
+  while (k < all.size() && all[k].size() > 1 && all[k][0] == '-') {
+    global_part.push_back(all[k]);
+    auto spec = kGlobalFlags.find(all[k].substr(0, all[k].find('=')));
+    if (spec != kGlobalFlags.end() && spec->second && all[k].find('=') == std::string::npos &&
+        k + 1 < all.size()) {
+      global_part.push_back(all[++k]);
+    }
+    ++k;
+  }
+  Args ga;
+  Globals g;
+  if (absl::Status st = parse_args(global_part, kGlobalFlags, &ga); !st.ok()) {
+    std::fprintf(stderr, "sphctl: %s\n%s", std::string(st.message()).c_str(), kUsageText);
+    return kUsage;
+  }
+  if (ga.has("--version")) {
+    std::printf("sphctl %s\n", kVersion);
+    return kOk;
+  }
+  if (ga.has("--help") || ga.has("-h") || k >= all.size() || all[k] == "help") {
+    std::printf("%s", kUsageText);
+    return (ga.has("--help") || ga.has("-h") || (k < all.size() && all[k] == "help")) ? kOk
+                                                                                      : kUsage;
+  }
+  g.json = ga.has("--json");
+  g.quiet = ga.has("-q") || ga.has("--quiet");
+  if (const char* env = std::getenv("SPHCTL_SERVER"); env && *env) g.server = env;
+  g.server = ga.get("--server", g.server);
+  if (const char* env = std::getenv("SPHCTL_TOKEN"); env && *env) g.token = env;
+  g.token = ga.get("--token", g.token);
+  if (ga.has("--token-file")) {
+    std::ifstream f(ga.get("--token-file"));
+    if (!f) return fail(g, kUsage, "--token-file: cannot read " + ga.get("--token-file"));
+    std::getline(f, g.token);
+    while (!g.token.empty() && std::isspace(static_cast<unsigned char>(g.token.back())))
+      g.token.pop_back();
+  }
+  g.tls_ca = ga.get("--tls-ca");
+  if (ga.has("--timeout")) {
+    char* end = nullptr;
+    g.timeout = std::strtod(ga.get("--timeout").c_str(), &end);
+    if (!end || *end || !(g.timeout > 0)) return fail(g, kUsage, "--timeout: must be seconds > 0");
+  }
+  const std::string command = all[k];
+  Args a;
+  const std::vector<std::string> rest(all.begin() + static_cast<std::ptrdiff_t>(k) + 1, all.end());
+  FlagSpec spec = kFrameFlags;
+  spec["--steps"] = true;
+  // Global switches may also follow the command.
+  spec["--json"] = false;
+  spec["-q"] = false;
+  spec["--quiet"] = false;
+  if (absl::Status st = parse_args(rest, spec, &a); !st.ok()) {
+    return fail(g, kUsage, command + ": " + std::string(st.message()) + " (see sphctl --help)");
+  }
+  if (a.has("--json")) g.json = true;
+  if (a.has("-q") || a.has("--quiet")) g.quiet = true;
+  if (a.has("--help")) {
+    std::printf("%s", kUsageText);
+    return kOk;
+  }
+  const std::vector<std::string> known = {"health", "info",     "create", "list",   "get", "step",
+                                          "stream", "snapshot", "reset",  "delete", "run"};
+  if (std::find(known.begin(), known.end(), command) == known.end()) {
+    return fail(g, kUsage, "unknown command '" + command + "' (see sphctl --help)");
+  }
+  auto client = Client::connect(g);
+  if (!client.ok()) return fail(g, kUsage, std::string(client.status().message()));
+  Context c{g, *std::move(client)};
+  if (command == "health") return cmd_health(c, a);
+  if (command == "info") return cmd_info(c, a);
+  if (command == "create") return cmd_create(c, a);
+  if (command == "list") return cmd_list(c, a);
+  if (command == "get") return cmd_get(c, a);
+  if (command == "step") return cmd_step(c, a);
+  if (command == "stream") return cmd_stream(c, a);
+  if (command == "snapshot") return cmd_snapshot(c, a);
+  if (command == "reset" || command == "delete") return cmd_simple(c, a, command);
+  return cmd_run(c, a);
+}

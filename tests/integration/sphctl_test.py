@@ -1,0 +1,241 @@
+#!/usr/bin/python3
+"""sphctl against the real sphd on a loopback port: every command, --json output parsed and
+checked, frames read back by VTK's own readers (Debian's python3-vtk9), bad input and the
+documented exit codes, and a short `run` of every example scene.
+
+usage: sphctl_test.py SPHD SPHCTL SCENES_DIR
+"""
+import json
+import os
+import shutil
+import signal
+import struct
+import subprocess
+import sys
+import tempfile
+import time
+import xml.etree.ElementTree as ET
+
+SPHD, SPHCTL, SCENES = sys.argv[1], sys.argv[2], sys.argv[3]
+WORK = tempfile.mkdtemp(prefix="sphctl-test-")
+failures = []
+passed = 0
+
+
+def check(cond, what):
+    global passed
+    if cond:
+        passed += 1
+    else:
+        failures.append(what)
+        print("FAIL:", what, file=sys.stderr)
+
+
+class Server:
+    def __init__(self, *args, env=None):
+        self.port_file = os.path.join(WORK, f"port-{time.time_ns()}")
+        self.log = open(os.path.join(WORK, "sphd.log"), "a")
+        e = dict(os.environ)
+        e.update(env or {})
+        self.proc = subprocess.Popen([SPHD, "--listen", "127.0.0.1:0", "--port_file",
+                                      self.port_file, *args], stdout=self.log, stderr=self.log,
+                                     env=e)
+        for _ in range(1000):
+            if os.path.exists(self.port_file) and open(self.port_file).read().strip():
+                break
+            time.sleep(0.01)
+        self.address = "127.0.0.1:" + open(self.port_file).read().strip()
+
+    def stop(self):
+        self.proc.send_signal(signal.SIGTERM)
+        return self.proc.wait(timeout=15)
+
+
+def ctl(server, *args, json_out=False, env=None, stdin=None):
+    cmd = [SPHCTL, "--server", server.address if server else "127.0.0.1:1"]
+    if json_out:
+        cmd.append("--json")
+    r = subprocess.run(cmd + list(args), capture_output=True, timeout=300, env=env)
+    return r
+
+
+def json_lines(r):
+    return [json.loads(l) for l in r.stdout.decode().splitlines() if l.strip()]
+
+
+def read_vtp(path):
+    from vtkmodules.vtkIOXML import vtkXMLPolyDataReader
+    rd = vtkXMLPolyDataReader()
+    rd.SetFileName(path)
+    rd.Update()
+    return rd.GetOutput()
+
+
+def main():
+    srv = Server()
+    scene = os.path.join(SCENES, "dam_break_2d.json")
+
+    r = ctl(srv, "health")
+    check(r.returncode == 0 and b"SERVING" in r.stdout, f"health: {r.returncode} {r.stdout}")
+    r = ctl(srv, "health", json_out=True)
+    check(json_lines(r)[0].get("status") == "SERVING", f"health --json: {r.stdout}")
+
+    r = ctl(srv, "info", json_out=True)
+    info = json_lines(r)[0]
+    check(r.returncode == 0 and info["version"] and info["limits"]["max_sessions"] == 64,
+          f"info: {r.stdout}")
+
+    r = ctl(srv, "create", scene, json_out=True)
+    s = json_lines(r)[0]
+    name = s["name"]
+    check(r.returncode == 0 and name.startswith("sessions/"), f"create: {r.stdout} {r.stderr}")
+    check(int(s["facts"]["num_fluid"]) == 5000, f"create facts: {s['facts']}")
+    r = ctl(srv, "create", scene)
+    check(r.stdout.decode().strip().startswith("sessions/"), "create prints the name")
+
+    r = ctl(srv, "list", json_out=True)
+    names = [x["name"] for x in json_lines(r)]
+    check(r.returncode == 0 and name in names and len(names) == 2, f"list: {names}")
+
+    r = ctl(srv, "get", name, json_out=True)
+    check(json_lines(r)[0]["name"] == name, "get --json")
+
+    r = ctl(srv, "step", name, "--steps", "10", json_out=True)
+    st = json_lines(r)[0]
+    check(r.returncode == 0 and int(st["steps_taken"]) == 10, f"step: {r.stdout} {r.stderr}")
+    r = ctl(srv, "step", name, "--until", "0.01", json_out=True)
+    check(abs(json_lines(r)[0]["diagnostics"]["time"] - 0.01) < 1e-12, "step --until")
+
+    # stream: vtp frames and a pvd collection, read back by VTK.
+    out = os.path.join(WORK, "stream")
+    r = ctl(srv, "stream", name, "--every-steps", "5", "--frames", "3", "--format", "vtp",
+            "--fields", "position,velocity,density", "--out", out, json_out=True)
+    lines = json_lines(r)
+    check(r.returncode == 0 and len(lines) == 3, f"stream: {r.returncode} {r.stdout} {r.stderr}")
+    check([l["frame"] for l in lines] == [0, 1, 2], "stream frame numbers")
+    pd = read_vtp(os.path.join(out, os.path.basename(lines[-1]["file"])))
+    check(pd.GetNumberOfPoints() == 5000, f"vtp points: {pd.GetNumberOfPoints()}")
+    arrays = {pd.GetPointData().GetArrayName(i) for i in range(pd.GetPointData().GetNumberOfArrays())}
+    check(arrays == {"velocity", "density"}, f"vtp arrays: {arrays}")
+    dens = pd.GetPointData().GetArray("density")
+    check(all(500 < dens.GetValue(i) < 1500 for i in range(0, 5000, 97)), "vtp density values")
+    bounds = pd.GetBounds()
+    check(bounds[0] >= -0.05 and bounds[1] <= 5.05 and bounds[2] >= -0.05, f"vtp bounds {bounds}")
+    pvd = ET.parse(os.path.join(out, "frames.pvd")).getroot()
+    steps = pvd.findall(".//DataSet")
+    check(len(steps) == 3 and all(os.path.exists(os.path.join(out, d.get("file"))) for d in steps),
+          "pvd lists the 3 frames")
+    times = [float(d.get("timestep")) for d in steps]
+    check(times == sorted(times) and times[0] >= 0.01 - 1e-9, f"pvd times {times}")
+
+    # snapshot: ply (VTK's PLY reader), csv, png, raw.
+    ply = os.path.join(WORK, "snap.ply")
+    r = ctl(srv, "snapshot", name, "--fields", "position,velocity", "--out", ply)
+    from vtkmodules.vtkIOPLY import vtkPLYReader
+    pr = vtkPLYReader()
+    pr.SetFileName(ply)
+    pr.Update()
+    check(r.returncode == 0 and pr.GetOutput().GetNumberOfPoints() == 5000,
+          f"ply: {r.returncode} {r.stderr} {pr.GetOutput().GetNumberOfPoints()}")
+    csv = os.path.join(WORK, "snap.csv")
+    r = ctl(srv, "snapshot", name, "--fields", "position,pressure", "--out", csv)
+    rows = open(csv).read().splitlines()
+    check(r.returncode == 0 and len(rows) == 5001 and "pressure" in rows[0], f"csv: {rows[:1]}")
+    png = os.path.join(WORK, "snap.png")
+    r = ctl(srv, "snapshot", name, "--format", "png", "--color-by", "pressure", "--out", png)
+    from vtkmodules.vtkIOImage import vtkPNGReader
+    ir = vtkPNGReader()
+    ir.SetFileName(png)
+    ir.Update()
+    img = ir.GetOutput()
+    dims = img.GetDimensions()
+    sc = img.GetPointData().GetScalars()
+    colours = {tuple(int(sc.GetComponent(i, c)) for c in range(3))
+               for i in range(0, dims[0] * dims[1], 37)}
+    check(r.returncode == 0 and dims[0] == 800 and dims[1] == 600 and len(colours) > 5,
+          f"png: {r.returncode} {r.stderr} {dims} {len(colours)} colours")
+    r = subprocess.run([SPHCTL, "--server", srv.address, "snapshot", name, "--format", "raw"],
+                       capture_output=True, timeout=60)
+    check(r.returncode == 0 and r.stdout[:4] == b"SPHF", f"raw: {r.returncode} {r.stdout[:8]}")
+    if len(r.stdout) >= 64:
+        _, version, step, t, n, dim, mask = struct.unpack("<4sIqdqII", r.stdout[:40])
+        check(version == 1 and n == 5000 and dim == 2 and mask == 1 << 1,
+              f"raw header: {version} {n} {dim} {mask}")
+
+    r = ctl(srv, "reset", name, json_out=True)
+    check(r.returncode == 0 and int(json_lines(r)[0]["diagnostics"].get("step", 0)) == 0, "reset")
+    r = ctl(srv, "delete", name, json_out=True)
+    check(r.returncode == 0, "delete")
+    r = ctl(srv, "get", name)
+    check(r.returncode == 3 and b"not found" in r.stderr, f"get deleted: {r.returncode} {r.stderr}")
+
+    # Bad input and the documented exit codes.
+    bad = os.path.join(WORK, "bad.json")
+    open(bad, "w").write("{ not json")
+    r = ctl(srv, "create", bad)
+    check(r.returncode == 4 and bad.encode() in r.stderr, f"bad json: {r.returncode} {r.stderr}")
+    wrong = os.path.join(WORK, "wrong.json")
+    doc = json.load(open(scene))
+    doc["fluid"]["sound_speed"] = -5
+    json.dump(doc, open(wrong, "w"))
+    r = ctl(srv, "create", wrong)
+    check(r.returncode == 4 and wrong.encode() in r.stderr and b"fluid.sound_speed" in r.stderr,
+          f"bad field: {r.returncode} {r.stderr}")
+    r = ctl(srv, "create", os.path.join(WORK, "missing.json"))
+    check(r.returncode == 3, f"missing file: {r.returncode}")
+    r = ctl(srv, "step", "sessions/abc", "--stepz", "3")
+    check(r.returncode == 2 and b"--stepz" in r.stderr, f"bad flag: {r.returncode} {r.stderr}")
+    r = ctl(srv, "frobnicate")
+    check(r.returncode == 2, "unknown command")
+    r = ctl(None, "--timeout", "2", "list")
+    check(r.returncode == 6, f"unreachable server: {r.returncode} {r.stderr}")
+    r = ctl(srv, "run", scene, "--until", "0.01", "--every", "0.005", "--format", "bmp")
+    check(r.returncode == 2 and b"--format" in r.stderr, "bad format")
+    diverging = os.path.join(WORK, "diverging.json")
+    doc = json.load(open(scene))
+    doc["time_step"] = {"mode": "TIME_STEP_MODE_FIXED", "dt": 0.01}
+    json.dump(doc, open(diverging, "w"))
+    r = ctl(srv, "run", diverging, "--until", "1", "--every", "0.1", "--out",
+            os.path.join(WORK, "div"))
+    check(r.returncode == 5 and b"diverged" in r.stderr, f"diverged: {r.returncode} {r.stderr}")
+    check(srv.stop() == 0, "sphd exits 0 on SIGTERM")
+
+    # Authentication.
+    token_file = os.path.join(WORK, "token")
+    open(token_file, "w").write("t0ken\n")
+    auth = Server("--auth_token_file", token_file)
+    r = ctl(auth, "list")
+    check(r.returncode == 7, f"no token: {r.returncode}")
+    r = ctl(auth, "--token", "nope", "list")
+    check(r.returncode == 7, "wrong token")
+    r = subprocess.run([SPHCTL, "--server", auth.address, "--token-file", token_file, "list"],
+                       capture_output=True, timeout=30)
+    check(r.returncode == 0, f"token file: {r.returncode} {r.stderr}")
+    r = ctl(auth, "health")
+    check(r.returncode == 0, "health needs no token")
+    auth.stop()
+
+    # `run` of every example scene, briefly.
+    srv = Server("--threads_per_session", "2")
+    short = {"elliptical_drop.json": ("0.0004", "0.0002"), "lecture_demo.json": ("0.004", "0.002")}
+    for f in sorted(os.listdir(SCENES)):
+        if not f.endswith(".json"):
+            continue
+        until, every = short.get(f, ("0.002", "0.001"))
+        out = os.path.join(WORK, "run-" + f[:-5])
+        r = ctl(srv, "run", os.path.join(SCENES, f), "--until", until, "--every", every,
+                "--format", "vtp", "--fields", "position,velocity", "--out", out, json_out=True)
+        lines = json_lines(r) if r.returncode == 0 else []
+        check(r.returncode == 0 and len(lines) == 3 and os.path.exists(os.path.join(out, "frames.pvd")),
+              f"run {f}: {r.returncode} {r.stderr.decode()[-300:]}")
+    r = ctl(srv, "list", json_out=True)
+    check(json_lines(r) == [], "run deletes its sessions")
+    srv.stop()
+
+    print(f"sphctl: {passed} passed, {len(failures)} failed")
+    shutil.rmtree(WORK, ignore_errors=True)
+    sys.exit(1 if failures else 0)
+
+
+if __name__ == "__main__":
+    main()
