@@ -233,6 +233,9 @@ class FrameSink {
   client::PvdCollection pvd_;
 };
 
+// Informational lines, like the progress bar, only for a person at a terminal.
+bool interactive(const Globals& g) { return !g.quiet && ::isatty(2); }
+
 struct Context {
   Globals g;
   std::unique_ptr<Client> client;
@@ -469,7 +472,7 @@ int stream_frames(Context& c, const std::string& name, const Args& a, const Fram
   grpc::Status st = reader->Finish();
   if (!st.ok()) return grpc_fail(c, st);
   if (diagnosis) return fail(c.g, kDiverged, "diverged: " + diagnosis->message());
-  if (!c.g.quiet && !c.g.json && fo.format != "raw") {
+  if (interactive(c.g) && !c.g.json && fo.format != "raw") {
     std::fprintf(stderr, "%ld frames written to %s\n", static_cast<long>(frames), fo.out.c_str());
   }
   return kOk;
@@ -511,7 +514,7 @@ int cmd_run(Context& c, const Args& a) {
   }
   auto s = create_session(c, a.positional[0]);
   if (!s.ok()) return fail(c.g, exit_code_for(s.status()), std::string(s.status().message()));
-  if (!c.g.quiet && !c.g.json) {
+  if (interactive(c.g) && !c.g.json) {
     std::fprintf(stderr, "%s: %ld fluid + %ld solid particles\n", s->name().c_str(),
                  static_cast<long>(s->facts().num_fluid()),
                  static_cast<long>(s->facts().num_solid()));

@@ -202,12 +202,12 @@ absl::Status validate_scene(const Scene& s, const CompileOptions& options) {
   // fluid particle against every obstacle.
   if (s.fluid_blocks.empty()) c.fail("fluid_blocks", "a scene needs at least one fluid block");
   if (s.fluid_blocks.size() > kMaxFluidBlocks) {
-    c.fail("fluid_blocks", absl::StrFormat("at most %d blocks, got %d", kMaxFluidBlocks,
-                                           s.fluid_blocks.size()));
+    c.fail("fluid_blocks",
+           absl::StrFormat("at most %d blocks, got %d", kMaxFluidBlocks, s.fluid_blocks.size()));
   }
   if (s.obstacles.size() > kMaxObstacles) {
-    c.fail("obstacles", absl::StrFormat("at most %d obstacles, got %d", kMaxObstacles,
-                                        s.obstacles.size()));
+    c.fail("obstacles",
+           absl::StrFormat("at most %d obstacles, got %d", kMaxObstacles, s.obstacles.size()));
   }
   for (size_t i = 0; i < s.fluid_blocks.size() && c.ok(); ++i) {
     const FluidBlock& fb = s.fluid_blocks[i];
@@ -219,6 +219,11 @@ absl::Status validate_scene(const Scene& s, const CompileOptions& options) {
       if (dim == 2 && (k % 3 == 2 || k / 3 == 2) && fb.velocity_gradient[k] != 0) {
         c.fail(absl::StrCat(p, ".velocity_gradient[", k, "]"), "must be 0 in a 2D scene");
       }
+    }
+    if (c.ok() && fb.hydrostatic && s.gravity_ramp_time > 0) {
+      c.fail(p + ".hydrostatic",
+             "a hydrostatic start assumes full gravity from t = 0; it "
+             "cannot go with gravity_ramp_time > 0");
     }
     c.finite_value(p + ".taylor_green_speed", fb.taylor_green_speed);
     c.non_negative(p + ".taylor_green_wavelength", fb.taylor_green_wavelength);

@@ -317,6 +317,15 @@ std::vector<BadCase> BadCases() {
        "fluid_blocks[0].spacing", "0.25"},
       {"block_spacing_too_small", [](Scene& s) { s.fluid_blocks[0].spacing = 0.01; }, kInvalid,
        "fluid_blocks[0].spacing", "0.01"},
+      {"hydrostatic_with_gravity_ramp",
+       [](Scene& s) {
+         s.fluid_blocks[0].hydrostatic = true;
+         s.gravity_ramp_time = 1;
+       },
+       kInvalid, "fluid_blocks[0].hydrostatic", "gravity_ramp_time"},
+      {"taylor_green_wavelength_negative",
+       [](Scene& s) { s.fluid_blocks[0].taylor_green_wavelength = -1; }, kInvalid,
+       "fluid_blocks[0].taylor_green_wavelength", ""},
       {"block_velocity_nan", [](Scene& s) { s.fluid_blocks[0].velocity.x = kNaN; }, kInvalid,
        "fluid_blocks[0].velocity.x", ""},
       {"block_velocity_z_in_2d", [](Scene& s) { s.fluid_blocks[0].velocity.z = 1; }, kInvalid,

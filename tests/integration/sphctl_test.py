@@ -112,7 +112,27 @@ def main():
             "--fields", "position,velocity,density", "--out", out, json_out=True)
     lines = json_lines(r)
     check(r.returncode == 0 and len(lines) == 3, f"stream: {r.returncode} {r.stdout} {r.stderr}")
+    check(r.stderr == b"", f"nothing but results when stderr is not a terminal: {r.stderr}")
     check([l["frame"] for l in lines] == [0, 1, 2], "stream frame numbers")
+    # With stderr on a terminal, a progress bar (simulated time, frames, steps/s) goes there.
+    import pty
+    master, slave = pty.openpty()
+    p = subprocess.Popen([SPHCTL, "--server", srv.address, "stream", name, "--every-steps", "5",
+                          "--frames", "3", "--until", "10", "--out", os.path.join(WORK, "tty")],
+                         stdout=subprocess.PIPE, stderr=slave)
+    os.close(slave)
+    tty = b""
+    while True:
+        try:
+            chunk = os.read(master, 4096)
+        except OSError:
+            break
+        if not chunk:
+            break
+        tty += chunk
+    p.wait(timeout=60)
+    os.close(master)
+    check(p.returncode == 0 and b"steps/s" in tty and b"frames 3" in tty, f"progress bar: {tty[-200:]}")
     pd = read_vtp(os.path.join(out, os.path.basename(lines[-1]["file"])))
     check(pd.GetNumberOfPoints() == 5000, f"vtp points: {pd.GetNumberOfPoints()}")
     arrays = {pd.GetPointData().GetArrayName(i) for i in range(pd.GetPointData().GetNumberOfArrays())}
