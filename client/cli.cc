@@ -158,8 +158,11 @@ std::string to_json_line(const google::protobuf::Message& m) {
   return out;
 }
 
-Progress::Progress(const Globals& g, double t_end)
-    : on_(!g.quiet && ::isatty(2)), t_end_(t_end), wall_start_(now_seconds()) {}
+Progress::Progress(const Globals& g, double t_end, std::string unit)
+    : on_(!g.quiet && ::isatty(2)),
+      t_end_(t_end),
+      wall_start_(now_seconds()),
+      unit_(std::move(unit)) {}
 
 Progress::~Progress() {
   if (on_) std::fprintf(stderr, "\n");
@@ -179,8 +182,9 @@ void Progress::update(double t, int64_t frames, int64_t steps) {
   const int width = 30;
   std::string bar(static_cast<size_t>(done * width), '#');
   bar.resize(width, '.');
-  std::fprintf(stderr, "\r[%s] t = %.4g / %.4g s  frames %ld  %.0f steps/s  %.0f s left   ",
-               bar.c_str(), t, t_end_, static_cast<long>(frames), sps, left);
+  std::fprintf(stderr, "\r[%s] %s%.4g / %.4g %s  frames %ld  %.0f steps/s  %.0f s left   ",
+               bar.c_str(), unit_ == "s" ? "t = " : "", t, t_end_, unit_.c_str(),
+               static_cast<long>(frames), sps, left);
   std::fflush(stderr);
 }
 

@@ -80,7 +80,8 @@ std::string to_json_line(const google::protobuf::Message& m);
 // Progress on stderr, only when stderr is a terminal and not --quiet.
 class Progress {
  public:
-  Progress(const Globals& g, double t_end);
+  // `t_end` is the target in `unit` (simulated seconds, or steps for a step count).
+  Progress(const Globals& g, double t_end, std::string unit = "s");
   ~Progress();
   void update(double t, int64_t frames, int64_t steps);
 
@@ -89,6 +90,7 @@ class Progress {
   double t_end_ = 0, t_start_ = -1;
   int64_t steps_start_ = 0;
   double wall_start_ = 0;
+  std::string unit_;
 };
 
 }  // namespace sph::cli

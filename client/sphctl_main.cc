@@ -381,30 +381,61 @@ int cmd_step(Context& c, const Args& a) {
   if (a.positional.size() != 1 || (a.has("--steps") == a.has("--until"))) {
     return fail(c.g, kUsage, "usage: sphctl step NAME (--steps N | --until SECONDS)");
   }
-  v1::StepSessionRequest req;
-  req.set_name(a.positional[0]);
-  if (a.has("--steps")) {
-    int64_t n = 0;
-    if (!parse_int(a.get("--steps"), &n)) return fail(c.g, kUsage, "--steps: not an integer");
-    req.set_steps(n);
-  } else {
-    double t = 0;
-    if (!parse_double(a.get("--until"), &t)) return fail(c.g, kUsage, "--until: not a number");
-    req.set_until_time(t);
+  int64_t steps = 0;
+  double until = 0;
+  if (a.has("--steps") && !parse_int(a.get("--steps"), &steps)) {
+    return fail(c.g, kUsage, "--steps: not an integer");
   }
-  auto ctx = c.client->context();
-  v1::StepSessionResponse resp;
-  grpc::Status st = c.client->stub()->StepSession(ctx.get(), req, &resp);
-  if (!st.ok()) return grpc_fail(c, st);
-  const auto& d = resp.diagnostics();
-  print_line(c, resp,
+  if (a.has("--until") && !parse_double(a.get("--until"), &until)) {
+    return fail(c.g, kUsage, "--until: not a number");
+  }
+  // At a terminal a long step is split into pieces so a progress bar can follow it; otherwise
+  // it is one call.
+  double t0 = 0;
+  int pieces = 1;
+  if (interactive(c.g)) {
+    auto s = fetch_session(c, a.positional[0]);
+    if (!s.ok()) return fail(c.g, exit_code_for(s.status()), std::string(s.status().message()));
+    t0 = s->diagnostics().time();
+    pieces = 50;
+  }
+  Progress progress(c.g, a.has("--until") ? until : static_cast<double>(steps),
+                    a.has("--until") ? "s" : "steps");
+  v1::StepSessionResponse total;
+  double wall = 0;
+  int64_t taken = 0;
+  for (int k = 1; k <= pieces; ++k) {
+    v1::StepSessionRequest req;
+    req.set_name(a.positional[0]);
+    if (a.has("--steps")) {
+      const int64_t target = steps * k / pieces;
+      if (target - taken <= 0 && k < pieces) continue;
+      req.set_steps(k == 1 && pieces == 1 ? steps : target - taken);
+    } else {
+      req.set_until_time(k == pieces ? until : t0 + (until - t0) * k / pieces);
+    }
+    auto ctx = c.client->context();
+    v1::StepSessionResponse resp;
+    grpc::Status st = c.client->stub()->StepSession(ctx.get(), req, &resp);
+    if (!st.ok()) return grpc_fail(c, st);
+    taken += resp.steps_taken();
+    wall += resp.wall_seconds();
+    total = resp;
+    progress.update(a.has("--until") ? resp.diagnostics().time() : static_cast<double>(taken), 0,
+                    resp.diagnostics().step());
+    if (resp.state() == v1::SESSION_STATE_DIVERGED || resp.truncated()) break;
+  }
+  total.set_steps_taken(taken);
+  total.set_wall_seconds(wall);
+  const auto& d = total.diagnostics();
+  print_line(c, total,
              absl::StrFormat("%d steps in %.3f s: t = %.6g s, step %d, dt = %.3g s, max|v| = "
                              "%.3g m/s, max density error %.2f%%%s",
-                             resp.steps_taken(), resp.wall_seconds(), d.time(), d.step(), d.dt(),
+                             total.steps_taken(), total.wall_seconds(), d.time(), d.step(), d.dt(),
                              d.max_speed(), 100 * d.max_density_error(),
-                             resp.truncated() ? " (truncated)" : ""));
-  if (resp.state() == v1::SESSION_STATE_DIVERGED) {
-    return fail(c.g, kDiverged, "diverged: " + resp.diagnosis().message());
+                             total.truncated() ? " (truncated)" : ""));
+  if (total.state() == v1::SESSION_STATE_DIVERGED) {
+    return fail(c.g, kDiverged, "diverged: " + total.diagnosis().message());
   }
   return kOk;
 }

@@ -133,6 +133,24 @@ def main():
     p.wait(timeout=60)
     os.close(master)
     check(p.returncode == 0 and b"steps/s" in tty and b"frames 3" in tty, f"progress bar: {tty[-200:]}")
+    # ... and for a long step.
+    master, slave = pty.openpty()
+    p = subprocess.Popen([SPHCTL, "--server", srv.address, "step", name, "--steps", "100"],
+                         stdout=subprocess.PIPE, stderr=slave)
+    os.close(slave)
+    tty = b""
+    while True:
+        try:
+            chunk = os.read(master, 4096)
+        except OSError:
+            break
+        if not chunk:
+            break
+        tty += chunk
+    step_out = p.communicate(timeout=60)[0]
+    os.close(master)
+    check(p.returncode == 0 and b"steps/s" in tty and step_out.startswith(b"100 steps"),
+          f"step progress: {tty[-200:]} {step_out}")
     pd = read_vtp(os.path.join(out, os.path.basename(lines[-1]["file"])))
     check(pd.GetNumberOfPoints() == 5000, f"vtp points: {pd.GetNumberOfPoints()}")
     arrays = {pd.GetPointData().GetArrayName(i) for i in range(pd.GetPointData().GetNumberOfArrays())}
