@@ -149,7 +149,8 @@ Scene EverythingScene() {
   box.velocity = {1, 0, -0.5};
   box.velocity_gradient = {0, 0.1, 0, -0.1, 0, 0, 0, 0, 0.3};
   box.spacing = 0.04;
-  box.hydrostatic = true;
+  // hydrostatic stays false: it cannot go with the gravity ramp above (the hydrostatic tank
+  // example covers its round trip).
   box.taylor_green_speed = 0.5;
   box.taylor_green_wavelength = 0.4;
   s.fluid_blocks.push_back(box);
