@@ -1,5 +1,8 @@
 #include "server/engine/state.h"
 
+#include <algorithm>
+#include <cmath>
+
 namespace sph {
 
 template <int Dim>
@@ -13,6 +16,12 @@ State<Dim> make_initial_state(const Model<Dim>& model) {
   s.last.num_fluid = static_cast<int64_t>(model.num_fluid());
   s.last.num_solid = static_cast<int64_t>(model.num_solid());
   s.last.dt = model.dt_initial;
+  // Step 0 already has a speed and an energy when blocks start moving.
+  for (size_t i = 0; i < s.x.size(); ++i) {
+    const Real v2 = s.v[i].squaredNorm();
+    s.last.kinetic_energy += 0.5 * s.m[i] * v2;
+    s.last.max_speed = std::max(s.last.max_speed, std::sqrt(v2));
+  }
   return s;
 }
 

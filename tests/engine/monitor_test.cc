@@ -85,6 +85,18 @@ TEST(Monitor, TinyFixedStepIsNotADivergence) {
   EXPECT_EQ(s.last.dt_reason, DtReason::kFixed);
 }
 
+TEST(Monitor, InitialStateReportsItsThrowSpeedAndEnergy) {
+  auto model = testing::compile_or_die<2>(scenes::lecture_demo());
+  const State<2> s = make_initial_state(*model);
+  // Blocks of 1500 and 1200 particles thrown at |(-5, -10)| and 20 m/s.
+  Real ke = 0;
+  for (size_t i = 0; i < s.num_fluid(); ++i) ke += 0.5 * s.m[i] * s.v[i].squaredNorm();
+  EXPECT_NEAR(s.last.kinetic_energy, ke, 1e-9 * ke);
+  EXPECT_GT(ke, 0);
+  EXPECT_DOUBLE_EQ(s.last.max_speed, 20.0);
+  EXPECT_EQ(s.last.step, 0);
+}
+
 TEST(Monitor, StableRunReportsDiagnostics) {
   scenes::DamBreakOptions opt;
   opt.spacing = 0.05;
