@@ -63,6 +63,26 @@ def json_lines(r):
     return [json.loads(l) for l in r.stdout.decode().splitlines() if l.strip()]
 
 
+def on_tty(cmd):
+    """Runs cmd with stderr on a pseudo-terminal; returns (exit code, stderr bytes, stdout)."""
+    import pty
+    master, slave = pty.openpty()
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=slave)
+    os.close(slave)
+    tty = b""
+    while True:
+        try:
+            chunk = os.read(master, 4096)
+        except OSError:
+            break
+        if not chunk:
+            break
+        tty += chunk
+    out = p.communicate(timeout=120)[0]
+    os.close(master)
+    return p.returncode, tty, out
+
+
 def read_vtp(path):
     from vtkmodules.vtkIOXML import vtkXMLPolyDataReader
     rd = vtkXMLPolyDataReader()
@@ -114,42 +134,13 @@ def main():
     check(r.returncode == 0 and len(lines) == 3, f"stream: {r.returncode} {r.stdout} {r.stderr}")
     check(r.stderr == b"", f"nothing but results when stderr is not a terminal: {r.stderr}")
     check([l["frame"] for l in lines] == [0, 1, 2], "stream frame numbers")
-    # With stderr on a terminal, a progress bar (simulated time, frames, steps/s) goes there.
-    import pty
-    master, slave = pty.openpty()
-    p = subprocess.Popen([SPHCTL, "--server", srv.address, "stream", name, "--every-steps", "5",
-                          "--frames", "3", "--until", "10", "--out", os.path.join(WORK, "tty")],
-                         stdout=subprocess.PIPE, stderr=slave)
-    os.close(slave)
-    tty = b""
-    while True:
-        try:
-            chunk = os.read(master, 4096)
-        except OSError:
-            break
-        if not chunk:
-            break
-        tty += chunk
-    p.wait(timeout=60)
-    os.close(master)
-    check(p.returncode == 0 and b"steps/s" in tty and b"frames 3" in tty, f"progress bar: {tty[-200:]}")
-    # ... and for a long step.
-    master, slave = pty.openpty()
-    p = subprocess.Popen([SPHCTL, "--server", srv.address, "step", name, "--steps", "100"],
-                         stdout=subprocess.PIPE, stderr=slave)
-    os.close(slave)
-    tty = b""
-    while True:
-        try:
-            chunk = os.read(master, 4096)
-        except OSError:
-            break
-        if not chunk:
-            break
-        tty += chunk
-    step_out = p.communicate(timeout=60)[0]
-    os.close(master)
-    check(p.returncode == 0 and b"steps/s" in tty and step_out.startswith(b"100 steps"),
+    # With stderr on a terminal, a progress bar (simulated time, frames, steps/s) goes there,
+    # for a stream and for a long step.
+    rc, tty, _ = on_tty([SPHCTL, "--server", srv.address, "stream", name, "--every-steps", "5",
+                         "--frames", "3", "--until", "10", "--out", os.path.join(WORK, "tty")])
+    check(rc == 0 and b"steps/s" in tty and b"frames 3" in tty, f"progress bar: {tty[-200:]}")
+    rc, tty, step_out = on_tty([SPHCTL, "--server", srv.address, "step", name, "--steps", "100"])
+    check(rc == 0 and b"steps/s" in tty and step_out.startswith(b"100 steps"),
           f"step progress: {tty[-200:]} {step_out}")
     pd = read_vtp(os.path.join(out, os.path.basename(lines[-1]["file"])))
     check(pd.GetNumberOfPoints() == 5000, f"vtp points: {pd.GetNumberOfPoints()}")
