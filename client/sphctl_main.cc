@@ -189,6 +189,18 @@ absl::Status parse_frame_output(const Args& a, bool single_file, FrameOutput* fo
   return absl::OkStatus();
 }
 
+// Writes one frame to `path` in `format` (vtp, ply, csv or png).
+absl::Status write_frame_file(const std::string& format, const client::DecodedFrame& f,
+                              const std::string& path, const std::array<double, 3>& lo,
+                              const std::array<double, 3>& hi,
+                              const client::RenderOptions& render) {
+  if (format == "vtp") return client::write_vtp(f, path);
+  if (format == "ply") return client::write_ply(f, path);
+  if (format == "csv") return client::write_csv(f, path);
+  if (format == "png") return client::render_png(f, lo, hi, render, path);
+  return absl::InvalidArgumentError("--format: cannot write " + format + " to a file");
+}
+
 // Writes decoded frames in the chosen format: one file per frame in a folder (a .pvd
 // collection beside .vtp files), or the raw stream on stdout.
 class FrameSink {
@@ -214,12 +226,9 @@ class FrameSink {
     }
     const std::string name = client::frame_file_name(index, fo_.format);
     const std::string path = (std::filesystem::path(fo_.out) / name).string();
-    absl::Status st;
-    if (fo_.format == "vtp") st = client::write_vtp(f, path);
-    if (fo_.format == "ply") st = client::write_ply(f, path);
-    if (fo_.format == "csv") st = client::write_csv(f, path);
-    if (fo_.format == "png") st = client::render_png(f, lo_, hi_, fo_.render, path);
-    if (!st.ok()) return st;
+    if (absl::Status st = write_frame_file(fo_.format, f, path, lo_, hi_, fo_.render); !st.ok()) {
+      return st;
+    }
     if (fo_.format == "vtp") {
       pvd_.add(f.header.time(), name);
       if (absl::Status s2 = pvd_.write(); !s2.ok()) return s2;
@@ -602,14 +611,8 @@ int cmd_snapshot(Context& c, const Args& a) {
     absl::Status ws = client::write_raw(*frame, std::cout);
     return ws.ok() ? kOk : fail(c.g, kError, std::string(ws.message()));
   }
-  absl::Status ws;
-  if (fo.format == "vtp") ws = client::write_vtp(*frame, path);
-  if (fo.format == "ply") ws = client::write_ply(*frame, path);
-  if (fo.format == "csv") ws = client::write_csv(*frame, path);
-  if (fo.format == "png") {
-    ws = client::render_png(*frame, vec(s->scene().domain().lo()), vec(s->scene().domain().hi()),
-                            fo.render, path);
-  }
+  const absl::Status ws = write_frame_file(fo.format, *frame, path, vec(s->scene().domain().lo()),
+                                           vec(s->scene().domain().hi()), fo.render);
   if (!ws.ok()) return fail(c.g, exit_code_for(ws), std::string(ws.message()));
   if (c.g.json) {
     std::printf("{\"file\":\"%s\",\"step\":%ld,\"time\":%.17g,\"particles\":%ld}\n", path.c_str(),

@@ -458,9 +458,11 @@ absl::StatusOr<ModelPtr<Dim>> compile_scene_as(const Scene& s, const CompileOpti
   }
 
   // Time-step facts.
-  Real c_eff = m.c0;
-  if (const auto* av = std::get_if<ArtificialViscosity>(&m.viscosity)) c_eff *= 1 + 0.6 * av->alpha;
-  Real dt0 = s.time_step.cfl * m.smoothing_length / c_eff;
+  m.signal_speed = m.c0;
+  if (const auto* av = std::get_if<ArtificialViscosity>(&m.viscosity)) {
+    m.signal_speed *= 1 + 0.6 * av->alpha;
+  }
+  Real dt0 = s.time_step.cfl * m.smoothing_length / m.signal_speed;
   if (f.viscosity == ViscosityKind::kLaminar) {
     dt0 = std::min(dt0, s.time_step.viscous_factor * m.smoothing_length * m.smoothing_length /
                             f.kinematic_viscosity);

@@ -62,8 +62,11 @@ struct Model {
   Eos eos;
   Viscosity viscosity;
   ActiveTerms terms;
-  Real rho0 = 0;               // kg/m^d
-  Real c0 = 0;                 // speed of sound at rest, m/s
+  Real rho0 = 0;  // kg/m^d
+  Real c0 = 0;    // speed of sound at rest, m/s
+  // The speed in the acoustic time-step criterion: c0, times (1 + 0.6 alpha) with artificial
+  // viscosity (Monaghan 1992). m/s
+  Real signal_speed = 0;
   Vec<Dim> gravity;            // m/s^2
   Real gravity_ramp_time = 0;  // s
   Real reflect_damping = 0;

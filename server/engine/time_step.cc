@@ -24,11 +24,7 @@ TimeStepChoice choose_time_step(const Model<Dim>& model, const Parallel& par, co
     c.reason = DtReason::kFixed;
   } else {
     const Real l = model.smoothing_length;
-    Real c_eff = model.c0;
-    if (const auto* av = std::get_if<ArtificialViscosity>(&model.viscosity)) {
-      c_eff *= 1 + 0.6 * av->alpha;
-    }
-    c.dt = tp.cfl * l / (c_eff + c.max_speed);
+    c.dt = tp.cfl * l / (model.signal_speed + c.max_speed);
     c.reason = DtReason::kAcoustic;
     if (c.max_accel > 0) {
       const Real dt_f = tp.force_factor * std::sqrt(l / c.max_accel);

@@ -249,9 +249,7 @@ void Session::refresh_summary_locked() {
       [&](const auto& run) {
         const auto& s = run.state;
         std::lock_guard lock(summary_mutex_);
-        diagnostics_ = to_proto(s.last);
-        diagnostics_.set_step(s.step);
-        diagnostics_.set_time(s.time);
+        diagnostics_ = to_proto(s.last);  // s.last carries the state's step and time
         diverged_ = s.diverged();
         diagnosis_ = diverged_ ? to_proto(s.diagnosis) : v1::Diagnosis();
         time_ = s.time;

@@ -32,6 +32,11 @@ Clock::time_point stop_time(grpc::ServerContext* ctx) {
   return d - margin;
 }
 
+grpc::Status diverged_status(const Session& s) {
+  return {grpc::StatusCode::FAILED_PRECONDITION,
+          "session diverged: " + s.diagnosis().message() + " (ResetSession starts it over)"};
+}
+
 bool constant_time_equal(const std::string& a, const std::string& b) {
   if (a.size() != b.size()) return false;
   unsigned char diff = 0;
@@ -173,8 +178,7 @@ grpc::Status SimulationServiceImpl::StepSession(grpc::ServerContext* ctx,
       return {grpc::StatusCode::INVALID_ARGUMENT, "until: give steps or until_time"};
   }
   if (s->diverged()) {
-    return {grpc::StatusCode::FAILED_PRECONDITION,
-            "session diverged: " + s->diagnosis().message() + " (ResetSession starts it over)"};
+    return diverged_status(*s);
   }
   auto stop = std::make_shared<StopSignal>();
   stop->stop_at = stop_time(ctx);
@@ -242,8 +246,7 @@ grpc::Status SimulationServiceImpl::StreamFrames(
                             s->time())};
   }
   if (!watch && s->diverged()) {
-    return {grpc::StatusCode::FAILED_PRECONDITION,
-            "session diverged: " + s->diagnosis().message() + " (ResetSession starts it over)"};
+    return diverged_status(*s);
   }
   Session::Use use(s.get());
   const bool lossless = req->delivery() != v1::DELIVERY_LATEST_ONLY;
