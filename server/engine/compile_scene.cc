@@ -164,6 +164,16 @@ absl::Status validate_scene(const Scene& s, const CompileOptions& options) {
       c.fail("fluid.viscosity", "unknown viscosity kind");
   }
 
+  if (f.density != DensityMethod::kSummation && f.density != DensityMethod::kContinuity) {
+    c.fail("fluid.density", "unknown density method");
+  }
+  c.in_range("fluid.density_diffusion", f.density_diffusion, 0, 1);
+  c.in_range("fluid.particle_shifting", f.particle_shifting, 0, 10);
+  if (c.ok() && f.density_diffusion > 0 && f.density != DensityMethod::kContinuity) {
+    c.fail("fluid.density_diffusion",
+           "diffuses the continuity equation's density; it needs fluid.density = CONTINUITY");
+  }
+
   // Time stepping.
   const TimeStepParams& t = s.time_step;
   if (t.mode == TimeStepMode::kFixed) {
@@ -402,15 +412,24 @@ absl::StatusOr<ModelPtr<Dim>> compile_scene_as(const Scene& s, const CompileOpti
 
   // Fluid particles.
   Real min_spacing = m.spacing;
+  RealArray p_init;  // per rest density, m^2/s^2
   for (size_t i = 0; i < s.fluid_blocks.size(); ++i) {
     const FluidBlock& fb = s.fluid_blocks[i];
     const Real dx = block_spacing(s, fb);
     min_spacing = std::min(min_spacing, dx);
     const size_t before = m.x0.size();
-    sample_fluid_block<Dim>(fb, dx, lattice_mass(m.kernel, dx, m.rho0), s.obstacles, &m.x0, &m.v0,
-                            &m.m0);
+    const Real mass = lattice_mass(m.kernel, dx, m.rho0);
+    sample_fluid_block<Dim>(fb, dx, mass, s.obstacles, &m.x0, &m.v0, &m.m0, &p_init);
     if (fb.hydrostatic) {
       apply_hydrostatic_masses<Dim>(fb, m.gravity, m.eos, m.rho0, before, m.x0, &m.m0);
+    }
+    if (f.density == DensityMethod::kContinuity) {
+      // The integrated density starts where the summation would settle: rho0 scaled like the
+      // mass (the hydrostatic start), at the block's own initial pressure (Taylor-Green).
+      for (size_t k = before; k < m.x0.size(); ++k) {
+        const Real scaled = m.rho0 * m.m0[k] / mass;
+        m.rho_init.push_back(scaled * density_at_pressure(m.eos, m.rho0 * p_init[k]) / m.rho0);
+      }
     }
     if (m.x0.size() == before) {
       return absl::InvalidArgumentError(absl::StrFormat(
@@ -451,6 +470,15 @@ absl::StatusOr<ModelPtr<Dim>> compile_scene_as(const Scene& s, const CompileOpti
   m.terms.reflect_walls = s.boundary.walls == WallKind::kReflect;
   for (int d = 0; d < Dim; ++d) m.terms.periodic |= m.periodic[d];
   m.terms.gravity = m.gravity.squaredNorm() > 0;
+  m.terms.continuity = f.density == DensityMethod::kContinuity;
+  m.terms.density_diffusion = m.terms.continuity && f.density_diffusion > 0;
+  // delta-SPH: D_i = 2 delta l c0 sum_j V_j (rho_ji - rho_ji^H) (x_ij . grad W_ij) / |x_ij|^2,
+  // rho_ji^H = rho0 g . x_ji / c0^2 the hydrostatic part of the density difference.
+  m.diffusion_coef = 2 * f.density_diffusion * m.smoothing_length * m.c0;
+  m.hydrostatic_density_gradient = m.gravity * (m.rho0 / (m.c0 * m.c0));
+  m.terms.shifting = f.particle_shifting > 0;
+  m.shifting_coef = f.particle_shifting * m.smoothing_length;
+  m.shifting_inv_w_dx = std::visit([&](const auto& W) { return 1 / W.W(m.spacing); }, m.kernel);
   if (m.terms.reflect_walls) {
     bool any_wall = false;
     for (int d = 0; d < Dim; ++d) any_wall |= !m.periodic[d];

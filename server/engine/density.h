@@ -1,6 +1,9 @@
 // Stage 2: summation density (the lecture's rho_i = sum_j m_j W_ij, self-contribution included),
 // with the solid particles' weights psi_b (Akinci et al. 2012) where the scene has them:
 //   rho_i = sum_{j fluid} m_j W(x_i - x_j) + sum_{b solid} psi_b W(x_i - x_b)
+//
+// With DensityMethod::kContinuity, the density is integrated instead (density.cc gives the
+// equation, with the optional delta-SPH diffusion).
 #pragma once
 
 #include "server/engine/model.h"
@@ -9,7 +12,12 @@
 
 namespace sph {
 
-// Fills state->rho. Needs state->cells from sort_particles_by_cell().
+// Summation density: fills state->rho. Continuity density (model.terms.continuity): state->rho
+// is state; this evaluates d rho/dt (density.cc) at the current positions and velocities into
+// state->drho and advances rho by the previous step's dt (state->rho_dt). Pairing the density
+// with the velocities that moved the particles keeps the scheme symplectic; using the
+// velocities from before the kick (explicit Euler for the acoustic pair rho, v) grows every
+// sound wave. Needs state->cells from sort_particles_by_cell().
 template <int Dim>
 void compute_density(const Model<Dim>& model, const Parallel& par, State<Dim>* state);
 

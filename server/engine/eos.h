@@ -32,6 +32,8 @@ struct TaitEos {
     return clamp ? std::max<Real>(0, p) : p;
   }
   Real sound_speed() const { return std::sqrt(B * gamma / rho0); }
+  // The inverse without the clamp: the density at which the law gives pressure p.
+  Real density(Real p) const { return rho0 * std::pow(std::max<Real>(0, 1 + p / B), 1 / gamma); }
 };
 
 // The lecture's linear law: p = k (rho - rho0); c0 = sqrt(k).
@@ -44,9 +46,14 @@ struct LinearEos {
     return clamp ? std::max<Real>(0, p) : p;
   }
   Real sound_speed() const { return std::sqrt(k); }
+  Real density(Real p) const { return rho0 + p / k; }
 };
 
 using Eos = std::variant<TaitEos, LinearEos>;
+
+inline Real density_at_pressure(const Eos& eos, Real p) {
+  return std::visit([p](const auto& e) { return e.density(p); }, eos);
+}
 
 inline Real sound_speed(const Eos& eos) {
   return std::visit([](const auto& e) { return e.sound_speed(); }, eos);

@@ -9,7 +9,11 @@ namespace {
 
 enum class SolidCoupling { kNone, kPressure, kPressureAndViscosity };
 
-template <int Dim, class K, class Visc, SolidCoupling kSolids>
+// Below this fluid fraction sum_j V_j W_ij a particle counts as on a free surface and is not
+// shifted (shifting there would push the surface outwards).
+constexpr Real kShiftSurfaceFraction = 0.85;
+
+template <int Dim, class K, class Visc, SolidCoupling kSolids, bool kShift>
 void force_loop(const Model<Dim>& model, const K& kernel, const Visc& visc, const Vec<Dim>& g,
                 const Parallel& par, State<Dim>* s) {
   constexpr bool kLaminar = std::is_same_v<Visc, LaminarViscosity>;
@@ -27,14 +31,19 @@ void force_loop(const Model<Dim>& model, const K& kernel, const Visc& visc, cons
     eps = visc.eps_h2;
   }
   if constexpr (kArtificial) eps = visc.eps_h2;
+  [[maybe_unused]] const Real inv_wdx = model.shifting_inv_w_dx;
+  [[maybe_unused]] const Real inv_rho0 = 1 / model.rho0;
   const int64_t n = static_cast<int64_t>(x.size());
   s->a.resize(n);
+  if constexpr (kShift) s->shift.resize(n);
 #pragma omp parallel for num_threads(par.threads) schedule(static)
   for (int64_t i = 0; i < n; ++i) {
     const Vec<Dim> vi = v[i];
     const Real pri = pr[i];
     [[maybe_unused]] const Real rhoi = rho[i];
     Vec<Dim> acc = Vec<Dim>::Zero();
+    [[maybe_unused]] Vec<Dim> grad_c = Vec<Dim>::Zero();
+    [[maybe_unused]] Real fraction = 0;
     for_each_neighbor_cell<Dim>(
         model.grid, s->cells, x[i], [&](uint32_t b, uint32_t e, const Vec<Dim>& xq) {
           for (uint32_t j = b; j < e; ++j) {
@@ -56,6 +65,13 @@ void force_loop(const Model<Dim>& model, const K& kernel, const Visc& visc, cons
               }
             }
             acc += (coef * F) * r;
+            if constexpr (kShift) {
+              const Real w = kernel.W(std::sqrt(r2));
+              const Real vj = mass[j] / rho[j];
+              const Real q = w * inv_wdx, q2 = q * q;
+              grad_c += (vj * (1 + 0.2 * q2 * q2) * F) * r;
+              fraction += vj * w;
+            }
           }
         });
     if constexpr (kSolids != SolidCoupling::kNone) {
@@ -83,22 +99,33 @@ void force_loop(const Model<Dim>& model, const K& kernel, const Visc& visc, cons
                 }
               }
               acc += (coef * F) * r;
+              if constexpr (kShift) {
+                const Real w = kernel.W(std::sqrt(r2));
+                const Real vb = solids.psi[k] * inv_rho0;
+                const Real q = w * inv_wdx, q2 = q * q;
+                grad_c += (vb * (1 + 0.2 * q2 * q2) * F) * r;
+                fraction += vb * w;
+              }
             }
           });
     }
     s->a[i] = acc + g;
+    if constexpr (kShift) {
+      s->shift[i] = fraction < kShiftSurfaceFraction ? Vec<Dim>::Zero() : grad_c;
+    }
   }
 }
 
-template <int Dim, class K, class Visc>
+template <int Dim, class K, class Visc, bool kShift>
 void dispatch_solids(const Model<Dim>& model, const K& kernel, const Visc& visc, const Vec<Dim>& g,
                      const Parallel& par, State<Dim>* s) {
   if (!model.terms.solids) {
-    force_loop<Dim, K, Visc, SolidCoupling::kNone>(model, kernel, visc, g, par, s);
+    force_loop<Dim, K, Visc, SolidCoupling::kNone, kShift>(model, kernel, visc, g, par, s);
   } else if (std::is_same_v<Visc, NoViscosity> || !model.terms.solid_no_slip) {
-    force_loop<Dim, K, Visc, SolidCoupling::kPressure>(model, kernel, visc, g, par, s);
+    force_loop<Dim, K, Visc, SolidCoupling::kPressure, kShift>(model, kernel, visc, g, par, s);
   } else {
-    force_loop<Dim, K, Visc, SolidCoupling::kPressureAndViscosity>(model, kernel, visc, g, par, s);
+    force_loop<Dim, K, Visc, SolidCoupling::kPressureAndViscosity, kShift>(model, kernel, visc, g,
+                                                                          par, s);
   }
 }
 
@@ -114,9 +141,17 @@ Vec<Dim> body_force_at(const Model<Dim>& model, Real t) {
 template <int Dim>
 void compute_forces(const Model<Dim>& model, const Parallel& par, State<Dim>* state) {
   const Vec<Dim> g = body_force_at(model, state->time);
-  std::visit([&](const auto& kernel,
-                 const auto& visc) { dispatch_solids<Dim>(model, kernel, visc, g, par, state); },
-             model.kernel, model.viscosity);
+  std::visit(
+      [&](const auto& kernel, const auto& visc) {
+        using K = std::decay_t<decltype(kernel)>;
+        using V = std::decay_t<decltype(visc)>;
+        if (model.terms.shifting) {
+          dispatch_solids<Dim, K, V, true>(model, kernel, visc, g, par, state);
+        } else {
+          dispatch_solids<Dim, K, V, false>(model, kernel, visc, g, par, state);
+        }
+      },
+      model.kernel, model.viscosity);
 }
 
 template Vec<2> body_force_at<2>(const Model<2>&, Real);

@@ -5,7 +5,8 @@
 namespace sph {
 
 template <int Dim>
-void integrate(const Model<Dim>& model, const Parallel& par, Real dt, State<Dim>* s) {
+void integrate(const Model<Dim>& model, const Parallel& par, Real dt, Real max_speed,
+               State<Dim>* s) {
   const int64_t n = static_cast<int64_t>(s->num_fluid());
   s->x_next.resize(n);
   s->v_next.resize(n);
@@ -13,10 +14,19 @@ void integrate(const Model<Dim>& model, const Parallel& par, Real dt, State<Dim>
   const bool periodic = model.terms.periodic;
   const Vec<Dim> lo = model.domain_lo, hi = model.domain_hi;
   const Real pad = model.wall_padding, keep = model.reflect_damping;
+  const bool shifting = model.terms.shifting;
+  const Real shift = model.shifting_coef * max_speed * dt;
+  const Real max_shift2 = 0.01 * model.smoothing_length * model.smoothing_length;
 #pragma omp parallel for num_threads(par.threads) schedule(static)
   for (int64_t i = 0; i < n; ++i) {
     Vec<Dim> v = s->v[i] + dt * s->a[i];
     Vec<Dim> x = s->x[i] + dt * v;
+    if (shifting) {
+      Vec<Dim> dr = -shift * s->shift[i];
+      const Real d2 = dr.squaredNorm();
+      if (d2 > max_shift2) dr *= std::sqrt(max_shift2 / d2);
+      x += dr;
+    }
     if (reflect || periodic) {
       for (int d = 0; d < Dim; ++d) {
         if (model.periodic[d]) {
@@ -40,7 +50,7 @@ void integrate(const Model<Dim>& model, const Parallel& par, Real dt, State<Dim>
   }
 }
 
-template void integrate<2>(const Model<2>&, const Parallel&, Real, State<2>*);
-template void integrate<3>(const Model<3>&, const Parallel&, Real, State<3>*);
+template void integrate<2>(const Model<2>&, const Parallel&, Real, Real, State<2>*);
+template void integrate<3>(const Model<3>&, const Parallel&, Real, Real, State<3>*);
 
 }  // namespace sph

@@ -30,6 +30,9 @@ struct ActiveTerms {
   bool periodic = false;       // any periodic axis
   bool reflect_walls = false;  // the lecture's reflect-and-damp rule on the wall faces
   bool gravity = false;        // a non-zero body force
+  bool continuity = false;        // density integrated from the continuity equation
+  bool density_diffusion = false;  // delta-SPH diffusion in the continuity equation
+  bool shifting = false;           // particle shifting after each step
 };
 
 // Static solid particles, sorted by cell of the same grid geometry as the fluid.
@@ -70,6 +73,13 @@ struct Model {
   Vec<Dim> gravity;            // m/s^2
   Real gravity_ramp_time = 0;  // s
   Real reflect_damping = 0;
+  // Density diffusion (terms.density_diffusion): 2 delta l c0, m^2/s, and rho0 g / c0^2 (the
+  // hydrostatic density gradient subtracted from the diffused difference), kg/m^(d+1).
+  Real diffusion_coef = 0;
+  Vec<Dim> hydrostatic_density_gradient = Vec<Dim>::Zero();
+  // Particle shifting (terms.shifting): A l, m, and 1 / W(dx), m^d.
+  Real shifting_coef = 0;
+  Real shifting_inv_w_dx = 0;
 
   // Time stepping.
   TimeStepParams time_step;
@@ -85,6 +95,7 @@ struct Model {
   // Initial fluid particles (what a reset returns to).
   VecArray<Dim> x0, v0;
   RealArray m0;  // particle masses, kg
+  RealArray rho_init;  // terms.continuity: initial densities, kg/m^d (else empty)
   Real mass_min = 0, mass_max = 0;
 
   size_t num_fluid() const { return x0.size(); }

@@ -23,6 +23,10 @@ DivergenceCheck check_particle(const Model<Dim>& model, const State<Dim>& s, int
       !finite_vec<Dim>(s.x_next[i])) {
     return DivergenceCheck::kNonFinite;
   }
+  // An integrated density must stay finite and positive (p / rho^2 divides by it).
+  if (model.terms.continuity && !(s.rho[i] > 0)) {
+    return DivergenceCheck::kNonFinite;
+  }
   // Periodic axes wrap in integrate(), so every axis must be inside the box; across a solid
   // wall a particle may sink to its first layer of solid particles, no further.
   const Real tol = model.domain_tolerance;

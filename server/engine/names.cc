@@ -33,6 +33,15 @@ const char* to_string(ViscosityKind k) {
   }
   return "unknown";
 }
+const char* to_string(DensityMethod k) {
+  switch (k) {
+    case DensityMethod::kSummation:
+      return "summation";
+    case DensityMethod::kContinuity:
+      return "continuity";
+  }
+  return "unknown";
+}
 const char* to_string(WallKind k) {
   switch (k) {
     case WallKind::kReflect:

@@ -45,7 +45,7 @@ bool inside_obstacle(const Vec<Dim>& p, const std::vector<SolidBox>& obstacles, 
 template <int Dim>
 void sample_fluid_block(const FluidBlock& block, Real dx, Real mass,
                         const std::vector<SolidBox>& obstacles, VecArray<Dim>* x, VecArray<Dim>* v,
-                        RealArray* m) {
+                        RealArray* m, RealArray* p_init) {
   std::array<std::vector<Real>, Dim> coords;
   Vec<Dim> centre;
   if (block.shape == FluidShape::kBox) {
@@ -85,11 +85,15 @@ void sample_fluid_block(const FluidBlock& block, Real dx, Real mass,
     if (inside_obstacle<Dim>(p, obstacles, 0.5 * dx)) return;
     x->push_back(p);
     Vec<Dim> vel = v0 + G * (p - centre);
+    Real pressure = 0;
     if (tg_u != 0) {
       const Real a = k * (p[0] - corner[0]), b = k * (p[1] - corner[1]);
       vel[0] += -tg_u * std::cos(a) * std::sin(b);
       vel[1] += tg_u * std::sin(a) * std::cos(b);
+      // The vortex's own pressure field, per unit rest density (times rho0 by the caller).
+      pressure = -0.25 * tg_u * tg_u * (std::cos(2 * a) + std::cos(2 * b));
     }
+    if (p_init) p_init->push_back(pressure);
     v->push_back(vel);
     m->push_back(mass);
   });
@@ -227,7 +231,7 @@ void compute_akinci_weights(const Kernel<Dim>& kernel, const GridGeometry<Dim>& 
 
 #define SPH_INSTANTIATE(D)                                                                         \
   template void sample_fluid_block<D>(const FluidBlock&, Real, Real, const std::vector<SolidBox>&, \
-                                      VecArray<D>*, VecArray<D>*, RealArray*);                     \
+                                      VecArray<D>*, VecArray<D>*, RealArray*, RealArray*);                     \
   template void sample_wall_layers<D>(const Vec<D>&, const Vec<D>&, const std::array<bool, D>&,    \
                                       Real, int, VecArray<D>*);                                    \
   template void sample_box_shell<D>(const Vec<D>&, const Vec<D>&, Real, int, VecArray<D>*);        \

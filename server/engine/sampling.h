@@ -14,7 +14,7 @@ namespace sph {
 template <int Dim>
 void sample_fluid_block(const FluidBlock& block, Real dx, Real mass,
                         const std::vector<SolidBox>& obstacles, VecArray<Dim>* x, VecArray<Dim>* v,
-                        RealArray* m);
+                        RealArray* m, RealArray* p_init = nullptr);
 
 // For a block with `hydrostatic` set: scales the masses of its particles [begin, end) by
 // rho(p)/rho0 with p = rho0 |g| depth below the block's top along -g, rho(p) the inverse of the

@@ -38,6 +38,12 @@ enum class ViscosityKind {
   kArtificial,  // Monaghan (1992) artificial viscosity Pi_ij with alpha, beta
 };
 
+// How the fluid density is obtained.
+enum class DensityMethod {
+  kSummation,   // the lecture's rho_i = sum_j m_j W_ij, recomputed from positions each step
+  kContinuity,  // integrated from the continuity equation d rho_i/dt = sum_j m_j v_ij . grad W_ij
+};
+
 // What the domain's non-periodic faces are.
 enum class WallKind {
   kReflect,         // the lecture's rule: clamp to the wall, reflect the normal velocity, damp it
@@ -102,6 +108,17 @@ struct FluidParams {
   Real kinematic_viscosity = 0;  // nu, m^2/s, for kLaminar, > 0
   Real alpha = 0;                // artificial viscosity linear coefficient, for kArtificial
   Real beta = 0;                 // artificial viscosity quadratic coefficient, for kArtificial
+  DensityMethod density = DensityMethod::kSummation;
+  // delta of the density diffusion term (delta-SPH; Molteni & Colagrossi 2009, with the
+  // hydrostatic correction of Fourtakas et al. 2019) added to the continuity equation, in [0, 1];
+  // 0 = off, 0.1 is the usual value. Needs density = kContinuity.
+  Real density_diffusion = 0;
+  // Particle shifting (Lind et al. 2012, with the anti-clustering weight of Sun et al. 2017):
+  // after each step every particle away from a free surface moves by
+  //   dr_i = -A l |v|max dt sum_j V_j (1 + 0.2 (W_ij / W(dx))^4) grad W_ij,
+  // which keeps the particles evenly spread where the flow stretches them (the Taylor-Green
+  // vortex). A in [0, 10]; 0 = off, 2 usual.
+  Real particle_shifting = 0;
 };
 
 struct TimeStepParams {
@@ -157,6 +174,7 @@ struct Scene {
 const char* to_string(KernelKind k);
 const char* to_string(EosKind k);
 const char* to_string(ViscosityKind k);
+const char* to_string(DensityMethod k);
 const char* to_string(WallKind k);
 const char* to_string(SolidModel k);
 

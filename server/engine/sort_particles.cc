@@ -23,6 +23,7 @@ void sort_particles_by_cell(const Model<Dim>& model, const Parallel& par, State<
   permute(s->order, par, &s->x, &s->x_next);
   permute(s->order, par, &s->v, &s->v_next);
   permute(s->order, par, &s->m, &s->scratch_real);
+  if (model.terms.continuity) permute(s->order, par, &s->rho, &s->scratch_real);
   permute(s->order, par, &s->id, &s->scratch_id);
 }
 

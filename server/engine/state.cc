@@ -11,6 +11,7 @@ State<Dim> make_initial_state(const Model<Dim>& model) {
   s.x = model.x0;
   s.v = model.v0;
   s.m = model.m0;
+  s.rho = model.rho_init;
   s.id.resize(model.num_fluid());
   for (size_t i = 0; i < s.id.size(); ++i) s.id[i] = static_cast<uint32_t>(i);
   s.last.num_fluid = static_cast<int64_t>(model.num_fluid());

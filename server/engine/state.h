@@ -26,13 +26,19 @@ struct State {
   VecArray<Dim> v;           // velocities, m/s
   RealArray m;               // masses, kg (constant per particle; carried along by the re-sort)
   std::vector<uint32_t> id;  // original particle index
+  RealArray rho;             // density, kg/m^d (state with continuity density, else derived)
+  // Continuity density: the last step's dt, by which compute_density() still has to advance rho
+  // (so the update uses the velocities that moved the particles); 0 at t = 0. s
+  Real rho_dt = 0;
   RunStatus status = RunStatus::kRunning;
   Diagnosis diagnosis;  // set when status == kDiverged
   Diagnostics last;     // diagnostics of the last successful step
 
   // --- Derived each step from the above. ---
-  RealArray rho;     // density, kg/m^d
   RealArray p;       // pressure, Pa
+  RealArray drho;    // continuity density: d rho/dt, kg/(m^d s)
+  // Particle shifting: sum_j V_j (1 + 0.2 (W_ij/W(dx))^4) grad W_ij, 1/m; zero at free surfaces.
+  VecArray<Dim> shift;
   VecArray<Dim> a;   // acceleration, m/s^2
   CellRanges cells;  // fluid particles per grid cell
 

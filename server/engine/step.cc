@@ -96,7 +96,7 @@ bool step(const Model<Dim>& model, State<Dim>* s, const StepOptions& options) {
     diverge(s, std::move(d));
     return false;
   }
-  integrate(model, par, dt.dt, s);
+  integrate(model, par, dt.dt, dt.max_speed, s);
   t.integrate = lap.next();
   Diagnosis d = check_state(model, par, *s);
   t.monitor = lap.next();
@@ -106,6 +106,7 @@ bool step(const Model<Dim>& model, State<Dim>* s, const StepOptions& options) {
   }
   std::swap(s->x, s->x_next);
   std::swap(s->v, s->v_next);
+  s->rho_dt = dt.dt;
   s->step += 1;
   s->time += dt.dt;
   fill_diagnostics(model, par, dt.dt, dt.reason, s);

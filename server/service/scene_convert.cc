@@ -84,6 +84,19 @@ bool convert(v1::Viscosity k, ViscosityKind* out) {
       return false;
   }
 }
+bool convert(v1::DensityMethod k, DensityMethod* out) {
+  switch (k) {
+    case v1::DENSITY_METHOD_UNSPECIFIED:
+    case v1::DENSITY_METHOD_SUMMATION:
+      *out = DensityMethod::kSummation;
+      return true;
+    case v1::DENSITY_METHOD_CONTINUITY:
+      *out = DensityMethod::kContinuity;
+      return true;
+    default:
+      return false;
+  }
+}
 bool convert(v1::WallKind k, WallKind* out) {
   switch (k) {
     case v1::WALL_KIND_UNSPECIFIED:
@@ -168,6 +181,15 @@ v1::Viscosity to_proto(ViscosityKind k) {
   }
   return v1::VISCOSITY_UNSPECIFIED;
 }
+v1::DensityMethod to_proto(DensityMethod k) {
+  switch (k) {
+    case DensityMethod::kSummation:
+      return v1::DENSITY_METHOD_SUMMATION;
+    case DensityMethod::kContinuity:
+      return v1::DENSITY_METHOD_CONTINUITY;
+  }
+  return v1::DENSITY_METHOD_UNSPECIFIED;
+}
 v1::WallKind to_proto(WallKind k) {
   switch (k) {
     case WallKind::kReflect:
@@ -219,6 +241,9 @@ absl::Status fluid_from_proto(const v1::FluidParams& p, FluidParams* f) {
   f->kinematic_viscosity = p.kinematic_viscosity();
   f->alpha = p.alpha();
   f->beta = p.beta();
+  if (!convert(p.density(), &f->density)) return unknown_enum("fluid.density", p.density());
+  f->density_diffusion = p.density_diffusion();
+  f->particle_shifting = p.particle_shifting();
   return absl::OkStatus();
 }
 
@@ -388,6 +413,9 @@ v1::Scene scene_to_proto(const sph::Scene& s) {
   f->set_kinematic_viscosity(s.fluid.kinematic_viscosity);
   f->set_alpha(s.fluid.alpha);
   f->set_beta(s.fluid.beta);
+  f->set_density(to_proto(s.fluid.density));
+  f->set_density_diffusion(s.fluid.density_diffusion);
+  f->set_particle_shifting(s.fluid.particle_shifting);
 
   v1::TimeStepParams* t = p.mutable_time_step();
   t->set_mode(to_proto(s.time_step.mode));

@@ -41,6 +41,9 @@ v1::CompiledFacts facts_of(const Model<Dim>& m) {
   if (m.terms.periodic) f.add_active_terms("periodic");
   if (m.terms.reflect_walls) f.add_active_terms("walls:reflect");
   if (m.terms.gravity) f.add_active_terms("gravity");
+  if (m.terms.continuity) f.add_active_terms("density:continuity");
+  if (m.terms.density_diffusion) f.add_active_terms("density:diffusion");
+  if (m.terms.shifting) f.add_active_terms("shifting");
   // State: x, v, x_next, v_next, a (vectors); m, rho, p, p/rho^2 (scalars); id, order, cell
   // scratch (uint32); plus the model's copies of the initial state, the solids and the grids.
   const int64_t n = static_cast<int64_t>(m.num_fluid());
