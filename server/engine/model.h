@@ -64,8 +64,9 @@ struct Model {
   ActiveTerms terms;
   Real rho0 = 0;  // kg/m^d
   Real c0 = 0;    // speed of sound at rest, m/s
-  // The speed in the acoustic time-step criterion: c0, times (1 + 0.6 alpha) with artificial
-  // viscosity (Monaghan 1992). m/s
+  // The acoustic signal speed of the fluid at rest: c0, times (1 + 0.6 alpha) with artificial
+  // viscosity (Monaghan 1992); gives dt_initial and the automatic floor. choose_time_step()
+  // adds what the flow brings (compression, |v|max, the beta term) each step. m/s
   Real signal_speed = 0;
   Vec<Dim> gravity;            // m/s^2
   Real gravity_ramp_time = 0;  // s

@@ -4,35 +4,123 @@
 #include <cmath>
 
 namespace sph {
+namespace {
+
+// Largest Tait sound speed over the fluid: c_i = c0 (rho_i / rho0)^((gamma - 1) / 2), the
+// local dp/drho, never below c0. The linear law has dp/drho = k everywhere.
+template <int Dim>
+Real max_sound_speed(const Model<Dim>& model, const State<Dim>&, Real rho_max) {
+  const auto* tait = std::get_if<TaitEos>(&model.eos);
+  if (tait == nullptr || !(rho_max > model.rho0)) return model.c0;
+  return model.c0 * std::pow(rho_max / model.rho0, 0.5 * (tait->gamma - 1));
+}
+
+// max over approaching pairs of |mu_ij| = l |v_ij . r_ij| / (r_ij^2 + eps h^2), the quadratic
+// (beta) term's share of the signal speed (Monaghan 1992).
+template <int Dim>
+Real max_mu(const Model<Dim>& model, const Parallel& par, const State<Dim>& s,
+            const ArtificialViscosity& av) {
+  const Real h2 = model.h * model.h;
+  const int64_t n = static_cast<int64_t>(s.num_fluid());
+  Real mu_max = 0;
+#pragma omp parallel for num_threads(par.threads) schedule(static) reduction(max : mu_max)
+  for (int64_t i = 0; i < n; ++i) {
+    const Vec<Dim> vi = s.v[i];
+    Real m = 0;
+    for_each_neighbor_cell<Dim>(model.grid, s.cells, s.x[i],
+                                [&](uint32_t b, uint32_t e, const Vec<Dim>& xq) {
+                                  for (uint32_t j = b; j < e; ++j) {
+                                    const Vec<Dim> r = xq - s.x[j];
+                                    const Real r2 = r.squaredNorm();
+                                    if (r2 >= h2) continue;
+                                    const Real vr = (vi - s.v[j]).dot(r);
+                                    if (vr < 0) m = std::max(m, -vr / (r2 + av.eps_h2));
+                                  }
+                                });
+    if (model.terms.solid_no_slip) {
+      for_each_neighbor_cell<Dim>(model.grid, model.solids.cells, s.x[i],
+                                  [&](uint32_t b, uint32_t e, const Vec<Dim>& xq) {
+                                    for (uint32_t k = b; k < e; ++k) {
+                                      const Vec<Dim> r = xq - model.solids.x[k];
+                                      const Real r2 = r.squaredNorm();
+                                      if (r2 >= h2) continue;
+                                      const Real vr = vi.dot(r);
+                                      if (vr < 0) m = std::max(m, -vr / (r2 + av.eps_h2));
+                                    }
+                                  });
+    }
+    mu_max = std::max(mu_max, m);
+  }
+  return av.l * mu_max;
+}
+
+}  // namespace
+
+template <int Dim>
+int64_t limiting_particle(const Model<Dim>& model, const State<Dim>& s, DtReason reason) {
+  int64_t best = -1;
+  Real best_value = -1;
+  for (size_t i = 0; i < s.num_fluid(); ++i) {
+    Real value;
+    if (reason == DtReason::kForce) {
+      value = s.a[i].squaredNorm();
+    } else {
+      // The particle's own share of the acoustic signal speed.
+      value = max_sound_speed(model, s, s.rho[i]) + s.v[i].norm();
+    }
+    if (std::isnan(value)) return static_cast<int64_t>(i);
+    if (value > best_value) {
+      best = static_cast<int64_t>(i);
+      best_value = value;
+    }
+  }
+  return best;
+}
 
 template <int Dim>
 TimeStepChoice choose_time_step(const Model<Dim>& model, const Parallel& par, const State<Dim>& s,
                                 Real limit) {
   const int64_t n = static_cast<int64_t>(s.num_fluid());
-  Real v2max = 0, a2max = 0;
-#pragma omp parallel for num_threads(par.threads) schedule(static) reduction(max : v2max, a2max)
+  Real v2max = 0, a2max = 0, rho_max = 0;
+#pragma omp parallel for num_threads(par.threads) schedule(static) \
+    reduction(max                                                  \
+              : v2max, a2max, rho_max)
   for (int64_t i = 0; i < n; ++i) {
     v2max = std::max(v2max, s.v[i].squaredNorm());
     a2max = std::max(a2max, s.a[i].squaredNorm());
+    rho_max = std::max(rho_max, s.rho[i]);
   }
   TimeStepChoice c;
   c.max_speed = std::sqrt(v2max);
   c.max_accel = std::sqrt(a2max);
+  c.max_sound_speed = max_sound_speed(model, s, rho_max);
   const TimeStepParams& tp = model.time_step;
   if (tp.mode == TimeStepMode::kFixed) {
     c.dt = tp.dt;
     c.reason = DtReason::kFixed;
   } else {
     const Real l = model.smoothing_length;
-    c.dt = tp.cfl * l / (model.signal_speed + c.max_speed);
+    // Acoustic: l / (c + |v|max + 0.6 (alpha c0 + beta max mu)), with the compressed sound speed.
+    Real signal = c.max_sound_speed + c.max_speed;
+    if (const auto* av = std::get_if<ArtificialViscosity>(&model.viscosity)) {
+      signal += 0.6 * av->alpha * av->c0;
+      if (av->beta > 0) signal += 0.6 * av->beta * max_mu(model, par, s, *av);
+    }
+    c.dt = tp.cfl * l / signal;
     c.reason = DtReason::kAcoustic;
     if (c.max_accel > 0) {
       const Real dt_f = tp.force_factor * std::sqrt(l / c.max_accel);
-      if (dt_f < c.dt) c = {dt_f, DtReason::kForce, c.max_speed, c.max_accel};
+      if (dt_f < c.dt) {
+        c.dt = dt_f;
+        c.reason = DtReason::kForce;
+      }
     }
     if (const auto* lv = std::get_if<LaminarViscosity>(&model.viscosity)) {
       const Real dt_v = tp.viscous_factor * l * l / lv->nu;
-      if (dt_v < c.dt) c = {dt_v, DtReason::kViscous, c.max_speed, c.max_accel};
+      if (dt_v < c.dt) {
+        c.dt = dt_v;
+        c.reason = DtReason::kViscous;
+      }
     }
     if (tp.dt > 0 && tp.dt < c.dt) {
       c.dt = tp.dt;
@@ -46,9 +134,12 @@ TimeStepChoice choose_time_step(const Model<Dim>& model, const Parallel& par, co
   return c;
 }
 
-template TimeStepChoice choose_time_step<2>(const Model<2>&, const Parallel&, const State<2>&,
-                                            Real);
-template TimeStepChoice choose_time_step<3>(const Model<3>&, const Parallel&, const State<3>&,
-                                            Real);
+#define SPH_INSTANTIATE(D)                                                                       \
+  template TimeStepChoice choose_time_step<D>(const Model<D>&, const Parallel&, const State<D>&, \
+                                              Real);                                             \
+  template int64_t limiting_particle<D>(const Model<D>&, const State<D>&, DtReason);
+SPH_INSTANTIATE(2)
+SPH_INSTANTIATE(3)
+#undef SPH_INSTANTIATE
 
 }  // namespace sph

@@ -1,7 +1,10 @@
 // Stage 5: choose the time step (criteria from ../shared/refdata/wcsph_timestep_criteria.csv,
 // with l = h/2 the smoothing length):
-//   acoustic  dt <= cfl * l / (c0 (1 + 0.6 alpha) + |v|max)  (Monaghan 1992; alpha only with
-//             artificial viscosity)
+//   acoustic  dt <= cfl * l / (c_max + |v|max + 0.6 (alpha c0 + beta max_ij mu_ij))
+//             (Monaghan 1992; alpha, beta only with artificial viscosity), where c_max is the
+//             largest local sound speed: for Tait c_i = c0 (rho_i/rho0)^((gamma-1)/2), which a
+//             compressed particle raises (3.4 c0 at 50 % compression with gamma 7), and
+//             mu_ij = l |v_ij . r_ij| / (r_ij^2 + eps h^2) over approaching pairs
 //   force     dt <= force_factor * sqrt(l / |a|max)           (Monaghan 1989)
 //   viscous   dt <= viscous_factor * l^2 / nu                 (Morris, Fox & Zhu 1997)
 // then the scene's cap time_step.dt and the caller's limit.
@@ -19,8 +22,9 @@ namespace sph {
 struct TimeStepChoice {
   Real dt = 0;  // s
   DtReason reason = DtReason::kFixed;
-  Real max_speed = 0;  // |v|max at the step's start, m/s
-  Real max_accel = 0;  // |a|max, m/s^2
+  Real max_speed = 0;        // |v|max at the step's start, m/s
+  Real max_accel = 0;        // |a|max, m/s^2
+  Real max_sound_speed = 0;  // c_max, the largest local sound speed, m/s
 };
 
 // Needs state->a of this step. `limit` is the caller's upper bound (for example the time left
@@ -29,5 +33,10 @@ template <int Dim>
 TimeStepChoice choose_time_step(const Model<Dim>& model, const Parallel& par,
                                 const State<Dim>& state,
                                 Real limit = std::numeric_limits<Real>::infinity());
+
+// Index (in the state's current order) of the fluid particle that sets a criterion: the largest
+// |a| for kForce, else the largest c_i + |v_i|. -1 with no particles. Serial; for diagnoses.
+template <int Dim>
+int64_t limiting_particle(const Model<Dim>& model, const State<Dim>& state, DtReason reason);
 
 }  // namespace sph

@@ -1,0 +1,99 @@
+// The adaptive step follows the signal speed the flow actually has: the sound speed of the most
+// compressed particle (Tait), the particles' speed, and Monaghan's artificial-viscosity terms.
+#include "server/engine/time_step.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "tests/support/sph_test_util.h"
+
+namespace sph {
+namespace {
+
+// Two particles 1.5 spacings apart in an open periodic-free box, no gravity.
+Scene pair_scene() {
+  Scene s;
+  s.dimension = 2;
+  s.domain = {{0, 0, 0}, {1, 1, 0}};
+  s.particle_spacing = 0.02;
+  s.gravity = {0, 0, 0};
+  s.boundary.walls = WallKind::kReflect;
+  s.fluid.sound_speed = 50;
+  FluidBlock a, b;
+  a.box = {{0.5, 0.5, 0}, {0.52, 0.52, 0}};
+  b.box = {{0.53, 0.5, 0}, {0.55, 0.52, 0}};
+  s.fluid_blocks = {a, b};
+  return s;
+}
+
+// A state ready for choose_time_step: sorted, with density, pressure and forces.
+State<2> prepared(const Model<2>& model) {
+  State<2> s = make_initial_state(model);
+  EXPECT_TRUE(step(model, &s)) << s.diagnosis.message;
+  return s;
+}
+
+TEST(TimeStep, AtRestTheAcousticStepIsCflTimesLOverC0) {
+  auto model = testing::compile_or_die<2>(pair_scene());
+  State<2> s = prepared(*model);
+  for (auto& v : s.v) v.setZero();
+  for (auto& a : s.a) a.setZero();
+  for (auto& r : s.rho) r = model->rho0;
+  const TimeStepChoice c = choose_time_step(*model, {}, s);
+  EXPECT_EQ(c.reason, DtReason::kAcoustic);
+  EXPECT_DOUBLE_EQ(c.dt, 0.4 * model->smoothing_length / 50);
+  EXPECT_DOUBLE_EQ(c.max_sound_speed, 50);
+}
+
+TEST(TimeStep, CompressionRaisesTheTaitSoundSpeed) {
+  // c_i = c0 (rho_i/rho0)^((gamma-1)/2): 1.5^3 = 3.375 c0 at 50 % compression with gamma 7.
+  auto model = testing::compile_or_die<2>(pair_scene());
+  State<2> s = prepared(*model);
+  for (auto& v : s.v) v.setZero();
+  for (auto& a : s.a) a.setZero();
+  for (auto& r : s.rho) r = model->rho0;
+  s.rho[1] = 1.5 * model->rho0;
+  s.rho[0] = 0.5 * model->rho0;  // expansion never lowers the signal speed below c0
+  const TimeStepChoice c = choose_time_step(*model, {}, s);
+  EXPECT_NEAR(c.max_sound_speed, 50 * 3.375, 1e-9);
+  EXPECT_NEAR(c.dt, 0.4 * model->smoothing_length / (50 * 3.375), 1e-15);
+  EXPECT_EQ(limiting_particle(*model, s, c.reason), 1);
+
+  Scene linear = pair_scene();
+  linear.fluid.eos = EosKind::kLinear;
+  linear.fluid.sound_speed = 0;
+  linear.fluid.linear_stiffness = 2500;  // c0 = 50 m/s at any density
+  auto lm = testing::compile_or_die<2>(linear);
+  State<2> ls = prepared(*lm);
+  for (auto& r : ls.rho) r = 1.5 * lm->rho0;
+  EXPECT_DOUBLE_EQ(choose_time_step(*lm, {}, ls).max_sound_speed, 50);
+}
+
+TEST(TimeStep, ArtificialViscosityAddsAlphaAndBetaSignalTerms) {
+  Scene scene = pair_scene();
+  scene.fluid.viscosity = ViscosityKind::kArtificial;
+  scene.fluid.alpha = 1;
+  scene.fluid.beta = 2;
+  auto model = testing::compile_or_die<2>(scene);
+  State<2> s = prepared(*model);
+  for (auto& a : s.a) a.setZero();
+  for (auto& r : s.rho) r = model->rho0;
+  // Receding: only alpha counts. dt = cfl l / (c0 + |v|max + 0.6 alpha c0).
+  s.v[0] = {-1, 0};
+  s.v[1] = {1, 0};
+  const Real l = model->smoothing_length;
+  const auto apart = choose_time_step(*model, {}, s);
+  EXPECT_NEAR(apart.dt, 0.4 * l / (50 + 1 + 0.6 * 50), 1e-15);
+  // Approaching: + 0.6 beta max mu, mu = l |v_ij . r_ij| / (r^2 + 0.01 l^2).
+  const Vec<2> r = s.x[0] - s.x[1];
+  s.v[0] = 1 * r.normalized() * -1;
+  s.v[1] = 1 * r.normalized();
+  const Real mu = l * 2 * r.norm() / (r.squaredNorm() + 0.01 * l * l);
+  const auto closing = choose_time_step(*model, {}, s);
+  EXPECT_NEAR(closing.dt, 0.4 * l / (50 + 1 + 0.6 * 50 + 0.6 * 2 * mu), 1e-15);
+  EXPECT_LT(closing.dt, apart.dt);
+}
+
+}  // namespace
+}  // namespace sph
