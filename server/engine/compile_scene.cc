@@ -421,7 +421,8 @@ absl::StatusOr<ModelPtr<Dim>> compile_scene_as(const Scene& s, const CompileOpti
   m.mass_min = *std::min_element(m.m0.begin(), m.m0.end());
   m.mass_max = *std::max_element(m.m0.begin(), m.m0.end());
   m.wall_padding = 0.5 * min_spacing;
-  m.domain_tolerance = s.boundary.walls == WallKind::kSolidParticles ? 0.5 * s.particle_spacing : 0;
+  m.domain_tolerance =
+      s.boundary.walls == WallKind::kSolidParticles ? (layers - 0.5) * s.particle_spacing : 0;
 
   // Solid particles: wall layers and obstacle shells.
   VecArray<Dim> solid_x;

@@ -54,7 +54,9 @@ struct Model {
   Real smoothing_length = 0;  // l = h / 2, the length in the time-step criteria, m
   Real wall_padding = 0;      // kReflect: particles are kept this far inside the faces, m
   // How far past a wall face a fluid particle may be before it counts as having left the
-  // domain: half the solid spacing (the first solid layer) with kSolidParticles, else 0. m
+  // domain: to the centre of the outermost solid layer, (layers - 1/2) solid spacings, with
+  // kSolidParticles (a particle pressed into the wall is pushed back while the wall's particles
+  // are still around it; past the last layer nothing holds it), else 0. m
   Real domain_tolerance = 0;
 
   // Physics.
