@@ -135,6 +135,30 @@ absl::Status validate_scene(const Scene& s, const CompileOptions& options) {
   } else {
     c.fail("fluid.eos", "unknown equation of state");
   }
+  // The sound speed the EOS implies (c0 = sqrt(gamma B / rho0), or sqrt(k)), and the stiffness
+  // the sound speed implies, must stay finite and physical.
+  if (c.ok()) {
+    std::string field;
+    double c0 = 0, stiffness = 0;
+    if (f.eos == EosKind::kLinear) {
+      field = "fluid.linear_stiffness";
+      stiffness = f.linear_stiffness;
+      c0 = std::sqrt(f.linear_stiffness);
+    } else if (f.tait_stiffness > 0) {
+      field = "fluid.tait_stiffness";
+      stiffness = f.tait_stiffness;
+      c0 = std::sqrt(f.gamma * f.tait_stiffness / f.rest_density);
+    } else {
+      field = "fluid.sound_speed";
+      c0 = f.sound_speed;
+      stiffness = f.rest_density * f.sound_speed * f.sound_speed / f.gamma;
+    }
+    if (!(c0 <= kMaxSoundSpeed) || !finite(stiffness)) {
+      c.fail(field, absl::StrFormat("gives a speed of sound of %g m/s (stiffness %g Pa); at most "
+                                    "%g m/s",
+                                    c0, stiffness, kMaxSoundSpeed));
+    }
+  }
   switch (f.viscosity) {
     case ViscosityKind::kNone:
       if (c.ok() && (f.kinematic_viscosity != 0 || f.alpha != 0 || f.beta != 0)) {

@@ -23,6 +23,10 @@ struct CompileOptions {
 // Most fluid blocks and obstacles a scene may have.
 inline constexpr size_t kMaxFluidBlocks = 256;
 inline constexpr size_t kMaxObstacles = 256;
+// The largest speed of sound a scene may ask for, m/s (about 300 times water's). Beyond it the
+// stiffness, the pressures and the forces overflow double precision long before the step,
+// c0 / h, becomes useful, and at 1e150 m/s the step no longer advances the clock at all.
+inline constexpr double kMaxSoundSpeed = 1e6;
 
 template <int Dim>
 using ModelPtr = std::shared_ptr<const Model<Dim>>;
