@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <string>
 
 #include "absl/strings/str_format.h"
 
@@ -24,7 +25,7 @@ DivergenceCheck check_particle(const Model<Dim>& model, const State<Dim>& s, int
     return DivergenceCheck::kNonFinite;
   }
   // Periodic axes wrap in integrate(), so every axis must be inside the box; across a solid
-  // wall a particle may sink to its first layer of solid particles, no further.
+  // wall a particle may sink to its outermost layer of solid particles, no further.
   const Real tol = model.domain_tolerance;
   for (int d = 0; d < Dim; ++d) {
     const Real t = model.periodic[d] ? 0 : tol;
@@ -39,7 +40,7 @@ DivergenceCheck check_particle(const Model<Dim>& model, const State<Dim>& s, int
 }  // namespace
 
 template <int Dim>
-Diagnosis check_state(const Model<Dim>& model, const Parallel& par, const State<Dim>& s) {
+Diagnosis check_state(const Model<Dim>& model, const Parallel& par, const State<Dim>& s, Real dt) {
   const int64_t n = static_cast<int64_t>(s.num_fluid());
   int64_t first = std::numeric_limits<int64_t>::max();
 #pragma omp parallel for num_threads(par.threads) schedule(static) reduction(min : first)
@@ -52,26 +53,42 @@ Diagnosis check_state(const Model<Dim>& model, const Parallel& par, const State<
   d.step = s.step;
   d.time = s.time;
   d.particle = s.id[first];
-  const auto& x = s.x_next[first];
+  // Where the check failed: the new position for a particle that left, else the position
+  // the step's density and forces were evaluated at.
+  const auto& x = d.check == DivergenceCheck::kLeftDomain ? s.x_next[first] : s.x[first];
   const auto& v = s.v_next[first];
   const Real z = Dim > 2 ? x[2 % Dim] : 0;
+  const std::string where = absl::StrFormat("at (%g, %g, %g)", x[0], x[1], z);
   switch (d.check) {
     case DivergenceCheck::kNonFinite:
       d.message = absl::StrFormat(
-          "non-finite value at particle %d in step %d (t = %g s): rho = %g, |a| = %g, |v| = %g",
-          d.particle, d.step, d.time, s.rho[first], s.a[first].norm(), v.norm());
+          "NON_FINITE: particle %d %s in step %d (t = %g s) has rho = %g, |a| = %g m/s^2, "
+          "|v| = %g m/s after dt = %g s",
+          d.particle, where, d.step, d.time, s.rho[first], s.a[first].norm(), v.norm(), dt);
       break;
     case DivergenceCheck::kLeftDomain:
       d.message = absl::StrFormat(
-          "particle %d left the domain in step %d (t = %g s): at (%g, %g, %g) with |v| = %g m/s",
-          d.particle, d.step, d.time, x[0], x[1], z, v.norm());
+          "LEFT_DOMAIN: particle %d left the domain in step %d (t = %g s, dt = %g s): %s with "
+          "|v| = %g m/s",
+          d.particle, d.step, d.time, dt, where, v.norm());
       break;
     case DivergenceCheck::kCompression:
+      if (s.step == 0) {
+        // Nothing has moved yet: the scene itself starts compressed.
+        d.message = absl::StrFormat(
+            "COMPRESSION: particle %d %s starts compressed by %.1f%% (step 0, t = %g s), above "
+            "the bound monitor.max_compression = %g; do fluid blocks overlap?",
+            d.particle, where, 100 * (s.rho[first] / model.rho0 - 1), d.time,
+            model.max_compression);
+        break;
+      }
       d.message = absl::StrFormat(
-          "particle %d compressed by %.1f%% in step %d (t = %g s), above the bound "
-          "monitor.max_compression = %g; the fluid is too soft for this flow (raise the sound "
-          "speed or stiffness) or the time step too large",
-          d.particle, 100 * (s.rho[first] / model.rho0 - 1), d.step, d.time, model.max_compression);
+          "COMPRESSION: particle %d %s compressed by %.1f%% in step %d (t = %g s, dt = %g s), "
+          "above the bound monitor.max_compression = %g; the fluid is too soft for this flow "
+          "(raise the "
+          "sound speed or stiffness) or the time step too large",
+          d.particle, where, 100 * (s.rho[first] / model.rho0 - 1), d.step, d.time, dt,
+          model.max_compression);
       break;
     default:
       break;
@@ -79,7 +96,7 @@ Diagnosis check_state(const Model<Dim>& model, const Parallel& par, const State<
   return d;
 }
 
-template Diagnosis check_state<2>(const Model<2>&, const Parallel&, const State<2>&);
-template Diagnosis check_state<3>(const Model<3>&, const Parallel&, const State<3>&);
+template Diagnosis check_state<2>(const Model<2>&, const Parallel&, const State<2>&, Real);
+template Diagnosis check_state<3>(const Model<3>&, const Parallel&, const State<3>&, Real);
 
 }  // namespace sph

@@ -1,10 +1,11 @@
 // Stage 7: the stability monitor, run on the step's result before it is committed.
 //
 // Checks, per fluid particle and in this order: finite density, acceleration, velocity and
-// position; position inside the domain box (past a solid wall's face by at most half a spacing,
-// i.e. not beyond its first solid layer); compression within the scene's bound. The first failing
-// particle (lowest index, so the answer does not depend on the thread count) is named in the
-// diagnosis.
+// position; position inside the domain box (past a solid wall's face by at most
+// Model::domain_tolerance, i.e. not beyond its outermost solid layer); compression within the
+// scene's bound. The first failing particle (lowest index, so the answer does not depend on the
+// thread count) is named in the diagnosis, one line starting with the check's name, with the
+// particle's position, the step, the time and the step size.
 #pragma once
 
 #include "server/engine/diagnostics.h"
@@ -14,8 +15,10 @@
 
 namespace sph {
 
-// Returns a diagnosis with check == kNone when the proposed x_next/v_next are sound.
+// Returns a diagnosis with check == kNone when the proposed x_next/v_next are sound. `dt` is
+// the step that produced them (s), named in the diagnosis.
 template <int Dim>
-Diagnosis check_state(const Model<Dim>& model, const Parallel& par, const State<Dim>& state);
+Diagnosis check_state(const Model<Dim>& model, const Parallel& par, const State<Dim>& state,
+                      Real dt);
 
 }  // namespace sph

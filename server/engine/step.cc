@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <string>
 #include <utility>
 
 #include "absl/strings/str_format.h"
@@ -89,16 +90,43 @@ bool step(const Model<Dim>& model, State<Dim>* s, const StepOptions& options) {
     d.check = DivergenceCheck::kTimeStepFloor;
     d.step = s->step;
     d.time = s->time;
+    const int64_t k = limiting_particle(model, *s, dt.reason);
+    std::string who = "no particle";
+    if (k >= 0) {
+      d.particle = s->id[k];
+      const Vec<Dim>& x = s->x[k];
+      who = absl::StrFormat(
+          "particle %d at (%g, %g, %g), |v| = %g m/s, |a| = %g m/s^2, "
+          "rho = %g",
+          d.particle, x[0], x[1], Dim > 2 ? x[2 % Dim] : 0, s->v[k].norm(), s->a[k].norm(),
+          s->rho[k]);
+    }
     d.message = absl::StrFormat(
-        "time step %g s (set by the %s criterion, |v|max = %g m/s, |a|max = %g m/s^2) fell "
-        "below the floor %g s in step %d (t = %g s)",
-        dt.dt, to_string(dt.reason), dt.max_speed, dt.max_accel, model.dt_floor, s->step, s->time);
+        "TIME_STEP_FLOOR: time step %g s (set by the %s criterion, |v|max = %g m/s, |a|max = "
+        "%g m/s^2, c_max = %g m/s) fell below the floor %g s in step %d (t = %g s); the limiting "
+        "%s",
+        dt.dt, to_string(dt.reason), dt.max_speed, dt.max_accel, dt.max_sound_speed, model.dt_floor,
+        s->step, s->time, who);
+    diverge(s, std::move(d));
+    return false;
+  }
+  // A step the clock cannot register (zero, negative, NaN, or below the resolution of t) would
+  // repeat forever without reaching any end time; whatever set it, the run cannot go on.
+  if (!(s->time + dt.dt > s->time)) {
+    Diagnosis d;
+    d.check = DivergenceCheck::kTimeStepFloor;
+    d.step = s->step;
+    d.time = s->time;
+    d.message = absl::StrFormat(
+        "TIME_STEP_FLOOR: time step %g s (set by the %s criterion, |v|max = %g m/s, |a|max = %g "
+        "m/s^2) does not advance the time t = %g s in step %d",
+        dt.dt, to_string(dt.reason), dt.max_speed, dt.max_accel, s->time, s->step);
     diverge(s, std::move(d));
     return false;
   }
   integrate(model, par, dt.dt, s);
   t.integrate = lap.next();
-  Diagnosis d = check_state(model, par, *s);
+  Diagnosis d = check_state(model, par, *s, dt.dt);
   t.monitor = lap.next();
   if (d.check != DivergenceCheck::kNone) {
     diverge(s, std::move(d));
