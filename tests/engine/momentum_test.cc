@@ -2,6 +2,7 @@
 // conserved to round-off, whatever the viscosity term and across periodic axes.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "tests/support/sph_test_util.h"
@@ -43,15 +44,20 @@ void expect_momentum_conserved(const Scene& scene, int steps) {
   for (size_t i = 0; i < s.num_fluid(); ++i) scale += s.m[i] * s.v[i].norm();
   StepOptions o;
   o.parallel.threads = 2;
-  ASSERT_EQ(step_n(*model, &s, steps, o), steps) << s.diagnosis.message;
-  const Vec<Dim> P = testing::total_momentum(s);
-  EXPECT_LT((P - P0).norm(), 1e-11 * scale)
-      << "P0 = " << P0.transpose() << ", P = " << P.transpose();
-  // The run did something: the particles exchanged momentum (kinetic energy changed).
   Real ke0 = 0;
   for (size_t i = 0; i < model->num_fluid(); ++i)
     ke0 += 0.5 * model->m0[i] * model->v0[i].squaredNorm();
-  EXPECT_GT(std::abs(s.last.kinetic_energy - ke0), 1e-3 * ke0);
+  // The run did something: the particles exchanged momentum (kinetic energy changed at some
+  // point; a nearly elastic collision may bring it back close to ke0 by the last step).
+  Real ke_change = 0;
+  for (int k = 0; k < steps; ++k) {
+    ASSERT_TRUE(step(*model, &s, o)) << s.diagnosis.message;
+    ke_change = std::max(ke_change, std::abs(s.last.kinetic_energy - ke0));
+  }
+  const Vec<Dim> P = testing::total_momentum(s);
+  EXPECT_LT((P - P0).norm(), 1e-11 * scale)
+      << "P0 = " << P0.transpose() << ", P = " << P.transpose();
+  EXPECT_GT(ke_change, 1e-3 * ke0);
 }
 
 TEST(Momentum, Conserved2dNoViscosity) {
