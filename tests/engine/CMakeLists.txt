@@ -8,4 +8,5 @@ sph_add_test(dam_break_test SOURCES dam_break_test.cc LIBS sph_engine sph_scenes
 sph_add_test(determinism_test SOURCES determinism_test.cc LIBS sph_engine sph_scenes LABELS physics)
 sph_add_test(monitor_test SOURCES monitor_test.cc LIBS sph_engine sph_scenes LABELS physics)
 sph_add_test(taylor_green_test SOURCES taylor_green_test.cc LIBS sph_engine LABELS physics)
+sph_add_test(stability_test SOURCES stability_test.cc LIBS sph_engine LABELS physics)
 sph_add_test(time_step_test SOURCES time_step_test.cc LIBS sph_engine LABELS unit)
