@@ -57,7 +57,9 @@ struct Model {
   Real smoothing_length = 0;  // l = h / 2, the length in the time-step criteria, m
   Real wall_padding = 0;      // kReflect: particles are kept this far inside the faces, m
   // How far past a wall face a fluid particle may be before it counts as having left the
-  // domain: half the solid spacing (the first solid layer) with kSolidParticles, else 0. m
+  // domain: to the centre of the outermost solid layer, (layers - 1/2) solid spacings, with
+  // kSolidParticles (a particle pressed into the wall is pushed back while the wall's particles
+  // are still around it; past the last layer nothing holds it), else 0. m
   Real domain_tolerance = 0;
 
   // Physics.
@@ -67,8 +69,9 @@ struct Model {
   ActiveTerms terms;
   Real rho0 = 0;  // kg/m^d
   Real c0 = 0;    // speed of sound at rest, m/s
-  // The speed in the acoustic time-step criterion: c0, times (1 + 0.6 alpha) with artificial
-  // viscosity (Monaghan 1992). m/s
+  // The acoustic signal speed of the fluid at rest: c0, times (1 + 0.6 alpha) with artificial
+  // viscosity (Monaghan 1992); gives dt_initial and the automatic floor. choose_time_step()
+  // adds what the flow brings (compression, |v|max, the beta term) each step. m/s
   Real signal_speed = 0;
   Vec<Dim> gravity;            // m/s^2
   Real gravity_ramp_time = 0;  // s
