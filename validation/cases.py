@@ -1,0 +1,373 @@
+"""The reference cases: set-ups (from refdata/README.md, the PySPH examples and Martin & Moyce),
+the probes each needs, and the error metrics against the reference data in validation/refdata/.
+
+Each case gives `runs(quick)`, a list of `Run`s (one resolution x one setting), and for a run its
+scene (the JSON scene format of client/scenes/*.json), probes, end time and sampling interval,
+and `metrics(run, series, frame, session)` -> {metric: value}. Errors are magnitudes (>= 0)
+unless the metric's description says "signed".
+"""
+import copy
+import csv
+import math
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from measure import FRONT, KINETIC_ENERGY, MAX_DENSITY_ERROR, PRESSURE, WATER_HEIGHT, Probe
+
+REFDATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "refdata")
+
+
+def read_refdata(name):
+    """A refdata CSV as {column: float array}; '#' lines are its source comments."""
+    with open(os.path.join(REFDATA, name)) as f:
+        rows = list(csv.reader(line for line in f if not line.startswith("#")))
+    cols = {}
+    for i, key in enumerate(rows[0]):
+        cols[key] = np.array([float(r[i]) if r[i] != "" else np.nan for r in rows[1:]])
+    return cols
+
+
+@dataclass
+class Run:
+    case: str
+    resolution: str      # label, e.g. "dx=0.02" or "nx=40"
+    spacing: float       # particle spacing, m
+    setting: str         # label of the physics setting ("default" where a case has one)
+    params: dict = field(default_factory=dict)
+
+
+def vec(x=0.0, y=0.0, z=0.0):
+    return {"x": x, "y": y, "z": z}
+
+
+def box(lo, hi):
+    return {"lo": vec(*lo), "hi": vec(*hi)}
+
+
+def rms(a):
+    a = np.asarray(a)
+    return float(np.sqrt(np.mean(a ** 2)))
+
+
+def log_slope(spacings, errors):
+    """Least-squares slope of log(error) against log(spacing): the observed convergence order."""
+    s, e = np.asarray(spacings, float), np.asarray(errors, float)
+    ok = np.isfinite(e) & (e > 0)
+    if ok.sum() < 2:
+        return float("nan")
+    return float(np.polyfit(np.log(s[ok]), np.log(e[ok]), 1)[0])
+
+
+# ---------------------------------------------------------------------------------------------
+
+
+class HydrostaticTank:
+    """Water at rest in a 2 x 1 m tank (Adami, Hu & Adams 2012, Sec. 6; PySPH hydrostatic_tank.py)."""
+    name = "hydrostatic_tank"
+    title = "Hydrostatic tank"
+    H, g, rho0, Lx, Ly = 0.9, 1.0, 1000.0, 2.0, 1.0
+    c0 = 10 * math.sqrt(1.0 * 0.9)
+    t_end, t_settle, sample_dt = 2.0, 1.0, 0.05
+    metric_info = {
+        "p_l1": "mean |p - rho0 g depth| / (rho0 g H) on the probe line x = 1, time mean over t in [1, 2] s",
+        "p_linf": "max |p - rho0 g depth| / (rho0 g H) on the probe line, time mean over [1, 2] s",
+        "p_l1_final": "as p_l1, instantaneous at t = 2 s (includes the acoustic breathing)",
+        "p_bottom_ratio": "time mean over [1, 2] s of p(x = 1, y = 0) / (rho0 g H) (exact 1 at y = 0)",
+        "v_rms": "spurious speed sqrt(2 KE / M) / sqrt(g H), time mean over [1, 2] s",
+    }
+    primary = "p_l1"
+    goal_check = ("p_l1", "finest", 0.02)
+    goal = ("time-mean pressure profile within 2 % (L1) of rho0 g H at the finest resolution, "
+            "spurious speed -> 0 (refdata §3's checks; tests/engine/hydrostatic_test allows 3 %)")
+    parameters = ("tank 2 x 1 m, H = 0.9 m, rho0 = 1000, |g| = 1 m/s^2 (no ramp: hydrostatic start), "
+                  "Tait gamma = 1, c0 = 10 sqrt(gH) = 9.487 m/s, artificial viscosity alpha = 0.25, "
+                  "cubic spline, support 2 dx, solid-particle walls (rest-density padding), adaptive dt, "
+                  "t_end = 2 s; probe line x = 1, y = linspace(0, 0.9, 20)")
+    refdata = ["hydrostatic_tank_pysph.csv", "pysph_case_parameters.csv"]
+
+    def runs(self, quick):
+        dxs = [0.08, 0.04, 0.02] if quick else [0.04, 0.02, 0.01]
+        return [Run(self.name, f"dx={dx:g}", dx, "default") for dx in dxs]
+
+    def scene(self, run):
+        return {
+            "dimension": 2, "domain": box((0, 0), (self.Lx, self.Ly)), "periodic": [False, False, False],
+            "particle_spacing": run.spacing, "support_factor": 2, "kernel": "KERNEL_CUBIC_SPLINE",
+            "gravity": vec(0, -self.g), "gravity_ramp_time": 0,
+            "fluid": {"rest_density": self.rho0, "eos": "EQUATION_OF_STATE_TAIT", "gamma": 1,
+                      "sound_speed": self.c0, "viscosity": "VISCOSITY_ARTIFICIAL", "alpha": 0.25, "beta": 0},
+            "time_step": {"mode": "TIME_STEP_MODE_ADAPTIVE"},
+            "boundary": {"walls": "WALL_KIND_SOLID_PARTICLES", "solid_model": "SOLID_MODEL_REST_DENSITY"},
+            "fluid_blocks": [{"shape": "FLUID_SHAPE_BOX", "box": box((0, 0), (self.Lx, self.H)),
+                              "hydrostatic": True}],
+        }
+
+    def probes(self, run):
+        ref = read_refdata("hydrostatic_tank_pysph.csv")
+        return ([Probe(f"p{i:02d}", PRESSURE, (1.0, y, 0.0)) for i, y in enumerate(ref["y_m"])]
+                + [Probe("ke", KINETIC_ENERGY)])
+
+    def metrics(self, run, series, frame, session):
+        ref = read_refdata("hydrostatic_tank_pysph.csv")
+        t = np.asarray(series.times)
+        p = np.array([series.values[f"p{i:02d}"] for i in range(len(ref["y_m"]))])  # (20, samples)
+        scale = self.rho0 * self.g * self.H
+        late = t >= self.t_settle - 1e-9
+        err_mean = (p[:, late].mean(1) - ref["p_Pa"]) / scale
+        err_final = (p[:, -1] - ref["p_Pa"]) / scale
+        f = session.facts
+        mass = 0.5 * (f.particle_mass_min + f.particle_mass_max) * f.num_fluid
+        v_rms = np.sqrt(2 * np.asarray(series.values["ke"])[late] / mass) / math.sqrt(self.g * self.H)
+        return {"p_l1": float(np.abs(err_mean).mean()), "p_linf": float(np.abs(err_mean).max()),
+                "p_l1_final": float(np.abs(err_final).mean()),
+                "p_bottom_ratio": float(p[0, late].mean() / scale), "v_rms": float(v_rms.mean())}
+
+
+class DamBreak2D:
+    """Collapse of a 1 x 2 m column in a 5 m tank (Martin & Moyce 1952, n^2 = 2), in the set-up of
+    the SPlisHSPlasH WCSPH comparison (Tait gamma 7, laminar viscosity 0.01, solid particles)."""
+    name = "dam_break_2d"
+    title = "2D dam break (Martin & Moyce 1952)"
+    a, g = 1.0, 9.81
+    t_end, sample_dt = 0.72, 0.01    # T = t sqrt(2g/a) = 3.19, tau = t sqrt(g/a) = 2.25
+    metric_info = {
+        "front_rms_T2.5": "RMS of Z_sph(T) - Z_MM over the table points with T <= 2.5 (Z = x_front / a)",
+        "front_rms_T3": "the same over T <= 3",
+        "height_rms": "RMS of H_sph(tau) - H_MM over the table points with tau <= 2.25 "
+                      "(H = water height at the back wall / 2a)",
+    }
+    primary = "front_rms_T2.5"
+    goal_check = ("front_rms_T2.5", "finest", 0.05)
+    goal = "RMS front error (T <= 2.5) < 0.05 at the finest resolution"
+    parameters = ("tank 5 x 3 m, column [0, 1] x [0, 2] m against the back wall x = 0 (a = 1 m, n^2 = 2), "
+                  "rho0 = 1000, g = 9.81, Tait gamma = 7, laminar viscosity nu = 0.01 m^2/s, cubic spline, "
+                  "support 2 dx, solid-particle walls (rest-density padding), adaptive dt, t_end = 0.72 s; "
+                  "front = max x of the fluid (FRONT probe along +x), height = WATER_HEIGHT probe at "
+                  "x = h (the support radius, -> 0 with dx); T = t sqrt(2g/a), tau = t sqrt(g/a)")
+    refdata = ["dambreak2d_martin_moyce_n2-2_front_table.csv", "dambreak2d_martin_moyce_n2-2_height_table.csv"]
+    # SPlisHSPlasH 2.16 WCSPH, stiffness 5e4, gamma 7 (the issue's table): (wall s, RMS front error T <= 2.5).
+    splishsplash = [(0.56, 0.130), (4.2, 0.094), (33.0, 0.072), (321.0, 0.063)]
+    settings = {"B=5e4 (c0=18.7)": {"tait_stiffness": 5e4},
+                "c0=40": {"sound_speed": 40.0},
+                "c0=80": {"sound_speed": 80.0}}
+
+    def runs(self, quick):
+        out = []
+        for label, fluid in self.settings.items():
+            dxs = [0.08, 0.04, 0.02] if quick else [0.04, 0.02, 0.01]
+            if not quick and label.startswith("B=5e4"):
+                dxs.append(0.005)
+            out += [Run(self.name, f"dx={dx:g}", dx, label, fluid) for dx in dxs]
+        return out
+
+    def scene(self, run):
+        fluid = {"rest_density": 1000, "eos": "EQUATION_OF_STATE_TAIT", "gamma": 7,
+                 "viscosity": "VISCOSITY_LAMINAR", "kinematic_viscosity": 0.01}
+        fluid.update(run.params)
+        return {
+            "dimension": 2, "domain": box((0, 0), (5, 3)), "periodic": [False, False, False],
+            "particle_spacing": run.spacing, "support_factor": 2, "kernel": "KERNEL_CUBIC_SPLINE",
+            "gravity": vec(0, -self.g), "fluid": fluid,
+            "time_step": {"mode": "TIME_STEP_MODE_ADAPTIVE"},
+            "boundary": {"walls": "WALL_KIND_SOLID_PARTICLES", "solid_model": "SOLID_MODEL_REST_DENSITY"},
+            "fluid_blocks": [{"shape": "FLUID_SHAPE_BOX", "box": box((0, 0), (self.a, 2 * self.a))}],
+        }
+
+    def probes(self, run):
+        h = 2 * run.spacing
+        return [Probe("front", FRONT, direction=(1, 0, 0)),
+                Probe("height", WATER_HEIGHT, point=(h, 0, 0)),
+                Probe("max_density_error", MAX_DENSITY_ERROR)]
+
+    def metrics(self, run, series, frame, session):
+        t, x = series.get("front")
+        _, eta = series.get("height")
+        front = read_refdata("dambreak2d_martin_moyce_n2-2_front_table.csv")
+        height = read_refdata("dambreak2d_martin_moyce_n2-2_height_table.csv")
+        T = t * math.sqrt(2 * self.g / self.a)
+        tau = t * math.sqrt(self.g / self.a)
+        Z = np.interp(front["T_table"], T, x / self.a)
+        Hs = np.interp(height["tau"], tau, eta / (2 * self.a))
+        dZ, dH = Z - front["Z"], Hs - height["H"]
+        return {"front_rms_T2.5": rms(dZ[front["T_table"] <= 2.5]),
+                "front_rms_T3": rms(dZ[front["T_table"] <= 3.0]),
+                "height_rms": rms(dH[height["tau"] <= tau[-1] + 1e-9])}
+
+
+class EllipticalDrop:
+    """A free disc stretching into an ellipse (Monaghan 1994; PySPH elliptical_drop.py)."""
+    name = "elliptical_drop"
+    title = "Elliptical drop (Monaghan 1994)"
+    t_end, sample_dt = 0.0076, 0.0004
+    b_exact = 1.94452   # refdata elliptical_drop_monaghan1994.csv at t = 0.0076 s
+    metric_info = {
+        "b_rel_err": "|max y - b(t)| / b(t) at t = 0.0076 s, b = 1.94452 (ODE, RK4)",
+        "ke_drift": "signed (KE(t_end) - KE(0)) / KE(0) (exact invariant: 0)",
+    }
+    primary = "b_rel_err"
+    goal_check = ("b_rel_err", "nx=40", 0.01)
+    goal = "semi-axis b within 1 % at nx = 40"
+    parameters = ("disc R = 1 m, u = -100 x, v = 100 y, no gravity, rho0 = 1, Tait gamma = 7, c0 = 1400 m/s, "
+                  "artificial viscosity alpha = 0.1, beta = 0, cubic spline, support 2.6 dx (hdx = 1.3), "
+                  "reflecting walls far away, adaptive dt, t_end = 0.0076 s; nx = 1/dx; b = max y of the "
+                  "fluid (FRONT probe along +y)")
+    refdata = ["elliptical_drop_monaghan1994.csv"]
+
+    def runs(self, quick):
+        return [Run(self.name, f"nx={nx}", 1.0 / nx, "default") for nx in ((10, 20, 40) if quick else (20, 40, 80))]
+
+    def scene(self, run):
+        return {
+            "dimension": 2, "domain": box((-1.5, -2.5), (1.5, 2.5)), "periodic": [False, False, False],
+            "particle_spacing": run.spacing, "support_factor": 2.6, "kernel": "KERNEL_CUBIC_SPLINE",
+            "gravity": vec(0, 0),
+            "fluid": {"rest_density": 1, "eos": "EQUATION_OF_STATE_TAIT", "gamma": 7, "sound_speed": 1400,
+                      "viscosity": "VISCOSITY_ARTIFICIAL", "alpha": 0.1, "beta": 0},
+            "time_step": {"mode": "TIME_STEP_MODE_ADAPTIVE"},
+            "boundary": {"walls": "WALL_KIND_REFLECT", "reflect_damping": 0.3},
+            "fluid_blocks": [{"shape": "FLUID_SHAPE_SPHERE", "center": vec(0, 0), "radius": 1,
+                              "velocity_gradient": [-100, 0, 0, 0, 100, 0, 0, 0, 0]}],
+        }
+
+    def probes(self, run):
+        return [Probe("b", FRONT, direction=(0, 1, 0)), Probe("ke", KINETIC_ENERGY)]
+
+    def metrics(self, run, series, frame, session):
+        ref = read_refdata("elliptical_drop_monaghan1994.csv")
+        b_ref = float(np.interp(self.t_end, ref["t_s"], ref["b_semi_major_m"]))
+        _, b = series.get("b")
+        _, ke = series.get("ke")
+        return {"b_rel_err": abs(b[-1] - b_ref) / b_ref, "ke_drift": float((ke[-1] - ke[0]) / ke[0])}
+
+
+class TaylorGreen:
+    """Taylor-Green vortex at Re = 100 in a periodic unit box (PySPH taylor_green.py)."""
+    name = "taylor_green"
+    title = "Taylor-Green vortex, Re = 100"
+    U, L, nu = 1.0, 1.0, 0.01
+    b = -8 * math.pi ** 2 * 0.01
+    t_end, sample_dt = 2.0, 0.05
+    metric_info = {
+        "decay_rel_err": "|b_fit - b| / |b|, b_fit = least-squares slope of log max|v| over t in [0, 2] s, "
+                         "b = -8 pi^2 nu = -0.78957 1/s",
+        "linf_t2": "|max|v| - U e^{bt}| / (U e^{bt}) at t = 2 s (PySPH linf)",
+        "l1_t2": "mean | |v_i| - |v_exact(x_i)| | / mean |v_exact(x_i)| at t = 2 s (PySPH l1)",
+    }
+    primary = "decay_rel_err"
+    goal_check = ("decay_rel_err", "nx=50", 0.05)
+    goal = "decay rate of max|v| within 5 % at nx = 50"
+    parameters = ("periodic [0, 1]^2, U = 1, rho0 = 1, nu = 0.01 (Re = 100), laminar viscosity, Tait gamma = 1, "
+                  "c0 = 10 U, negative pressure allowed, no background pressure or shifting (not in the "
+                  "engine), cubic spline, support 3 dx, adaptive dt, t_end = 2 s; nx = 1/dx; "
+                  "max|v| from the step replies' diagnostics, l1 from the final frame")
+    refdata = ["taylor_green_2d_re100.csv"]
+
+    def runs(self, quick):
+        return [Run(self.name, f"nx={nx}", 1.0 / nx, "default") for nx in ((20, 30, 50) if quick else (25, 50, 100))]
+
+    def scene(self, run):
+        return {
+            "dimension": 2, "domain": box((0, 0), (self.L, self.L)), "periodic": [True, True, False],
+            "particle_spacing": run.spacing, "support_factor": 3, "kernel": "KERNEL_CUBIC_SPLINE",
+            "gravity": vec(0, 0),
+            "fluid": {"rest_density": 1, "eos": "EQUATION_OF_STATE_TAIT", "gamma": 1, "sound_speed": 10 * self.U,
+                      "allow_negative_pressure": True, "viscosity": "VISCOSITY_LAMINAR",
+                      "kinematic_viscosity": self.nu},
+            "time_step": {"mode": "TIME_STEP_MODE_ADAPTIVE"},
+            "fluid_blocks": [{"shape": "FLUID_SHAPE_BOX", "box": box((0, 0), (self.L, self.L)),
+                              "taylor_green_speed": self.U, "taylor_green_wavelength": self.L}],
+        }
+
+    def probes(self, run):
+        return []   # max|v| comes with every step reply; l1 needs the velocity field (final frame)
+
+    def metrics(self, run, series, frame, session):
+        t = np.asarray(series.diag["time"])
+        vmax = np.asarray(series.diag["max_speed"])
+        ok = vmax > 0
+        b_fit = np.polyfit(t[ok], np.log(vmax[ok]), 1)[0]
+        decay = math.exp(self.b * t[-1])
+        x, v = frame["position"], frame["velocity"]
+        k = 2 * math.pi / self.L
+        ue = -self.U * decay * np.cos(k * x[:, 0]) * np.sin(k * x[:, 1])
+        ve = self.U * decay * np.sin(k * x[:, 0]) * np.cos(k * x[:, 1])
+        speed_e = np.hypot(ue, ve)
+        l1 = np.abs(np.linalg.norm(v, axis=1) - speed_e).mean() / speed_e.mean()
+        return {"decay_rel_err": abs(b_fit - self.b) / abs(self.b),
+                "linf_t2": abs(vmax[-1] - self.U * decay) / (self.U * decay), "l1_t2": float(l1)}
+
+
+class Poiseuille:
+    """Body-force-driven channel flow between no-slip plates (Morris, Fox & Zhu 1997; PySPH
+    poiseuille.py), in client/scenes/poiseuille.json's scaling: nu and F x 10, so the solution is
+    the refdata's with u x 10 at t / 10 (same geometry and Reynolds number)."""
+    name = "poiseuille"
+    title = "Poiseuille flow (Morris et al. 1997)"
+    L, Lx, nu, F = 1.0, 0.4, 0.1, 1e-3
+    t_end, sample_dt = 10.0, 0.5
+    u_max = 1e-3 * 1.0 ** 2 / (8 * 0.1)   # F L^2 / (8 nu) = 1.25e-3 m/s
+    metric_info = {
+        "u_l1": "mean over particle rows of |u_sph - u_exact(y, t_end)| / u_max at t_end = 10 s "
+                "(exact: Morris et al. series, 400 terms; = refdata u_t100s x 10)",
+    }
+    primary = "u_l1"
+    goal_check = ("u_l1", "finest", None)   # None: the goal is convergence (order > 0)
+    goal = "velocity-profile L1 error falls with dx (no published target)"
+    parameters = ("plates y = 0 and 1 m, periodic x with Lx = 0.4 m, rho0 = 1, nu = 0.1 m^2/s, body force "
+                  "F = 1e-3 m/s^2 as gravity along x (u_max = 1.25e-3 m/s, Re = 0.0125 as PySPH), Tait gamma 7, "
+                  "c0 = 0.0125 m/s, laminar viscosity, no-slip solid walls, cubic spline, support 3 dx, adaptive "
+                  "(viscous-limited) dt, t_end = 10 s (= PySPH's 100 s); profile from the final frame")
+    refdata = ["poiseuille_pysph.csv"]
+
+    def runs(self, quick):
+        nys = (30, 40, 50) if quick else (30, 60, 90)
+        return [Run(self.name, f"ny={ny}", 1.0 / ny, "default") for ny in nys]
+
+    def scene(self, run):
+        return {
+            "dimension": 2, "domain": box((0, 0), (self.Lx, self.L)), "periodic": [True, False, False],
+            "particle_spacing": run.spacing, "support_factor": 3, "kernel": "KERNEL_CUBIC_SPLINE",
+            "gravity": vec(self.F, 0),
+            "fluid": {"rest_density": 1, "eos": "EQUATION_OF_STATE_TAIT", "gamma": 7, "sound_speed": 0.0125,
+                      "viscosity": "VISCOSITY_LAMINAR", "kinematic_viscosity": self.nu},
+            "time_step": {"mode": "TIME_STEP_MODE_ADAPTIVE"},
+            "boundary": {"walls": "WALL_KIND_SOLID_PARTICLES", "solid_model": "SOLID_MODEL_REST_DENSITY",
+                         "no_slip": True},
+            "fluid_blocks": [{"shape": "FLUID_SHAPE_BOX", "box": box((0, 0), (self.Lx, self.L))}],
+        }
+
+    def probes(self, run):
+        return []   # no velocity probe kind exists: the profile comes from the final frame
+
+    def exact(self, y, t, terms=400):
+        """Morris, Fox & Zhu (1997) start-up series (refdata §6) for this scene's nu and F."""
+        L, nu, F = self.L, self.nu, self.F
+        u = F / (2 * nu) * y * (L - y)
+        for n in range(terms):
+            k = 2 * n + 1
+            u -= (4 * F * L ** 2 / (nu * math.pi ** 3 * k ** 3) * np.sin(k * math.pi * y / L)
+                  * math.exp(-k ** 2 * math.pi ** 2 * nu * t / L ** 2))
+        return u
+
+    def check_exact(self):
+        """The series here reproduces refdata's u_t100s x 10 at t = 10 s (scaling check)."""
+        ref = read_refdata("poiseuille_pysph.csv")
+        err = np.abs(self.exact(ref["y_m"], 10.0) - 10 * ref["u_t100s"]).max()
+        assert err < 1e-9 * self.u_max * 1e3, f"Poiseuille series differs from refdata by {err}"
+
+    def metrics(self, run, series, frame, session):
+        self.check_exact()
+        y, u = frame["position"][:, 1], frame["velocity"][:, 0]
+        rows = np.floor(y / run.spacing).astype(int)
+        keys = np.unique(rows)
+        y_row = np.array([y[rows == k].mean() for k in keys])
+        u_row = np.array([u[rows == k].mean() for k in keys])
+        err = np.abs(u_row - self.exact(y_row, series.diag["time"][-1])) / self.u_max
+        return {"u_l1": float(err.mean())}
+
+
+CASES = [HydrostaticTank(), DamBreak2D(), EllipticalDrop(), TaylorGreen(), Poiseuille()]
+CASE_BY_NAME = {c.name: c for c in CASES}
+METRIC_COLUMNS = [m for c in CASES for m in c.metric_info]

@@ -1,0 +1,247 @@
+"""The measurement layer: the time series a case needs, from server probes or from frames.
+
+A case names what it measures as a list of `Probe`s (the same kinds as sph.v1.ProbeKind). Two
+sources give the same series for them:
+
+* `ProbeSource` puts them in the scene (Scene.probes) and reads the server's samples with
+  GetProbes: no particle leaves the server.
+* `FrameSource` leaves the scene alone and, after every stepping chunk, downloads the fluid
+  particles (GetFrame) and evaluates each probe's definition (scene.proto) with numpy. The
+  kinetic-energy and density-error probes come from the step reply's Diagnostics, which carry
+  the same numbers, so they need no frame.
+
+`make_source()` picks one; `--measure` on the command line (default `auto`: probes when the
+server answers GetProbes, frames otherwise) is the one switch.
+"""
+from dataclasses import dataclass, field
+
+import numpy as np
+
+PRESSURE, WATER_HEIGHT, FRONT, KINETIC_ENERGY, MAX_DENSITY_ERROR, MEAN_DENSITY_ERROR = (
+    "PRESSURE", "WATER_HEIGHT", "FRONT", "KINETIC_ENERGY", "MAX_DENSITY_ERROR", "MEAN_DENSITY_ERROR")
+
+
+@dataclass
+class Probe:
+    """One measured quantity; mirrors sph.v1.Probe (units as there: Pa, m, J/m in 2D)."""
+    name: str
+    kind: str
+    point: tuple = (0.0, 0.0, 0.0)
+    direction: tuple = (1.0, 0.0, 0.0)
+
+    def as_json(self):
+        return {"name": self.name, "kind": f"PROBE_KIND_{self.kind}",
+                "point": dict(zip("xyz", map(float, self.point))),
+                "direction": dict(zip("xyz", map(float, self.direction)))}
+
+
+@dataclass
+class Series:
+    """Samples of every probe: times (s) and, per probe name, one value per time."""
+    times: list = field(default_factory=list)
+    values: dict = field(default_factory=dict)
+    # The step replies' Diagnostics after each chunk (and at t = 0), whichever the source:
+    # "time", "max_speed", "kinetic_energy", "max_density_error", "mean_density_error".
+    diag: dict = field(default_factory=dict)
+
+    def add_diag(self, d):
+        for k in ("time", "max_speed", "kinetic_energy", "max_density_error", "mean_density_error"):
+            self.diag.setdefault(k, []).append(getattr(d, k))
+
+    def add(self, t, row):
+        self.times.append(t)
+        for k, v in row.items():
+            self.values.setdefault(k, []).append(v)
+
+    def get(self, name):
+        return np.asarray(self.times), np.asarray(self.values[name])
+
+
+def kernel_shape(kind, q):
+    """Unnormalised kernel of support radius 1 at q = r/h (the normalisation cancels in every
+    ratio used here). Cubic spline (Monaghan & Lattanzio 1985) or Wendland C2 (2D/3D form)."""
+    q = np.asarray(q)
+    if kind == "KERNEL_WENDLAND_C2":
+        return np.where(q < 1, (1 - q) ** 4 * (1 + 4 * q), 0.0)
+    return np.where(q <= 0.5, 6 * (q ** 3 - q ** 2) + 1, np.where(q < 1, 2 * (1 - q) ** 3, 0.0))
+
+
+def lattice_kernel_sum(kind, h, dx, dim):
+    """sum_j W(x_j) over an infinite square lattice of pitch dx (unnormalised W): the server's
+    lattice mass is m = rho0 / this sum, so a particle's volume is (rho0/rho)/this sum."""
+    n = int(np.ceil(h / dx)) + 1
+    axis = np.arange(-n, n + 1) * dx
+    grids = np.meshgrid(*([axis] * dim), indexing="ij")
+    r = np.sqrt(sum(g ** 2 for g in grids))
+    return float(kernel_shape(kind, r / h).sum())
+
+
+class FrameSource:
+    """Evaluates the probes from downloaded fluid particles after each chunk."""
+    name = "frames"
+
+    def __init__(self, server):
+        self.server = server
+
+    def scene(self, scene, probes):
+        self.probes = probes
+        self.kernel = scene.get("kernel", "KERNEL_CUBIC_SPLINE")
+        self.rho0 = scene.get("fluid", {}).get("rest_density", 1000.0)
+        g = scene.get("gravity", {"x": 0, "y": -9.81, "z": 0})
+        g = np.array([g.get("x", 0.0), g.get("y", 0.0), g.get("z", 0.0)])
+        dim = scene["dimension"]
+        self.up = -g / np.linalg.norm(g) if np.linalg.norm(g) > 0 else np.eye(3)[dim - 1]
+        return scene
+
+    def start(self, session):
+        f = session.facts
+        self.dim, self.h, self.dx = f.dimension, f.support_radius, f.particle_spacing
+        self.lo = np.array([session.scene.domain.lo.x, session.scene.domain.lo.y, session.scene.domain.lo.z])
+        self.hi = np.array([session.scene.domain.hi.x, session.scene.domain.hi.y, session.scene.domain.hi.z])
+        self.lattice_sum = lattice_kernel_sum(self.kernel, self.h, self.dx, self.dim)
+        self.series = Series()
+        self.name = session.name
+        self._sample(session.diagnostics)
+
+    def after_chunk(self, reply):
+        self._sample(reply.diagnostics)
+
+    def finish(self):
+        return self.series
+
+    def _sample(self, diag):
+        pb = self.server.pb
+        need = {p.kind for p in self.probes}
+        arrays = {}
+        if need & {PRESSURE, WATER_HEIGHT, FRONT}:
+            fields = [pb.FIELD_POSITION]
+            if need & {PRESSURE, WATER_HEIGHT}:
+                fields += [pb.FIELD_DENSITY]
+            if PRESSURE in need:
+                fields += [pb.FIELD_PRESSURE]
+            _, arrays = self.server.get_frame(self.name, fields)
+        x = arrays.get(pb.FIELD_POSITION)
+        row = {}
+        for p in self.probes:
+            if p.kind == KINETIC_ENERGY:
+                row[p.name] = diag.kinetic_energy
+            elif p.kind == MAX_DENSITY_ERROR:
+                row[p.name] = diag.max_density_error
+            elif p.kind == MEAN_DENSITY_ERROR:
+                row[p.name] = diag.mean_density_error
+            elif p.kind == FRONT:
+                d = np.asarray(p.direction[:self.dim], dtype=float)
+                row[p.name] = float((x @ (d / np.linalg.norm(d))).max())
+            elif p.kind == PRESSURE:
+                row[p.name] = self._pressure(x, arrays[pb.FIELD_DENSITY][:, 0],
+                                             arrays[pb.FIELD_PRESSURE][:, 0], p.point)
+            elif p.kind == WATER_HEIGHT:
+                row[p.name] = self._water_height(x, arrays[pb.FIELD_DENSITY][:, 0], p.point)
+        self.series.add(diag.time, row)
+
+    def _pressure(self, x, rho, p, point):
+        """Shepard-normalised sum_j V_j p_j W / sum_j V_j W, V_j proportional to 1/rho_j."""
+        r = np.linalg.norm(x - np.asarray(point[:self.dim]), axis=1)
+        w = kernel_shape(self.kernel, r / self.h) / rho
+        return float((w * p).sum() / w.sum()) if w.sum() > 0 else 0.0
+
+    def _water_height(self, x, rho, point):
+        """Highest position along up, on the vertical line through point, where the fluid
+        fraction sum_j V_j W reaches 0.5; the domain's lower bound when there is none."""
+        up = self.up[:self.dim]
+        base = np.asarray(point[:self.dim], dtype=float)
+        base = base - (base @ up) * up
+        lo, hi = float(self.lo[:self.dim] @ up), float(self.hi[:self.dim] @ up)
+        rel = x - base
+        along = rel @ up
+        lateral = np.linalg.norm(rel - np.outer(along, up), axis=1)
+        near = lateral < self.h
+        if not near.any():
+            return lo
+        ds = self.dx / 8
+        s = np.arange(lo, hi + 1e-12, ds)
+        # Each particle reaches only the samples within h of it along the line.
+        a, lat, vol = along[near], lateral[near], self.rho0 / rho[near]
+        offsets = np.arange(int(2 * self.h / ds) + 2)
+        idx = np.floor((a - self.h - lo) / ds).astype(int)[:, None] + offsets[None, :]
+        inside = (idx >= 0) & (idx < len(s))
+        idx = np.clip(idx, 0, len(s) - 1)
+        dist = np.sqrt(lat[:, None] ** 2 + (a[:, None] - s[idx]) ** 2)
+        w = np.where(inside, kernel_shape(self.kernel, dist / self.h), 0.0) * vol[:, None]
+        frac = np.zeros(len(s))
+        np.add.at(frac, idx.ravel(), w.ravel())
+        frac /= self.lattice_sum
+        wet = np.nonzero(frac >= 0.5)[0]
+        return float(s[wet[-1]]) if len(wet) else lo
+
+
+class ProbeSource:
+    """Has the server measure the probes (Scene.probes) and reads them with GetProbes."""
+    name = "probes"
+
+    def __init__(self, server, every_steps=1):
+        self.server = server
+        self.every_steps = every_steps
+
+    def scene(self, scene, probes):
+        self.probes = probes
+        scene = dict(scene)
+        scene["probes"] = [p.as_json() for p in probes]
+        scene["probe_every_steps"] = self.every_steps
+        return scene
+
+    def start(self, session):
+        self.name = session.name
+        self.series = Series()
+        self.next_sample = 0
+        self._pull()
+
+    def after_chunk(self, reply):
+        self._pull()
+
+    def finish(self):
+        return self.series
+
+    def _pull(self):
+        pb = self.server.pb
+        while True:
+            r = self.server.stub.GetProbes(
+                pb.GetProbesRequest(name=self.name, since_sample=self.next_sample), timeout=60)
+            s = r.samples
+            if s.samples_dropped:
+                raise RuntimeError(f"{s.samples_dropped} probe samples dropped")
+            k = len(s.names)
+            for i, t in enumerate(s.times):
+                self.series.add(t, {n: s.values[i * k + j] for j, n in enumerate(s.names)})
+            if r.next_sample == self.next_sample or not s.times:
+                break
+            self.next_sample = r.next_sample
+
+
+def probes_supported(server):
+    """True when the server accepts a scene with a probe and GetProbes returns its samples."""
+    pb = server.pb
+    scene = {"dimension": 2, "domain": {"lo": {}, "hi": {"x": 1, "y": 1}}, "particle_spacing": 0.1,
+             "boundary": {"walls": "WALL_KIND_REFLECT"},
+             "fluid": {"sound_speed": 20},
+             "fluid_blocks": [{"box": {"lo": {}, "hi": {"x": 0.5, "y": 0.5}}}],
+             "probes": [Probe("ke", KINETIC_ENERGY).as_json()]}
+    name = None
+    try:
+        name = server.stub.CreateSession(pb.CreateSessionRequest(
+            scene=server.scene_from_dict(scene)), timeout=30).session.name
+        server.stub.StepSession(pb.StepSessionRequest(name=name, steps=2), timeout=30)
+        r = server.stub.GetProbes(pb.GetProbesRequest(name=name), timeout=30)
+        return list(r.samples.names) == ["ke"] and len(r.samples.times) >= 2
+    except server.grpc.RpcError:
+        return False
+    finally:
+        if name:
+            server.stub.DeleteSession(pb.DeleteSessionRequest(name=name), timeout=30)
+
+
+def make_source(server, choice):
+    """The series source for `choice` in {"frames", "probes", "auto"}."""
+    if choice == "auto":
+        choice = "probes" if probes_supported(server) else "frames"
+    return ProbeSource(server) if choice == "probes" else FrameSource(server)

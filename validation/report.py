@@ -1,0 +1,171 @@
+"""Writes the suite's outputs: runs.csv, stability.csv, one PNG per case (error against wall-clock
+run time, log-log) and report.md (goals, results, convergence orders, run and stability tables)."""
+import csv
+import datetime
+import math
+import os
+from collections import defaultdict
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from cases import METRIC_COLUMNS, log_slope  # noqa: E402
+
+RUN_COLUMNS = ["case", "resolution", "setting", "particles", "steps", "wall_seconds"]
+RUN_EXTRA = ["spacing", "solid", "client_seconds", "status", "detail"]
+STABILITY_COLUMNS = ["case", "group", "outcome", "expected", "steps", "sim_time", "wall_seconds", "diagnosis"]
+
+
+def fmt(v, digits=4):
+    if v is None or v == "":
+        return ""
+    if isinstance(v, float):
+        if math.isnan(v):
+            return ""
+        return f"{v:.{digits}g}"
+    return str(v)
+
+
+def write_csv(path, columns, rows):
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(columns)
+        for r in rows:
+            w.writerow([fmt(r.get(c), 6) for c in columns])
+
+
+def by_setting(rows):
+    groups = defaultdict(list)
+    for r in rows:
+        groups[r["setting"]].append(r)
+    return groups
+
+
+def orders(case, rows):
+    """{setting: {metric: order}} from the runs that finished (>= 2 resolutions)."""
+    out = {}
+    for setting, rs in by_setting(rows).items():
+        ok = [r for r in rs if r["status"] == "ok"]
+        out[setting] = {m: log_slope([r["spacing"] for r in ok], [abs(r.get(m, float("nan"))) for r in ok])
+                        for m in case.metric_info}
+    return out
+
+
+def plot_case(path, case, rows):
+    metrics = list(case.metric_info)
+    fig, axes = plt.subplots(1, len(metrics), figsize=(4.6 * len(metrics), 3.8), squeeze=False)
+    for ax, m in zip(axes[0], metrics):
+        for setting, rs in by_setting(rows).items():
+            pts = [(r["wall_seconds"], abs(r[m]), r["resolution"]) for r in rs
+                   if r["status"] == "ok" and r.get(m) not in (None, 0.0) and math.isfinite(r[m])]
+            if not pts:
+                continue
+            x, y, lab = zip(*pts)
+            ax.plot(x, y, "o-", label=setting if setting != "default" else "sphd")
+            for xi, yi, li in pts:
+                ax.annotate(li, (xi, yi), textcoords="offset points", xytext=(4, 4), fontsize=7)
+        if case.name == "dam_break_2d" and m == "front_rms_T2.5":
+            x, y = zip(*case.splishsplash)
+            ax.plot(x, y, "s--", color="grey", label="SPlisHSPlasH WCSPH (B=5e4)")
+            ax.axhline(0.05, color="red", lw=0.8, ls=":", label="goal 0.05")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("run time (sum of StepSession wall_seconds), s")
+        ax.set_ylabel(m)
+        ax.grid(True, which="both", lw=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle(f"{case.title}: error against run time")
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
+def assess(case, rows):
+    """(text, met) for the case's goal: met True/False, None when it could not be judged."""
+    metric, where, limit = case.goal_check
+    ok = [r for r in rows if r["status"] == "ok" and r.get(metric) is not None]
+    parts, verdicts = [], []
+    for setting, rs in by_setting(ok).items():
+        if where == "finest":
+            r = min(rs, key=lambda r: r["spacing"])
+        else:
+            hits = [r for r in rs if r["resolution"] == where]
+            if not hits:
+                continue
+            r = hits[0]
+        name = "" if setting == "default" else f"{setting}: "
+        if limit is None:
+            o = orders(case, rs)[setting][metric]
+            verdicts.append(o > 0)
+            parts.append(f"{name}{metric} = {abs(r[metric]):.3g} at {r['resolution']}, order {o:.2f}")
+        else:
+            verdicts.append(abs(r[metric]) < limit)
+            parts.append(f"{name}{metric} = {abs(r[metric]):.3g} at {r['resolution']} (goal < {limit:g})")
+    met = all(verdicts) if verdicts else None
+    return "; ".join(parts) or "no finished run", met
+
+
+def write_all(out, cases, rows, stab_rows, *, mode, source, total_seconds, version, bounds,
+              bound_violations, failures, threads=1):
+    write_csv(os.path.join(out, "runs.csv"), RUN_COLUMNS + METRIC_COLUMNS + RUN_EXTRA, rows)
+    write_csv(os.path.join(out, "stability.csv"), STABILITY_COLUMNS, stab_rows)
+    now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    L = [f"# sphd validation report ({mode} mode)", "",
+         f"{now}; sphd {version}; series from **{source}** (probes: the server's Scene.probes via GetProbes; "
+         f"frames: GetFrame and the probe definitions evaluated with numpy); {total_seconds:.0f} s in all. "
+         "Run time = the sum of the StepSession replies' `wall_seconds` (stepping only); `client s` adds "
+         "session creation, RPCs and frame downloads as the client saw them. One session at a time, "
+         f"{threads} OpenMP thread(s), on a shared 2-core machine (timings carry its noise).", ""]
+    L += ["**Status: " + ("all runs finished" if not failures else f"{len(failures)} failure(s)") + "**", ""]
+    for f in failures:
+        L.append(f"* FAIL: {f}")
+    if failures:
+        L.append("")
+    L += ["## Summary", "", "| case | goal | reached | met | convergence order (primary metric, per setting) |",
+          "|---|---|---|---|---|"]
+    for case in cases:
+        rs = [r for r in rows if r["case"] == case.name]
+        text, met = assess(case, rs)
+        od = orders(case, rs)
+        otext = "; ".join(f"{'' if s == 'default' else s + ': '}{v[case.primary]:.2f}" for s, v in od.items())
+        L.append(f"| {case.title} | {case.goal} | {text} | {'yes' if met else 'no' if met is False else '?'} | "
+                 f"{case.primary}: {otext} |")
+    L.append("")
+    for case in cases:
+        rs = [r for r in rows if r["case"] == case.name]
+        png = f"{case.name}.png"
+        plot_case(os.path.join(out, png), case, rs)
+        L += [f"## {case.title}", "", f"**Set-up.** {case.parameters}.", "",
+              "**Reference data** (copied unchanged from shared/refdata into validation/refdata/, sources in "
+              "their comment lines): " + ", ".join(f"`refdata/{n}`" for n in case.refdata) + ".", "",
+              "**Metrics.**", ""]
+        L += [f"* `{m}`: {d}" for m, d in case.metric_info.items()]
+        L += ["", "| resolution | setting | particles (fluid+solid) | steps | run s | client s | status | "
+              + " | ".join(case.metric_info) + " |",
+              "|---|---|---|---|---|---|---|" + "---|" * len(case.metric_info)]
+        for r in rs:
+            L.append(f"| {r['resolution']} | {r['setting']} | {r['particles']}+{r['solid']} | {r['steps']} | "
+                     f"{r['wall_seconds']:.2f} | {r['client_seconds']:.2f} | {r['status']} | "
+                     + " | ".join(fmt(r.get(m)) for m in case.metric_info) + " |")
+        L += ["", "Observed order (least-squares slope of log |error| against log dx):", ""]
+        for s, v in orders(case, rs).items():
+            L.append(f"* {s}: " + ", ".join(f"{m} {o:.2f}" for m, o in v.items()))
+        if case.name == "dam_break_2d":
+            L += ["", "SPlisHSPlasH 2.16 WCSPH (B = 5e4, gamma 7; the issue's table), RMS front error T <= 2.5 "
+                  "against run time: " + ", ".join(f"{e:.3f} in {t:g} s" for t, e in case.splishsplash) + "."]
+        L += ["", f"![{case.title}]({png})", ""]
+    if stab_rows:
+        L += ["## Stability matrix", "", "| case | group | outcome | expected | steps | sim time s | run s | diagnosis |",
+              "|---|---|---|---|---|---|---|---|"]
+        for r in stab_rows:
+            L.append(f"| {r['case']} | {r['group']} | {r['outcome']} | {r['expected']} | {r['steps']} | "
+                     f"{fmt(r['sim_time'])} | {r['wall_seconds']:.2f} | {r['diagnosis'].replace('|', '/')} |")
+        L.append("")
+    if bounds is not None:
+        L += ["## Bounds", "", f"{len(bound_violations)} of the given bounds exceeded.", ""]
+        L += [f"* {v}" for v in bound_violations]
+        L.append("")
+    with open(os.path.join(out, "report.md"), "w") as f:
+        f.write("\n".join(L))
