@@ -78,6 +78,7 @@ class HydrostaticTank:
         "v_rms": "spurious speed sqrt(2 KE / M) / sqrt(g H), time mean over [1, 2] s",
     }
     primary = "p_l1"
+    not_errors = {"p_bottom_ratio"}
     goal_check = ("p_l1", "finest", 0.02)
     goal = ("time-mean pressure profile within 2 % (L1) of rho0 g H at the finest resolution, "
             "spurious speed -> 0 (refdata §3's checks; tests/engine/hydrostatic_test allows 3 %)")
@@ -154,12 +155,14 @@ class DamBreak2D:
                 "c0=80": {"sound_speed": 80.0}}
 
     def runs(self, quick):
-        out = []
-        for label, fluid in self.settings.items():
-            dxs = [0.08, 0.04, 0.02] if quick else [0.04, 0.02, 0.01]
-            if not quick and label.startswith("B=5e4"):
-                dxs.append(0.005)
-            out += [Run(self.name, f"dx={dx:g}", dx, label, fluid) for dx in dxs]
+        """Coarse to fine across the settings, so the costly finest run (full mode only, at the
+        reference stiffness) comes last."""
+        dxs = [0.08, 0.04, 0.02] if quick else [0.04, 0.02, 0.01]
+        out = [Run(self.name, f"dx={dx:g}", dx, label, fluid)
+               for dx in dxs for label, fluid in self.settings.items()]
+        if not quick:
+            label = "B=5e4 (c0=18.7)"
+            out.append(Run(self.name, "dx=0.005", 0.005, label, self.settings[label]))
         return out
 
     def scene(self, run):
@@ -368,6 +371,6 @@ class Poiseuille:
         return {"u_l1": float(err.mean())}
 
 
-CASES = [HydrostaticTank(), DamBreak2D(), EllipticalDrop(), TaylorGreen(), Poiseuille()]
+CASES = [HydrostaticTank(), EllipticalDrop(), TaylorGreen(), Poiseuille(), DamBreak2D()]
 CASE_BY_NAME = {c.name: c for c in CASES}
 METRIC_COLUMNS = [m for c in CASES for m in c.metric_info]

@@ -100,7 +100,7 @@ class FrameSource:
         self.hi = np.array([session.scene.domain.hi.x, session.scene.domain.hi.y, session.scene.domain.hi.z])
         self.lattice_sum = lattice_kernel_sum(self.kernel, self.h, self.dx, self.dim)
         self.series = Series()
-        self.name = session.name
+        self.session_name = session.name
         self._sample(session.diagnostics)
 
     def after_chunk(self, reply):
@@ -119,7 +119,7 @@ class FrameSource:
                 fields += [pb.FIELD_DENSITY]
             if PRESSURE in need:
                 fields += [pb.FIELD_PRESSURE]
-            _, arrays = self.server.get_frame(self.name, fields)
+            _, arrays = self.server.get_frame(self.session_name, fields)
         x = arrays.get(pb.FIELD_POSITION)
         row = {}
         for p in self.probes:
@@ -191,7 +191,7 @@ class ProbeSource:
         return scene
 
     def start(self, session):
-        self.name = session.name
+        self.session_name = session.name
         self.series = Series()
         self.next_sample = 0
         self._pull()
@@ -206,7 +206,7 @@ class ProbeSource:
         pb = self.server.pb
         while True:
             r = self.server.stub.GetProbes(
-                pb.GetProbesRequest(name=self.name, since_sample=self.next_sample), timeout=60)
+                pb.GetProbesRequest(name=self.session_name, since_sample=self.next_sample), timeout=60)
             s = r.samples
             if s.samples_dropped:
                 raise RuntimeError(f"{s.samples_dropped} probe samples dropped")

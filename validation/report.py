@@ -2,8 +2,10 @@
 run time, log-log) and report.md (goals, results, convergence orders, run and stability tables)."""
 import csv
 import datetime
+import json
 import math
 import os
+import sys
 from collections import defaultdict
 
 import matplotlib
@@ -28,6 +30,12 @@ def fmt(v, digits=4):
     return str(v)
 
 
+def save_rows(out, rows, stab_rows):
+    """The raw results as DIR/results.json, so the report can be re-rendered without rerunning."""
+    with open(os.path.join(out, "results.json"), "w") as f:
+        json.dump({"runs": rows, "stability": stab_rows}, f, indent=1)
+
+
 def write_csv(path, columns, rows):
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
@@ -43,18 +51,27 @@ def by_setting(rows):
     return groups
 
 
+def error_metrics(case):
+    """The case's metrics that are errors (-> 0 when exact), for orders and plots."""
+    return [m for m in case.metric_info if m not in getattr(case, "not_errors", ())]
+
+
+def cell(text):
+    return str(text).replace("|", "\\|")
+
+
 def orders(case, rows):
     """{setting: {metric: order}} from the runs that finished (>= 2 resolutions)."""
     out = {}
     for setting, rs in by_setting(rows).items():
         ok = [r for r in rs if r["status"] == "ok"]
         out[setting] = {m: log_slope([r["spacing"] for r in ok], [abs(r.get(m, float("nan"))) for r in ok])
-                        for m in case.metric_info}
+                        for m in error_metrics(case)}
     return out
 
 
 def plot_case(path, case, rows):
-    metrics = list(case.metric_info)
+    metrics = error_metrics(case)
     fig, axes = plt.subplots(1, len(metrics), figsize=(4.6 * len(metrics), 3.8), squeeze=False)
     for ax, m in zip(axes[0], metrics):
         for setting, rs in by_setting(rows).items():
@@ -130,11 +147,13 @@ def write_all(out, cases, rows, stab_rows, *, mode, source, total_seconds, versi
         text, met = assess(case, rs)
         od = orders(case, rs)
         otext = "; ".join(f"{'' if s == 'default' else s + ': '}{v[case.primary]:.2f}" for s, v in od.items())
-        L.append(f"| {case.title} | {case.goal} | {text} | {'yes' if met else 'no' if met is False else '?'} | "
+        L.append(f"| {cell(case.title)} | {cell(case.goal)} | {cell(text)} | {'yes' if met else 'no' if met is False else '?'} | "
                  f"{case.primary}: {otext} |")
     L.append("")
     for case in cases:
         rs = [r for r in rows if r["case"] == case.name]
+        order = list(dict.fromkeys(r["setting"] for r in rs))
+        rs.sort(key=lambda r: (order.index(r["setting"]), -r["spacing"]))
         png = f"{case.name}.png"
         plot_case(os.path.join(out, png), case, rs)
         L += [f"## {case.title}", "", f"**Set-up.** {case.parameters}.", "",
@@ -147,7 +166,7 @@ def write_all(out, cases, rows, stab_rows, *, mode, source, total_seconds, versi
               "|---|---|---|---|---|---|---|" + "---|" * len(case.metric_info)]
         for r in rs:
             L.append(f"| {r['resolution']} | {r['setting']} | {r['particles']}+{r['solid']} | {r['steps']} | "
-                     f"{r['wall_seconds']:.2f} | {r['client_seconds']:.2f} | {r['status']} | "
+                     f"{r['wall_seconds']:.2f} | {r['client_seconds']:.2f} | {cell(r['status'])} | "
                      + " | ".join(fmt(r.get(m)) for m in case.metric_info) + " |")
         L += ["", "Observed order (least-squares slope of log |error| against log dx):", ""]
         for s, v in orders(case, rs).items():
@@ -169,3 +188,33 @@ def write_all(out, cases, rows, stab_rows, *, mode, source, total_seconds, versi
         L.append("")
     with open(os.path.join(out, "report.md"), "w") as f:
         f.write("\n".join(L))
+
+
+def main(argv):
+    """Re-renders DIR/report.md, the CSVs and plots from DIR/results.json:
+    report.py DIR MODE SOURCE TOTAL_SECONDS VERSION."""
+    import cases
+    out, mode, source, total, version = argv
+    data = json.load(open(os.path.join(out, "results.json")))
+    names = {r["case"] for r in data["runs"]}
+    write_all(out, [c for c in cases.CASES if c.name in names], data["runs"], data["stability"], mode=mode,
+              source=source, total_seconds=float(total), version=version, bounds=None, bound_violations=[],
+              failures=[f"{r['case']} {r['resolution']} {r['setting']}: {r['status']} ({r['detail']})"
+                        for r in data["runs"] if r["status"] != "ok"])
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
+
+
+def compact_table(cases, rows):
+    """One line per run with the case's metrics, for the README."""
+    L = ["| case | resolution | setting | particles | run s | errors |", "|---|---|---|---|---|---|"]
+    for case in cases:
+        rs = [r for r in rows if r["case"] == case.name]
+        order = list(dict.fromkeys(r["setting"] for r in rs))
+        for r in sorted(rs, key=lambda r: (order.index(r["setting"]), -r["spacing"])):
+            errs = ", ".join(f"{m} {fmt(r.get(m), 3)}" for m in case.metric_info if r.get(m) is not None)
+            L.append(f"| {case.name} | {r['resolution']} | {r['setting']} | {r['particles']} | "
+                     f"{r['wall_seconds']:.1f} | {errs or r['status']} |")
+    return "\n".join(L)

@@ -87,6 +87,7 @@ def main(argv):
             if res.outcome in ("crash", "hang") or not server.healthy():
                 server.restart()
         rows.append(row)
+        report.save_rows(args.out, rows, [])
         shown = ", ".join(f"{m}={row[m]:.4g}" for m in case.metric_info if m in row)
         print(f"[{i + 1}/{len(all_runs)}] {case.name} {run.resolution} {run.setting}: {res.outcome}, "
               f"{res.num_fluid}+{res.num_solid} particles, {res.steps} steps, {res.wall_seconds:.2f} s "
@@ -103,6 +104,7 @@ def main(argv):
         failures += [f"stability {r['case']}: {r['outcome']} ({r['diagnosis']})"
                      for r in stab_rows if r["outcome"] in stability.FAILURES]
 
+    report.save_rows(args.out, rows, stab_rows)
     rc = server.stop()
     if rc != 0:
         failures.append(f"sphd exited {rc} at shutdown")
