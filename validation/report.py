@@ -180,8 +180,16 @@ def write_all(out, cases, rows, stab_rows, *, mode, source, total_seconds, versi
               "|---|---|---|---|---|---|---|---|"]
         for r in stab_rows:
             L.append(f"| {r['case']} | {r['group']} | {r['outcome']} | {r['expected']} | {r['steps']} | "
-                     f"{fmt(r['sim_time'])} | {r['wall_seconds']:.2f} | {r['diagnosis'].replace('|', '/')} |")
+                     f"{fmt(r['sim_time'])} | {r['wall_seconds']:.2f} | {cell(r['diagnosis'])} |")
         L.append("")
+    L += ["## Notes", "",
+          "* No probe kind measures velocity, so the Taylor-Green l1 and the Poiseuille profile need one final "
+          "frame each; every other series comes from probes (or, without server probes, from frames).",
+          "* The engine has no density diffusion, particle shifting, transport velocity or background pressure "
+          "(PySPH's TVF uses the last two for Taylor-Green and Poiseuille), no wall-pressure extrapolation "
+          "(Adami et al. 2012) and no bed friction; the set-ups use what the scene format offers.",
+          "* Poiseuille runs client/scenes/poiseuille.json's scaling of PySPH's set-up (nu and F x 10, same "
+          "geometry and Reynolds number, time / 10), checked against refdata u_t100s x 10.", ""]
     if bounds is not None:
         L += ["## Bounds", "", f"{len(bound_violations)} of the given bounds exceeded.", ""]
         L += [f"* {v}" for v in bound_violations]
