@@ -21,6 +21,10 @@ PRESSURE, WATER_HEIGHT, FRONT, KINETIC_ENERGY, MAX_DENSITY_ERROR, MEAN_DENSITY_E
     "PRESSURE", "WATER_HEIGHT", "FRONT", "KINETIC_ENERGY", "MAX_DENSITY_ERROR", "MEAN_DENSITY_ERROR")
 
 
+class NonFiniteFrame(RuntimeError):
+    """A downloaded frame held NaN or Inf."""
+
+
 @dataclass
 class Probe:
     """One measured quantity; mirrors sph.v1.Probe (units as there: Pa, m, J/m in 2D)."""
@@ -120,6 +124,9 @@ class FrameSource:
             if PRESSURE in need:
                 fields += [pb.FIELD_PRESSURE]
             _, arrays = self.server.get_frame(self.session_name, fields)
+            bad = [f for f, a in arrays.items() if not np.all(np.isfinite(a))]
+            if bad:
+                raise NonFiniteFrame(f"non-finite field(s) {bad} in the frame at t = {diag.time:.6g} s")
         x = arrays.get(pb.FIELD_POSITION)
         row = {}
         for p in self.probes:

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from measure import Series
+from measure import NonFiniteFrame, Series
 
 
 @dataclass
@@ -111,6 +111,9 @@ def run_session(server, scene, until_time, sample_dt, source=None, probes=(), de
         return res
     except grpc.RpcError as e:
         classify(e)
+        return res
+    except NonFiniteFrame as e:
+        res.outcome, res.detail = "nan", str(e)
         return res
     finally:
         res.client_seconds = time.monotonic() - t_start
