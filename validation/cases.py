@@ -84,6 +84,7 @@ class HydrostaticTank:
             "spurious speed -> 0 (refdata §3's checks; tests/engine/hydrostatic_test allows 3 %)")
     parameters = ("tank 2 x 1 m, H = 0.9 m, rho0 = 1000, |g| = 1 m/s^2 (no ramp: hydrostatic start), "
                   "Tait gamma = 1, c0 = 10 sqrt(gH) = 9.487 m/s, artificial viscosity alpha = 0.25, "
+                  "continuity density with delta-SPH diffusion 0.1, "
                   "cubic spline, support 2 dx, solid-particle walls (rest-density padding), adaptive dt, "
                   "t_end = 2 s; probe line x = 1, y = linspace(0, 0.9, 20)")
     refdata = ["hydrostatic_tank_pysph.csv", "pysph_case_parameters.csv"]
@@ -98,7 +99,8 @@ class HydrostaticTank:
             "particle_spacing": run.spacing, "support_factor": 2, "kernel": "KERNEL_CUBIC_SPLINE",
             "gravity": vec(0, -self.g), "gravity_ramp_time": 0,
             "fluid": {"rest_density": self.rho0, "eos": "EQUATION_OF_STATE_TAIT", "gamma": 1,
-                      "sound_speed": self.c0, "viscosity": "VISCOSITY_ARTIFICIAL", "alpha": 0.25, "beta": 0},
+                      "sound_speed": self.c0, "viscosity": "VISCOSITY_ARTIFICIAL", "alpha": 0.25, "beta": 0,
+                      "density": "DENSITY_METHOD_CONTINUITY", "density_diffusion": 0.1},
             "time_step": {"mode": "TIME_STEP_MODE_ADAPTIVE"},
             "boundary": {"walls": "WALL_KIND_SOLID_PARTICLES", "solid_model": "SOLID_MODEL_REST_DENSITY"},
             "fluid_blocks": [{"shape": "FLUID_SHAPE_BOX", "box": box((0, 0), (self.Lx, self.H)),
@@ -143,8 +145,9 @@ class DamBreak2D:
     goal_check = ("front_rms_T2.5", "finest", 0.05)
     goal = "RMS front error (T <= 2.5) < 0.05 at the finest resolution"
     parameters = ("tank 5 x 3 m, column [0, 1] x [0, 2] m against the back wall x = 0 (a = 1 m, n^2 = 2), "
-                  "rho0 = 1000, g = 9.81, Tait gamma = 7, laminar viscosity nu = 0.01 m^2/s, cubic spline, "
-                  "support 2 dx, solid-particle walls (rest-density padding), adaptive dt, t_end = 0.72 s; "
+                  "rho0 = 1000, g = 9.81, Tait gamma = 7, laminar viscosity nu = 0.01 m^2/s, continuity density "
+                  "with delta-SPH diffusion 0.1, cubic spline, support 2 dx, no-slip solid-particle walls "
+                  "(rest-density padding), adaptive dt, t_end = 0.72 s; "
                   "front = max x of the fluid (FRONT probe along +x), height = WATER_HEIGHT probe at "
                   "x = h (the support radius, -> 0 with dx); T = t sqrt(2g/a), tau = t sqrt(g/a)")
     refdata = ["dambreak2d_martin_moyce_n2-2_front_table.csv", "dambreak2d_martin_moyce_n2-2_height_table.csv"]
@@ -167,14 +170,16 @@ class DamBreak2D:
 
     def scene(self, run):
         fluid = {"rest_density": 1000, "eos": "EQUATION_OF_STATE_TAIT", "gamma": 7,
-                 "viscosity": "VISCOSITY_LAMINAR", "kinematic_viscosity": 0.01}
+                 "viscosity": "VISCOSITY_LAMINAR", "kinematic_viscosity": 0.01,
+                 "density": "DENSITY_METHOD_CONTINUITY", "density_diffusion": 0.1}
         fluid.update(run.params)
         return {
             "dimension": 2, "domain": box((0, 0), (5, 3)), "periodic": [False, False, False],
             "particle_spacing": run.spacing, "support_factor": 2, "kernel": "KERNEL_CUBIC_SPLINE",
             "gravity": vec(0, -self.g), "fluid": fluid,
             "time_step": {"mode": "TIME_STEP_MODE_ADAPTIVE"},
-            "boundary": {"walls": "WALL_KIND_SOLID_PARTICLES", "solid_model": "SOLID_MODEL_REST_DENSITY"},
+            "boundary": {"walls": "WALL_KIND_SOLID_PARTICLES", "solid_model": "SOLID_MODEL_REST_DENSITY",
+                         "no_slip": True},
             "fluid_blocks": [{"shape": "FLUID_SHAPE_BOX", "box": box((0, 0), (self.a, 2 * self.a))}],
         }
 
@@ -213,7 +218,7 @@ class EllipticalDrop:
     goal_check = ("b_rel_err", "nx=40", 0.01)
     goal = "semi-axis b within 1 % at nx = 40"
     parameters = ("disc R = 1 m, u = -100 x, v = 100 y, no gravity, rho0 = 1, Tait gamma = 7, c0 = 1400 m/s, "
-                  "artificial viscosity alpha = 0.1, beta = 0, cubic spline, support 2.6 dx (hdx = 1.3), "
+                  "artificial viscosity alpha = 0.1, beta = 0, continuity density with delta-SPH diffusion 0.1, cubic spline, support 2.6 dx (hdx = 1.3), "
                   "reflecting walls far away, adaptive dt, t_end = 0.0076 s; nx = 1/dx; b = max y of the "
                   "fluid (FRONT probe along +y)")
     refdata = ["elliptical_drop_monaghan1994.csv"]
@@ -227,7 +232,8 @@ class EllipticalDrop:
             "particle_spacing": run.spacing, "support_factor": 2.6, "kernel": "KERNEL_CUBIC_SPLINE",
             "gravity": vec(0, 0),
             "fluid": {"rest_density": 1, "eos": "EQUATION_OF_STATE_TAIT", "gamma": 7, "sound_speed": 1400,
-                      "viscosity": "VISCOSITY_ARTIFICIAL", "alpha": 0.1, "beta": 0},
+                      "viscosity": "VISCOSITY_ARTIFICIAL", "alpha": 0.1, "beta": 0,
+                      "density": "DENSITY_METHOD_CONTINUITY", "density_diffusion": 0.1},
             "time_step": {"mode": "TIME_STEP_MODE_ADAPTIVE"},
             "boundary": {"walls": "WALL_KIND_REFLECT", "reflect_damping": 0.3},
             "fluid_blocks": [{"shape": "FLUID_SHAPE_SPHERE", "center": vec(0, 0), "radius": 1,
@@ -261,7 +267,7 @@ class TaylorGreen:
     primary = "decay_rel_err"
     goal_check = ("decay_rel_err", "nx=50", 0.05)
     goal = "decay rate of max|v| within 5 % at nx = 50"
-    parameters = ("periodic [0, 1]^2, U = 1, rho0 = 1, nu = 0.01 (Re = 100), laminar viscosity, Tait gamma = 1, "
+    parameters = ("periodic [0, 1]^2, U = 1, rho0 = 1, nu = 0.01 (Re = 100), laminar viscosity, continuity density with delta-SPH diffusion 0.1, particle shifting A = 2, Tait gamma = 1, "
                   "c0 = 10 U, negative pressure allowed, no background pressure or shifting (not in the "
                   "engine), cubic spline, support 3 dx, adaptive dt, t_end = 2 s; nx = 1/dx; "
                   "max|v| from the step replies' diagnostics, l1 from the final frame")
@@ -277,7 +283,8 @@ class TaylorGreen:
             "gravity": vec(0, 0),
             "fluid": {"rest_density": 1, "eos": "EQUATION_OF_STATE_TAIT", "gamma": 1, "sound_speed": 10 * self.U,
                       "allow_negative_pressure": True, "viscosity": "VISCOSITY_LAMINAR",
-                      "kinematic_viscosity": self.nu},
+                      "kinematic_viscosity": self.nu, "density": "DENSITY_METHOD_CONTINUITY",
+                      "density_diffusion": 0.1, "particle_shifting": 2},
             "time_step": {"mode": "TIME_STEP_MODE_ADAPTIVE"},
             "fluid_blocks": [{"shape": "FLUID_SHAPE_BOX", "box": box((0, 0), (self.L, self.L)),
                               "taylor_green_speed": self.U, "taylor_green_wavelength": self.L}],

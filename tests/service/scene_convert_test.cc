@@ -66,6 +66,9 @@ void ExpectSceneEq(const Scene& a, const Scene& b) {
   EXPECT_FIELD_EQ(fluid.kinematic_viscosity);
   EXPECT_FIELD_EQ(fluid.alpha);
   EXPECT_FIELD_EQ(fluid.beta);
+  EXPECT_ENUM_EQ(fluid.density);
+  EXPECT_FIELD_EQ(fluid.density_diffusion);
+  EXPECT_FIELD_EQ(fluid.particle_shifting);
 
   EXPECT_ENUM_EQ(time_step.mode);
   EXPECT_FIELD_EQ(time_step.dt);
@@ -132,6 +135,9 @@ Scene EverythingScene() {
   s.fluid.clamp_negative_pressure = false;
   s.fluid.viscosity = ViscosityKind::kLaminar;
   s.fluid.kinematic_viscosity = 1e-3;
+  s.fluid.density = DensityMethod::kContinuity;
+  s.fluid.density_diffusion = 0.05;
+  s.fluid.particle_shifting = 1.5;
   s.time_step.mode = TimeStepMode::kFixed;
   s.time_step.dt = 1e-4;
   s.time_step.cfl = 0.3;
