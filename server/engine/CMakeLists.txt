@@ -8,6 +8,7 @@ add_library(sph_engine
   names.cc
   neighbor_grid.cc
   pressure.cc
+  probes.cc
   sampling.cc
   sort_particles.cc
   state.cc

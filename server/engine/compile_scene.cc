@@ -2,8 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <map>
 #include <string>
 
+#include "absl/strings/escaping.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "server/engine/sampling.h"
@@ -84,6 +87,156 @@ Real max_fluid_spacing(const Scene& s) {
 
 // Whole grid cells of size >= h along a periodic extent L (rounded so that L = 3h gives 3).
 int periodic_cells(Real L, Real h) { return static_cast<int>(std::floor(L / h + 1e-9)); }
+
+// "Up" for water-height probes: against gravity, or +y (2D) / +z (3D) without gravity.
+Vec3 up_direction(const Scene& s) {
+  const Real g =
+      std::sqrt(s.gravity.x * s.gravity.x + s.gravity.y * s.gravity.y + s.gravity.z * s.gravity.z);
+  if (!(g > 0)) return s.dimension == 2 ? Vec3{0, 1, 0} : Vec3{0, 0, 1};
+  return {-s.gravity.x / g, -s.gravity.y / g, -s.gravity.z / g};
+}
+
+bool valid_probe_name(const std::string& name) {
+  if (name.empty() || name.size() > kMaxProbeNameLength) return false;
+  for (char ch : name) {
+    const bool ok = (ch >= 'a' && ch <= 'z') || (ch >= 'A' && ch <= 'Z') ||
+                    (ch >= '0' && ch <= '9') || ch == '_' || ch == '.' || ch == '-';
+    if (!ok) return false;
+  }
+  return true;
+}
+
+void validate_probes(const Scene& s, Checker* c) {
+  if (s.probes.size() > kMaxProbes) {
+    c->fail("probes", absl::StrFormat("at most %d probes, got %d", kMaxProbes, s.probes.size()));
+  }
+  if (s.probe_every_steps < 0) {
+    c->fail("probe_every_steps",
+            absl::StrFormat("must be >= 1 (0 means 1), got %d", s.probe_every_steps));
+  }
+  const int dim = s.dimension;
+  std::map<std::string, size_t> seen;
+  for (size_t i = 0; i < s.probes.size() && c->ok(); ++i) {
+    const ProbeSpec& pr = s.probes[i];
+    const std::string p = absl::StrCat("probes[", i, "]");
+    if (!valid_probe_name(pr.name)) {
+      c->fail(p + ".name", absl::StrFormat("must be 1-%d characters of [A-Za-z0-9_.-], got \"%s\"",
+                                           kMaxProbeNameLength, absl::CEscape(pr.name)));
+      break;
+    }
+    if (auto [it, inserted] = seen.emplace(pr.name, i); !inserted) {
+      c->fail(p + ".name",
+              absl::StrFormat("\"%s\" is already the name of probes[%d]", pr.name, it->second));
+      break;
+    }
+    switch (pr.kind) {
+      case ProbeKind::kPressure:
+      case ProbeKind::kWaterHeight:
+        c->vec(p + ".point", pr.point);
+        for (int d = 0; d < dim && c->ok(); ++d) {
+          if (pr.point[d] < s.domain.lo[d] || pr.point[d] > s.domain.hi[d]) {
+            c->fail(p + ".point",
+                    absl::StrFormat("must lie inside the domain: %c = %g is outside [%g, %g]",
+                                    "xyz"[d], pr.point[d], s.domain.lo[d], s.domain.hi[d]));
+          }
+        }
+        if (pr.kind == ProbeKind::kWaterHeight) {
+          const Vec3 up = up_direction(s);
+          for (int d = 0; d < dim && c->ok(); ++d) {
+            if (s.periodic[d] && std::abs(up[d]) > 1e-12) {
+              c->fail(p + ".kind",
+                      absl::StrFormat("WATER_HEIGHT measures along \"up\" (against gravity), "
+                                      "which must not run along the periodic axis %c",
+                                      "xyz"[d]));
+            }
+          }
+        }
+        break;
+      case ProbeKind::kFront:
+        c->vec(p + ".direction", pr.direction);
+        if (c->ok() && pr.direction.x == 0 && pr.direction.y == 0 && pr.direction.z == 0) {
+          c->fail(p + ".direction", "must be non-zero");
+        }
+        break;
+      case ProbeKind::kKineticEnergy:
+      case ProbeKind::kMaxDensityError:
+      case ProbeKind::kMeanDensityError:
+        break;
+      default:
+        c->fail(p + ".kind",
+                "must be set: PRESSURE, WATER_HEIGHT, FRONT, KINETIC_ENERGY, MAX_DENSITY_ERROR "
+                "or MEAN_DENSITY_ERROR");
+    }
+  }
+}
+
+// Cell coordinate of x along axis d, without clamping to the grid.
+template <int Dim>
+int raw_cell(const GridGeometry<Dim>& g, Real x, int d) {
+  return static_cast<int>(std::floor((x - g.origin[d]) * g.inv_cell_size[d]));
+}
+
+// The compiled probes of a validated scene; needs the model's grid, domain and gravity.
+template <int Dim>
+ProbeSet<Dim> compile_probes(const Scene& s, const Model<Dim>& m) {
+  constexpr int kSlack = 2;  // cells past the support (see CompiledProbe::cell_lo)
+  ProbeSet<Dim> set;
+  set.every_steps = s.probe_every_steps > 0 ? s.probe_every_steps : 1;
+  const GridGeometry<Dim>& g = m.grid;
+  const auto clamp_cells = [&](CompiledProbe<Dim>* c) {
+    for (int d = 0; d < Dim; ++d) {
+      if (g.periodic[d]) continue;
+      c->cell_lo[d] = std::max(c->cell_lo[d], 0);
+      c->cell_hi[d] = std::min(c->cell_hi[d], g.counts[d] - 1);
+    }
+  };
+  for (const ProbeSpec& pr : s.probes) {
+    CompiledProbe<Dim> c;
+    c.kind = pr.kind;
+    c.point = to_vec<Dim>(pr.point);
+    switch (pr.kind) {
+      case ProbeKind::kPressure:
+        for (int d = 0; d < Dim; ++d) {
+          const int cell = raw_cell(g, c.point[d], d);
+          c.cell_lo[d] = cell - kSlack;
+          c.cell_hi[d] = cell + kSlack;
+        }
+        clamp_cells(&c);
+        break;
+      case ProbeKind::kWaterHeight: {
+        c.axis = to_vec<Dim>(up_direction(s));
+        // Clip the line point + t axis to the domain box (slab method).
+        Real t_lo = -std::numeric_limits<Real>::infinity();
+        Real t_hi = std::numeric_limits<Real>::infinity();
+        for (int d = 0; d < Dim; ++d) {
+          if (std::abs(c.axis[d]) < 1e-12) continue;
+          const Real a = (m.domain_lo[d] - c.point[d]) / c.axis[d];
+          const Real b = (m.domain_hi[d] - c.point[d]) / c.axis[d];
+          t_lo = std::max(t_lo, std::min(a, b));
+          t_hi = std::min(t_hi, std::max(a, b));
+        }
+        const Real s0 = c.point.dot(c.axis);
+        c.s_lo = s0 + t_lo;
+        c.s_hi = s0 + t_hi;
+        const Vec<Dim> lo = c.point + t_lo * c.axis, hi = c.point + t_hi * c.axis;
+        for (int d = 0; d < Dim; ++d) {
+          c.cell_lo[d] = raw_cell(g, std::min(lo[d], hi[d]), d) - kSlack;
+          c.cell_hi[d] = raw_cell(g, std::max(lo[d], hi[d]), d) + kSlack;
+        }
+        clamp_cells(&c);
+        break;
+      }
+      case ProbeKind::kFront:
+        c.axis = to_vec<Dim>(pr.direction).normalized();
+        break;
+      default:
+        break;
+    }
+    set.names.push_back(pr.name);
+    set.probes.push_back(c);
+  }
+  return set;
+}
 
 int solid_layers(const Scene& s, Real h) {
   if (s.boundary.layers > 0) return s.boundary.layers;
@@ -257,6 +410,7 @@ absl::Status validate_scene(const Scene& s, const CompileOptions& options) {
     c.box(p, s.obstacles[i].box);
     c.inside(p, s.obstacles[i].box, s.domain);
   }
+  if (c.ok()) validate_probes(s, &c);
   if (!c.ok()) return c.status();
 
   // Periodic axes: the wrapped grid needs 3 cells, and the solid lattice must close up.
@@ -456,6 +610,9 @@ absl::StatusOr<ModelPtr<Dim>> compile_scene_as(const Scene& s, const CompileOpti
     for (int d = 0; d < Dim; ++d) any_wall |= !m.periodic[d];
     m.terms.reflect_walls = any_wall;
   }
+
+  m.probes = compile_probes(s, m);
+  m.terms.probes = !m.probes.empty();
 
   // Time-step facts.
   m.signal_speed = m.c0;

@@ -23,6 +23,9 @@ struct CompileOptions {
 // Most fluid blocks and obstacles a scene may have.
 inline constexpr size_t kMaxFluidBlocks = 256;
 inline constexpr size_t kMaxObstacles = 256;
+// Most probes a scene may have, and the longest probe name.
+inline constexpr size_t kMaxProbes = 256;
+inline constexpr size_t kMaxProbeNameLength = 64;
 
 template <int Dim>
 using ModelPtr = std::shared_ptr<const Model<Dim>>;

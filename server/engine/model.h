@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <string>
 #include <variant>
+#include <vector>
 
 #include "server/engine/eos.h"
 #include "server/engine/kernels.h"
@@ -30,6 +31,34 @@ struct ActiveTerms {
   bool periodic = false;       // any periodic axis
   bool reflect_walls = false;  // the lecture's reflect-and-damp rule on the wall faces
   bool gravity = false;        // a non-zero body force
+  bool probes = false;         // the scene has probes (evaluated by the caller, not in step())
+};
+
+// One probe, compiled (see probes.h for what each kind measures).
+template <int Dim>
+struct CompiledProbe {
+  ProbeKind kind = ProbeKind::kUnspecified;
+  Vec<Dim> point = Vec<Dim>::Zero();  // kPressure, kWaterHeight: m
+  // Unit vector: kFront the scene's direction, kWaterHeight "up" (against gravity). Else 0.
+  Vec<Dim> axis = Vec<Dim>::Zero();
+  // kWaterHeight: the vertical through `point` clipped to the domain, as coordinates along
+  // `axis` (s = x . axis), m. s_lo is what the probe reports when there is no fluid.
+  Real s_lo = 0, s_hi = 0;
+  // kPressure, kWaterHeight: the grid cells whose particles are candidates, inclusive bounds of
+  // cell coordinates. Two cells of slack on each side of the support, so particles that moved
+  // since the grid was built (less than one cell per step) are still found. Along periodic axes
+  // the bounds may pass the grid's edges and wrap; along wall axes they are clamped to it.
+  IVec<Dim> cell_lo = IVec<Dim>::Zero(), cell_hi = IVec<Dim>::Zero();
+};
+
+// The scene's probes, in scene order.
+template <int Dim>
+struct ProbeSet {
+  std::vector<std::string> names;  // unique, one per probe
+  std::vector<CompiledProbe<Dim>> probes;
+  int64_t every_steps = 1;  // a sample at step 0 and at every multiple of this step count
+  size_t size() const { return probes.size(); }
+  bool empty() const { return probes.empty(); }
 };
 
 // Static solid particles, sorted by cell of the same grid geometry as the fluid.
@@ -86,6 +115,9 @@ struct Model {
   VecArray<Dim> x0, v0;
   RealArray m0;  // particle masses, kg
   Real mass_min = 0, mass_max = 0;
+
+  // Measurements the caller takes between steps (probes.h); step() never reads them.
+  ProbeSet<Dim> probes;
 
   size_t num_fluid() const { return x0.size(); }
   size_t num_solid() const { return solids.size(); }

@@ -51,6 +51,25 @@ const char* to_string(SolidModel k) {
   }
   return "unknown";
 }
+const char* to_string(ProbeKind k) {
+  switch (k) {
+    case ProbeKind::kUnspecified:
+      return "unspecified";
+    case ProbeKind::kPressure:
+      return "pressure";
+    case ProbeKind::kWaterHeight:
+      return "water_height";
+    case ProbeKind::kFront:
+      return "front";
+    case ProbeKind::kKineticEnergy:
+      return "kinetic_energy";
+    case ProbeKind::kMaxDensityError:
+      return "max_density_error";
+    case ProbeKind::kMeanDensityError:
+      return "mean_density_error";
+  }
+  return "unknown";
+}
 const char* to_string(DtReason r) {
   switch (r) {
     case DtReason::kFixed:

@@ -133,6 +133,25 @@ struct MonitorParams {
   Real max_compression = 0.5;
 };
 
+// What a probe measures (one number per sample; see probes.h for the definitions).
+enum class ProbeKind {
+  kUnspecified,       // not a valid probe: the kind must be set
+  kPressure,          // Shepard-normalised SPH pressure at `point`, Pa
+  kWaterHeight,       // free-surface coordinate along "up" on the vertical through `point`, m
+  kFront,             // max over fluid particles of x . direction, m
+  kKineticEnergy,     // sum 1/2 m |v|^2 over fluid, J (J/m in 2D)
+  kMaxDensityError,   // max of max(0, (rho - rho0)/rho0) over fluid
+  kMeanDensityError,  // mean of max(0, (rho - rho0)/rho0) over fluid
+};
+
+// A quantity measured during the run.
+struct ProbeSpec {
+  std::string name;  // unique within the scene, 1-64 characters of [A-Za-z0-9_.-]
+  ProbeKind kind = ProbeKind::kUnspecified;
+  Vec3 point;               // kPressure, kWaterHeight: where, m; inside the domain
+  Vec3 direction{1, 0, 0};  // kFront: the axis (normalised when compiled), non-zero
+};
+
 struct Scene {
   int dimension = 2;               // 2 or 3
   Box domain;                      // the simulation box, metres; fluid must stay inside it
@@ -152,6 +171,9 @@ struct Scene {
   MonitorParams monitor;
   std::vector<FluidBlock> fluid_blocks;  // at least one
   std::vector<SolidBox> obstacles;
+  std::vector<ProbeSpec> probes;  // at most kMaxProbes (compile_scene.h)
+  // A probe sample is taken at step 0 and after every probe_every_steps steps, >= 1 (0 = 1).
+  int64_t probe_every_steps = 1;
 };
 
 const char* to_string(KernelKind k);
@@ -159,5 +181,6 @@ const char* to_string(EosKind k);
 const char* to_string(ViscosityKind k);
 const char* to_string(WallKind k);
 const char* to_string(SolidModel k);
+const char* to_string(ProbeKind k);
 
 }  // namespace sph

@@ -8,3 +8,4 @@ sph_add_test(dam_break_test SOURCES dam_break_test.cc LIBS sph_engine sph_scenes
 sph_add_test(determinism_test SOURCES determinism_test.cc LIBS sph_engine sph_scenes LABELS physics)
 sph_add_test(monitor_test SOURCES monitor_test.cc LIBS sph_engine sph_scenes LABELS physics)
 sph_add_test(taylor_green_test SOURCES taylor_green_test.cc LIBS sph_engine LABELS physics)
+sph_add_test(probes_test SOURCES probes_test.cc LIBS sph_engine sph_scenes LABELS physics)

@@ -1,0 +1,227 @@
+#include "server/engine/probes.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <tuple>
+
+#include "server/engine/density.h"
+#include "server/engine/pressure.h"
+#include "server/engine/sort_particles.h"
+
+namespace sph {
+namespace {
+
+// Bisection steps that refine a water height found on the coarse scan (pitch spacing / 4):
+// 2^-10 of the pitch.
+constexpr int kBisections = 10;
+
+// Calls fn(begin, end, shift) for the fluid particles of each cell in [lo, hi] (inclusive cell
+// coordinates). Along periodic axes, coordinates past the grid wrap, and `shift` is the offset
+// that moves the wrapped cell's particles to the image next to the query (x_j + shift). Cells
+// are visited in a fixed order.
+template <int Dim, class Fn>
+void for_each_cell_in(const GridGeometry<Dim>& grid, const CellRanges& ranges, const IVec<Dim>& lo,
+                      const IVec<Dim>& hi, Fn&& fn) {
+  IVec<Dim> c = lo;
+  while (true) {
+    IVec<Dim> wrapped;
+    Vec<Dim> shift = Vec<Dim>::Zero();
+    for (int d = 0; d < Dim; ++d) {
+      int w = c[d];
+      if (grid.periodic[d]) {
+        const int n = grid.counts[d];
+        const int k = (w >= 0 ? w / n : -((-w + n - 1) / n));  // floor(w / n)
+        w -= k * n;
+        shift[d] = k * grid.period[d];
+      }
+      wrapped[d] = w;
+    }
+    const int64_t idx = grid.linear_index(wrapped);
+    const uint32_t b = ranges.start[idx], e = ranges.start[idx + 1];
+    if (b != e) fn(b, e, shift);
+    int d = 0;
+    for (; d < Dim; ++d) {
+      if (++c[d] <= hi[d]) break;
+      c[d] = lo[d];
+    }
+    if (d == Dim) return;
+  }
+}
+
+template <int Dim, class K>
+Real pressure_at(const Model<Dim>& model, const K& kernel, const State<Dim>& s,
+                 const CompiledProbe<Dim>& probe) {
+  const Real h2 = model.h * model.h;
+  Real num = 0, den = 0;
+  for_each_cell_in<Dim>(model.grid, s.cells, probe.cell_lo, probe.cell_hi,
+                        [&](uint32_t b, uint32_t e, const Vec<Dim>& shift) {
+                          for (uint32_t j = b; j < e; ++j) {
+                            const Real r2 = (probe.point - (s.x[j] + shift)).squaredNorm();
+                            if (!(r2 < h2)) continue;
+                            const Real vw = s.m[j] / s.rho[j] * kernel.W(std::sqrt(r2));
+                            num += vw * s.p[j];
+                            den += vw;
+                          }
+                        });
+  return den > 0 ? num / den : 0;
+}
+
+template <int Dim, class K>
+Real water_height_at(const Model<Dim>& model, const K& kernel, const State<Dim>& s,
+                     const CompiledProbe<Dim>& probe, ProbeScratch<Dim>* scratch) {
+  using Candidate = typename ProbeScratch<Dim>::Candidate;
+  const Real h = model.h, h2 = h * h;
+  const Vec<Dim>& u = probe.axis;
+  const Real s_point = probe.point.dot(u);
+  std::vector<Candidate>& cand = scratch->candidates;
+  cand.clear();
+  for_each_cell_in<Dim>(model.grid, s.cells, probe.cell_lo, probe.cell_hi,
+                        [&](uint32_t b, uint32_t e, const Vec<Dim>& shift) {
+                          for (uint32_t j = b; j < e; ++j) {
+                            const Vec<Dim> r = s.x[j] + shift - probe.point;
+                            const Real along = r.dot(u);
+                            const Real perp2 = std::max<Real>(0, r.squaredNorm() - along * along);
+                            if (!(perp2 < h2)) continue;
+                            cand.push_back({s_point + along, perp2, s.m[j] / s.rho[j]});
+                          }
+                        });
+  if (cand.empty()) return probe.s_lo;
+  // Sorted by s (ties by the other fields, so the order never depends on the visiting order).
+  std::sort(cand.begin(), cand.end(), [](const Candidate& a, const Candidate& b) {
+    return std::tie(a.s, a.r_perp2, a.volume) < std::tie(b.s, b.r_perp2, b.volume);
+  });
+  const auto fraction = [&](Real y) {
+    const auto first = std::lower_bound(cand.begin(), cand.end(), y - h,
+                                        [](const Candidate& c, Real v) { return c.s < v; });
+    Real f = 0;
+    for (auto it = first; it != cand.end() && it->s < y + h; ++it) {
+      const Real d = y - it->s;
+      const Real r2 = it->r_perp2 + d * d;
+      if (r2 < h2) f += it->volume * kernel.W(std::sqrt(r2));
+    }
+    return f;
+  };
+  // Scan down from just above the highest candidate to the first point inside the fluid.
+  const Real pitch = 0.25 * model.spacing;
+  const Real top = std::min(probe.s_hi, cand.back().s + h);
+  const Real bottom = std::max(probe.s_lo, cand.front().s - h);
+  if (fraction(top) >= 0.5) return top;
+  for (int64_t k = 1;; ++k) {
+    const Real y = std::max(bottom, top - static_cast<Real>(k) * pitch);
+    if (fraction(y) >= 0.5) {
+      // The crossing is in [y, y_above]: bisect it.
+      Real in = y, out = std::min(top, y + pitch);
+      for (int i = 0; i < kBisections; ++i) {
+        const Real mid = 0.5 * (in + out);
+        (fraction(mid) >= 0.5 ? in : out) = mid;
+      }
+      return 0.5 * (in + out);
+    }
+    if (y <= bottom) return probe.s_lo;
+  }
+}
+
+template <int Dim>
+Real front_along(const Vec<Dim>& direction, const State<Dim>& s, const Parallel& par) {
+  const int64_t n = static_cast<int64_t>(s.num_fluid());
+  Real best = -std::numeric_limits<Real>::infinity();
+#pragma omp parallel for num_threads(par.threads) schedule(static) reduction(max : best)
+  for (int64_t i = 0; i < n; ++i) best = std::max(best, s.x[i].dot(direction));
+  return best;
+}
+
+// The formulas of step.cc's fill_diagnostics, so that the probes equal the diagnostics.
+template <int Dim>
+Real kinetic_energy(const State<Dim>& s, const Parallel& par) {
+  const int64_t n = static_cast<int64_t>(s.num_fluid());
+  return deterministic_sum(n, par, [&](int64_t i) { return 0.5 * s.m[i] * s.v[i].squaredNorm(); });
+}
+
+template <int Dim>
+Real max_density_error(const Model<Dim>& model, const State<Dim>& s, const Parallel& par) {
+  const int64_t n = static_cast<int64_t>(s.num_fluid());
+  Real emax = 0;
+#pragma omp parallel for num_threads(par.threads) schedule(static) reduction(max : emax)
+  for (int64_t i = 0; i < n; ++i) emax = std::max(emax, s.rho[i] / model.rho0 - 1);
+  return emax;
+}
+
+template <int Dim>
+Real mean_density_error(const Model<Dim>& model, const State<Dim>& s, const Parallel& par) {
+  const int64_t n = static_cast<int64_t>(s.num_fluid());
+  const Real inv_rho0 = 1 / model.rho0;
+  if (n == 0) return 0;
+  return deterministic_sum(n, par,
+                           [&](int64_t i) { return std::max<Real>(0, s.rho[i] * inv_rho0 - 1); }) /
+         n;
+}
+
+// True when the state carries a grid, densities and pressures from a step.
+template <int Dim>
+bool has_derived_fields(const Model<Dim>& model, const State<Dim>& s) {
+  const size_t n = s.num_fluid();
+  return s.rho.size() == n && s.p.size() == n &&
+         s.cells.start.size() == static_cast<size_t>(model.grid.num_cells()) + 1;
+}
+
+}  // namespace
+
+template <int Dim>
+void evaluate_probes(const Model<Dim>& model, const State<Dim>& state, const Parallel& par,
+                     ProbeScratch<Dim>* scratch, std::span<Real> values) {
+  if (values.size() != model.probes.size()) {
+    std::fprintf(stderr, "evaluate_probes: %zu values for %zu probes\n", values.size(),
+                 model.probes.size());
+    std::abort();
+  }
+  const State<Dim>* s = &state;
+  if (!has_derived_fields(model, state)) {
+    // An unstepped state: sort a copy and give it the density and pressure of its positions.
+    State<Dim>& f = scratch->fresh;
+    f = state;
+    sort_particles_by_cell(model, par, &f);
+    compute_density(model, par, &f);
+    compute_pressure(model, par, &f);
+    s = &f;
+  }
+  std::visit(
+      [&](const auto& kernel) {
+        for (size_t k = 0; k < model.probes.size(); ++k) {
+          const CompiledProbe<Dim>& probe = model.probes.probes[k];
+          Real v = 0;
+          switch (probe.kind) {
+            case ProbeKind::kPressure:
+              v = pressure_at(model, kernel, *s, probe);
+              break;
+            case ProbeKind::kWaterHeight:
+              v = water_height_at(model, kernel, *s, probe, scratch);
+              break;
+            case ProbeKind::kFront:
+              v = front_along(probe.axis, *s, par);
+              break;
+            case ProbeKind::kKineticEnergy:
+              v = kinetic_energy(*s, par);
+              break;
+            case ProbeKind::kMaxDensityError:
+              v = max_density_error(model, *s, par);
+              break;
+            case ProbeKind::kMeanDensityError:
+              v = mean_density_error(model, *s, par);
+              break;
+            case ProbeKind::kUnspecified:
+              break;
+          }
+          values[k] = v;
+        }
+      },
+      model.kernel);
+}
+
+template void evaluate_probes<2>(const Model<2>&, const State<2>&, const Parallel&,
+                                 ProbeScratch<2>*, std::span<Real>);
+template void evaluate_probes<3>(const Model<3>&, const State<3>&, const Parallel&,
+                                 ProbeScratch<3>*, std::span<Real>);
+
+}  // namespace sph
