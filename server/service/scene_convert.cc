@@ -137,6 +137,34 @@ bool convert(v1::FluidShape k, FluidShape* out) {
   }
 }
 
+bool convert(v1::ProbeKind k, ProbeKind* out) {
+  switch (k) {
+    case v1::PROBE_KIND_UNSPECIFIED:
+      *out = ProbeKind::kUnspecified;  // the engine reports it as unset
+      return true;
+    case v1::PROBE_KIND_PRESSURE:
+      *out = ProbeKind::kPressure;
+      return true;
+    case v1::PROBE_KIND_WATER_HEIGHT:
+      *out = ProbeKind::kWaterHeight;
+      return true;
+    case v1::PROBE_KIND_FRONT:
+      *out = ProbeKind::kFront;
+      return true;
+    case v1::PROBE_KIND_KINETIC_ENERGY:
+      *out = ProbeKind::kKineticEnergy;
+      return true;
+    case v1::PROBE_KIND_MAX_DENSITY_ERROR:
+      *out = ProbeKind::kMaxDensityError;
+      return true;
+    case v1::PROBE_KIND_MEAN_DENSITY_ERROR:
+      *out = ProbeKind::kMeanDensityError;
+      return true;
+    default:
+      return false;
+  }
+}
+
 // Engine enum -> proto enum. An engine value outside its enum (not a valid scene) becomes
 // UNSPECIFIED.
 v1::Kernel to_proto(KernelKind k) {
@@ -205,6 +233,26 @@ v1::FluidShape to_proto(FluidShape k) {
   return v1::FLUID_SHAPE_UNSPECIFIED;
 }
 
+v1::ProbeKind to_proto(ProbeKind k) {
+  switch (k) {
+    case ProbeKind::kUnspecified:
+      return v1::PROBE_KIND_UNSPECIFIED;
+    case ProbeKind::kPressure:
+      return v1::PROBE_KIND_PRESSURE;
+    case ProbeKind::kWaterHeight:
+      return v1::PROBE_KIND_WATER_HEIGHT;
+    case ProbeKind::kFront:
+      return v1::PROBE_KIND_FRONT;
+    case ProbeKind::kKineticEnergy:
+      return v1::PROBE_KIND_KINETIC_ENERGY;
+    case ProbeKind::kMaxDensityError:
+      return v1::PROBE_KIND_MAX_DENSITY_ERROR;
+    case ProbeKind::kMeanDensityError:
+      return v1::PROBE_KIND_MEAN_DENSITY_ERROR;
+  }
+  return v1::PROBE_KIND_UNSPECIFIED;
+}
+
 absl::Status fluid_from_proto(const v1::FluidParams& p, FluidParams* f) {
   f->rest_density = or_default(p.rest_density(), kDefaultRestDensity);
   if (!convert(p.eos(), &f->eos)) return unknown_enum("fluid.eos", p.eos());
@@ -260,6 +308,15 @@ absl::Status block_from_proto(const v1::FluidBlock& p, const std::string& path, 
   b->hydrostatic = p.hydrostatic();
   b->taylor_green_speed = p.taylor_green_speed();
   b->taylor_green_wavelength = p.taylor_green_wavelength();
+  return absl::OkStatus();
+}
+
+absl::Status probe_from_proto(const v1::Probe& p, const std::string& path, ProbeSpec* out) {
+  out->name = p.name();
+  if (!convert(p.kind(), &out->kind)) return unknown_enum(path + ".kind", p.kind());
+  out->point = from_proto(p.point());
+  // An unset direction is +x; a set one (even all zero) is the user's, for the engine to judge.
+  out->direction = p.has_direction() ? from_proto(p.direction()) : Vec3{1, 0, 0};
   return absl::OkStatus();
 }
 
@@ -362,6 +419,14 @@ absl::StatusOr<sph::Scene> scene_from_proto(const v1::Scene& proto) {
   for (int i = 0; i < proto.obstacles_size(); ++i) {
     s.obstacles[i].box = from_proto(proto.obstacles(i).box());
   }
+  s.probes.resize(proto.probes_size());
+  for (int i = 0; i < proto.probes_size(); ++i) {
+    const std::string path = absl::StrCat("probes[", i, "]");
+    if (absl::Status st = probe_from_proto(proto.probes(i), path, &s.probes[i]); !st.ok()) {
+      return st;
+    }
+  }
+  s.probe_every_steps = proto.probe_every_steps() == 0 ? 1 : proto.probe_every_steps();
   return s;
 }
 
@@ -424,6 +489,14 @@ v1::Scene scene_to_proto(const sph::Scene& s) {
     out->set_taylor_green_wavelength(fb.taylor_green_wavelength);
   }
   for (const SolidBox& ob : s.obstacles) to_proto(ob.box, p.add_obstacles()->mutable_box());
+  for (const ProbeSpec& pr : s.probes) {
+    v1::Probe* out = p.add_probes();
+    out->set_name(pr.name);
+    out->set_kind(to_proto(pr.kind));
+    to_proto(pr.point, out->mutable_point());
+    to_proto(pr.direction, out->mutable_direction());
+  }
+  p.set_probe_every_steps(s.probe_every_steps);
   return p;
 }
 

@@ -22,10 +22,12 @@ namespace sph::service {
 // unset gravity (0, -9.81, 0) (a set all-zero gravity means none), unset reflect_damping 0.3,
 // clamp_negative_pressure = !allow_negative_pressure, UNSPECIFIED enums the engine default.
 // Fields whose 0 already means something to the engine (block spacing, dt, dt_min, layers, ...)
-// stay 0. Present but wrong values (negative, NaN, out of range) pass through unchanged.
-// INVALID_ARGUMENT, the message starting with the proto field path, for: an enum value not in
-// its enum ("fluid.viscosity: unknown value 17"), more than 3 periodic entries, a
-// velocity_gradient with other than 0 or 9 values, a missing domain ("domain: required").
+// stay 0. probe_every_steps 0 becomes 1; an unset probe direction is +x (a probe's UNSPECIFIED
+// kind stays unset, for the engine to refuse). Present but wrong values (negative, NaN, out of
+// range) pass through unchanged. INVALID_ARGUMENT, the message starting with the proto field path,
+// for: an enum value not in its enum ("fluid.viscosity: unknown value 17"), more than 3 periodic
+// entries, a velocity_gradient with other than 0 or 9 values, a missing domain ("domain:
+// required").
 absl::StatusOr<sph::Scene> scene_from_proto(const v1::Scene& proto);
 
 // Engine -> proto, the inverse: writes every field explicitly (enums never UNSPECIFIED, gravity

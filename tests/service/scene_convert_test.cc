@@ -106,6 +106,15 @@ void ExpectSceneEq(const Scene& a, const Scene& b) {
   for (size_t i = 0; i < a.obstacles.size(); ++i) {
     ExpectBoxEq("obstacles[" + std::to_string(i) + "].box", a.obstacles[i].box, b.obstacles[i].box);
   }
+  ASSERT_EQ(a.probes.size(), b.probes.size()) << "probes";
+  for (size_t i = 0; i < a.probes.size(); ++i) {
+    const std::string p = "probes[" + std::to_string(i) + "]";
+    EXPECT_EQ(a.probes[i].name, b.probes[i].name) << p << ".name";
+    EXPECT_EQ(static_cast<int>(a.probes[i].kind), static_cast<int>(b.probes[i].kind)) << p;
+    ExpectVecEq(p + ".point", a.probes[i].point, b.probes[i].point);
+    ExpectVecEq(p + ".direction", a.probes[i].direction, b.probes[i].direction);
+  }
+  EXPECT_FLAG_EQ(probe_every_steps);
 }
 
 #undef EXPECT_FIELD_EQ
@@ -160,6 +169,23 @@ Scene EverythingScene() {
   ball.radius = 0.15;
   s.fluid_blocks.push_back(ball);
   s.obstacles.push_back({{{0.6, 0.1, 0.1}, {0.8, 0.3, 0.3}}});
+  s.probes.push_back({"p.bottom-1", ProbeKind::kPressure, {0.5, 0.1, 0.5}, {1, 0, 0}});
+  s.probes.push_back({"front_xz", ProbeKind::kFront, {}, {1, 0, -2}});
+  s.probes.push_back({"KE", ProbeKind::kKineticEnergy, {}, {1, 0, 0}});
+  s.probes.push_back({"max", ProbeKind::kMaxDensityError, {}, {1, 0, 0}});
+  s.probes.push_back({"mean", ProbeKind::kMeanDensityError, {}, {1, 0, 0}});
+  s.probe_every_steps = 7;
+  return s;
+}
+
+// The 2D dam break with a probe of every kind (water height needs an "up" off periodic axes,
+// which the everything scene's gravity is not).
+Scene ProbedDamBreak() {
+  Scene s = scenes::dam_break_2d();
+  s.probes.push_back({"front", ProbeKind::kFront, {}, {1, 0, 0}});
+  s.probes.push_back({"height", ProbeKind::kWaterHeight, {0.1, 1, 0}, {1, 0, 0}});
+  s.probes.push_back({"p_wall", ProbeKind::kPressure, {0.02, 0.1, 0}, {0, 1, 0}});
+  s.probes.push_back({"ke", ProbeKind::kKineticEnergy, {}, {1, 0, 0}});
   return s;
 }
 
@@ -172,6 +198,7 @@ std::vector<std::pair<std::string, Scene>> AllScenes() {
       {"benchmark_dam_break_2d", scenes::benchmark_dam_break_2d(0.005)},
       {"benchmark_dam_break_3d", scenes::benchmark_dam_break_3d(0.02)},
       {"everything", EverythingScene()},
+      {"probed_dam_break", ProbedDamBreak()},
   };
 }
 
@@ -255,7 +282,9 @@ TEST(SceneConvertTest, ToJsonUsesProtoFieldNamesAndTwoSpaceIndent) {
   EXPECT_NE(json.find("\n  \"boundary\": {\n    \"walls\": \"WALL_KIND_REFLECT\",\n"),
             std::string::npos)
       << json;
-  EXPECT_NE(json.find("\n  \"obstacles\": []\n}"), std::string::npos) << json;
+  EXPECT_NE(json.find("\n  \"obstacles\": [],\n  \"probes\": [],\n"), std::string::npos) << json;
+  // int64 fields are strings in the JSON mapping.
+  EXPECT_NE(json.find("\n  \"probe_every_steps\": \"1\"\n}"), std::string::npos) << json;
   EXPECT_EQ(json.find("particleSpacing"), std::string::npos) << json;
   EXPECT_EQ(json.find("fluidBlocks"), std::string::npos) << json;
 
@@ -419,6 +448,37 @@ TEST(SceneConvertTest, EnumNamesInJsonMapToEngineEnums) {
   EXPECT_EQ(s->fluid_blocks[0].shape, FluidShape::kBox);
 }
 
+TEST(SceneConvertTest, ProbeDefaults) {
+  // probe_every_steps 0 is 1; an unset direction is +x; an unset kind stays unset and the
+  // engine refuses it naming the field.
+  absl::StatusOr<Scene> s = scene_from_json(R"({
+    "dimension": 2,
+    "domain": {"lo": {}, "hi": {"x": 1, "y": 1}},
+    "particle_spacing": 0.05,
+    "fluid": {"sound_speed": 20},
+    "fluid_blocks": [{"box": {"lo": {}, "hi": {"x": 0.5, "y": 0.5}}}],
+    "probes": [{"name": "f", "kind": "PROBE_KIND_FRONT"},
+               {"name": "h", "kind": "PROBE_KIND_WATER_HEIGHT", "point": {"x": 0.25}},
+               {"name": "z", "kind": "PROBE_KIND_FRONT", "direction": {}}]
+  })");
+  ASSERT_TRUE(s.ok()) << s.status();
+  EXPECT_EQ(s->probe_every_steps, 1);
+  ASSERT_EQ(s->probes.size(), 3u);
+  EXPECT_EQ(s->probes[0].kind, ProbeKind::kFront);
+  EXPECT_EQ(s->probes[0].direction.x, 1);
+  EXPECT_EQ(s->probes[1].point.x, 0.25);
+  EXPECT_EQ(s->probes[2].direction.x, 0) << "a set all-zero direction is kept";
+  EXPECT_TRUE(IsInvalidArgumentAt(validate_scene(*s), "probes[2].direction: must be non-zero"));
+  s->probes.pop_back();
+  EXPECT_TRUE(validate_scene(*s).ok()) << validate_scene(*s);
+
+  v1::Scene p = scene_to_proto(*s);
+  p.mutable_probes(0)->set_kind(v1::PROBE_KIND_UNSPECIFIED);
+  absl::StatusOr<Scene> unset = scene_from_proto(p);
+  ASSERT_TRUE(unset.ok()) << unset.status();
+  EXPECT_TRUE(IsInvalidArgumentAt(validate_scene(*unset), "probes[0].kind: must be set"));
+}
+
 TEST(SceneConvertTest, RepeatedFieldsOfShortLength) {
   v1::Scene p = scene_to_proto(EverythingScene());
   p.clear_periodic();
@@ -465,6 +525,8 @@ TEST(SceneConvertTest, ErrorsOfThisLayerNameTheProtoField) {
        }},
       {"fluid_blocks[0].velocity_gradient: needs 0 or 9 values, got 10",
        [](v1::Scene* p) { p->mutable_fluid_blocks(0)->add_velocity_gradient(1); }},
+      {"probes[1].kind: unknown value 9",
+       [](v1::Scene* p) { p->mutable_probes(1)->set_kind(v1::ProbeKind(9)); }},
   };
   for (const Case& c : cases) {
     SCOPED_TRACE(c.prefix);
