@@ -33,6 +33,8 @@ ABSL_FLAG(int64_t, max_particles_per_session, 2'000'000,
           "fluid + solid particles of one session at most");
 ABSL_FLAG(int64_t, max_total_particles, 8'000'000, "particles of all open sessions at most");
 ABSL_FLAG(int64_t, max_steps_per_call, 1'000'000, "steps one StepSession call may take");
+ABSL_FLAG(int64_t, max_probe_samples, 200'000,
+          "newest probe samples kept per session (older ones are dropped and counted)");
 ABSL_FLAG(double, idle_timeout, 3600,
           "seconds a session may sit unused before it is deleted (0 = never)");
 ABSL_FLAG(int64_t, frame_chunk_bytes, 1 << 20, "payload bytes per frame chunk, in [1024, 1048576]");
@@ -104,6 +106,7 @@ int main(int argc, char** argv) {
   o.limits.max_particles_per_session = absl::GetFlag(FLAGS_max_particles_per_session);
   o.limits.max_total_particles = absl::GetFlag(FLAGS_max_total_particles);
   o.limits.max_steps_per_call = absl::GetFlag(FLAGS_max_steps_per_call);
+  o.limits.max_probe_samples = absl::GetFlag(FLAGS_max_probe_samples);
   o.limits.idle_timeout_seconds = absl::GetFlag(FLAGS_idle_timeout);
   o.frame_chunk_bytes = absl::GetFlag(FLAGS_frame_chunk_bytes);
   o.max_receive_message_bytes = absl::GetFlag(FLAGS_max_receive_message_bytes);
@@ -128,7 +131,7 @@ int main(int argc, char** argv) {
   }
   if (o.limits.max_sessions < 1 || o.limits.max_particles_per_session < 1 ||
       o.limits.max_total_particles < 1 || o.limits.max_steps_per_call < 1 ||
-      o.limits.idle_timeout_seconds < 0) {
+      o.limits.max_probe_samples < 1 || o.limits.idle_timeout_seconds < 0) {
     spdlog::error("limits must be positive (idle_timeout >= 0)");
     return 2;
   }

@@ -2,6 +2,7 @@
 add_library(sph_service
   frame_encoder.cc
   frame_hub.cc
+  probe_log.cc
   scene_convert.cc
   session.cc
   session_manager.cc

@@ -27,6 +27,7 @@ struct FrameData {
   std::vector<uint8_t> kind;     // num_particles: 0 fluid, 1 solid
   std::vector<uint32_t> id;      // num_particles
   v1::Diagnostics diagnostics;
+  v1::ProbeSamples probes;  // the probe samples this frame carries (empty without probes)
 };
 
 }  // namespace sph::service

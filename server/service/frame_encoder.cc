@@ -384,6 +384,7 @@ bool encode_frame(const FrameData& data, const v1::FrameRequestOptions& options,
       h->set_num_chunks(static_cast<int32_t>(num_chunks));
       *h->mutable_diagnostics() = data.diagnostics;
       h->set_frames_missed(frames_missed);
+      if (!data.probes.names().empty()) *h->mutable_probes() = data.probes;
     }
     const int64_t begin = k * chunk_bytes;
     const int64_t end = std::min(payload, begin + chunk_bytes);

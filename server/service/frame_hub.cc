@@ -113,6 +113,7 @@ std::shared_ptr<const FrameData> fluid_only(const FrameData& f) {
   o.domain_lo = f.domain_lo;
   o.domain_hi = f.domain_hi;
   o.diagnostics = f.diagnostics;
+  o.probes = f.probes;
   const size_t n = static_cast<size_t>(f.num_fluid), d = static_cast<size_t>(f.dimension);
   auto head = [](const auto& v, size_t k) {
     return std::decay_t<decltype(v)>(v.begin(), v.begin() + std::min(k, v.size()));

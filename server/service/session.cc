@@ -16,8 +16,15 @@ google::protobuf::Timestamp to_timestamp(std::chrono::system_clock::time_point t
       std::chrono::duration_cast<std::chrono::nanoseconds>(t.time_since_epoch()).count());
 }
 
+// Most probe samples one frame header carries (the newest ones when more are pending; the rest
+// are left to GetProbes), so that a header stays well under 1 MiB.
+int64_t max_frame_probe_samples(size_t num_probes) {
+  constexpr int64_t kHeaderProbeBytes = 512 << 10;
+  return std::max<int64_t>(1, kHeaderProbeBytes / static_cast<int64_t>(18 + 9 * num_probes));
+}
+
 template <int Dim>
-v1::CompiledFacts facts_of(const Model<Dim>& m) {
+v1::CompiledFacts facts_of(const Model<Dim>& m, int64_t max_probe_samples) {
   v1::CompiledFacts f;
   f.set_dimension(Dim);
   f.set_num_fluid(static_cast<int64_t>(m.num_fluid()));
@@ -41,6 +48,7 @@ v1::CompiledFacts facts_of(const Model<Dim>& m) {
   if (m.terms.periodic) f.add_active_terms("periodic");
   if (m.terms.reflect_walls) f.add_active_terms("walls:reflect");
   if (m.terms.gravity) f.add_active_terms("gravity");
+  if (m.terms.probes) f.add_active_terms("probes");
   // State: x, v, x_next, v_next, a (vectors); m, rho, p, p/rho^2 (scalars); id, order, cell
   // scratch (uint32); plus the model's copies of the initial state, the solids and the grids.
   const int64_t n = static_cast<int64_t>(m.num_fluid());
@@ -48,8 +56,12 @@ v1::CompiledFacts facts_of(const Model<Dim>& m) {
   const int64_t per_fluid =
       5 * vec + 4 * sizeof(Real) + 3 * sizeof(uint32_t) + 2 * vec + sizeof(Real);
   const int64_t per_solid = vec + sizeof(Real);
+  // Probes: the sample log at its capacity.
+  const int64_t probe_bytes =
+      m.probes.empty() ? 0 : ProbeLog::bytes_at_capacity(m.probes.size(), max_probe_samples);
   f.set_estimated_bytes(n * per_fluid + static_cast<int64_t>(m.num_solid()) * per_solid +
-                        2 * m.grid.num_cells() * static_cast<int64_t>(sizeof(uint32_t)));
+                        2 * m.grid.num_cells() * static_cast<int64_t>(sizeof(uint32_t)) +
+                        probe_bytes);
   return f;
 }
 
@@ -97,7 +109,8 @@ FieldMask FieldMask::of(const v1::FrameRequestOptions& options) {
   return m;
 }
 
-Session::Session(std::string name, v1::Scene scene, AnyModel model, int threads)
+Session::Session(std::string name, v1::Scene scene, AnyModel model, int threads,
+                 int64_t max_probe_samples)
     : name_(std::move(name)),
       scene_(std::move(scene)),
       threads_(threads),
@@ -107,8 +120,11 @@ Session::Session(std::string name, v1::Scene scene, AnyModel model, int threads)
         using M = std::decay_t<decltype(*m)>;
         constexpr int D = std::decay_t<decltype(m->domain_lo)>::RowsAtCompileTime;
         static_assert(std::is_same_v<M, Model<D>>);
-        run_ = Run<D>{m, make_initial_state(*m)};
-        facts_ = facts_of(*m);
+        run_ = Run<D>{m, make_initial_state(*m), {}, {}};
+        facts_ = facts_of(*m, max_probe_samples);
+        if (!m->probes.empty()) {
+          probe_log_ = std::make_unique<ProbeLog>(m->probes.names, max_probe_samples);
+        }
         num_particles_ = static_cast<int64_t>(m->num_fluid() + m->num_solid());
       },
       model);
@@ -116,7 +132,62 @@ Session::Session(std::string name, v1::Scene scene, AnyModel model, int threads)
   last_use_ = std::chrono::steady_clock::now();
   last_use_wall_ = created_;
   std::lock_guard lock(run_mutex_);
+  if (probe_log_) std::visit([&](auto& run) { take_probe_sample(&run); }, run_);
   refresh_summary_locked();
+}
+
+template <int Dim>
+void Session::take_probe_sample(Run<Dim>* run) {
+  Parallel par;
+  par.threads = threads_;
+  run->probe_values.resize(run->model->probes.size());
+  evaluate_probes(*run->model, run->state, par, &run->probe_scratch,
+                  std::span<Real>(run->probe_values));
+  // The unstepped-state copy is needed at step 0 only.
+  run->probe_scratch.fresh = State<Dim>();
+  std::lock_guard lock(probe_mutex_);
+  probe_log_->append(run->state.step, run->state.time, run->probe_values);
+}
+
+// The stepping loop, compiled with and without probes so a scene without them has no probe
+// branch per step.
+template <bool kProbes, int Dim>
+void Session::advance_run(Run<Dim>* run, int64_t max_steps, double until_time,
+                          const std::function<bool()>& should_stop, AdvanceResult* result) {
+  AdvanceResult& r = *result;
+  StepOptions o;
+  o.parallel.threads = threads_;
+  auto& s = run->state;
+  const int64_t every = run->model->probes.every_steps;
+  const Real tol = 1e-12 * std::max<Real>(1, std::abs(until_time));
+  while (true) {
+    if (s.diverged()) {
+      r.reason = StopReason::kDiverged;
+      break;
+    }
+    if (std::isfinite(until_time) && s.time >= until_time - tol) {
+      r.reason = StopReason::kReached;
+      break;
+    }
+    if (r.steps >= max_steps) {
+      r.reason = std::isfinite(until_time) ? StopReason::kStepLimit : StopReason::kReached;
+      break;
+    }
+    if (should_stop && should_stop()) {
+      r.reason = StopReason::kStopped;
+      break;
+    }
+    o.dt_limit =
+        std::isfinite(until_time) ? until_time - s.time : std::numeric_limits<Real>::infinity();
+    if (!step(*run->model, &s, o)) {
+      r.reason = StopReason::kDiverged;
+      break;
+    }
+    ++r.steps;
+    if constexpr (kProbes) {
+      if (s.step % every == 0) take_probe_sample(run);
+    }
+  }
 }
 
 AdvanceResult Session::advance(int64_t max_steps, double until_time,
@@ -126,34 +197,10 @@ AdvanceResult Session::advance(int64_t max_steps, double until_time,
   const auto t0 = std::chrono::steady_clock::now();
   std::visit(
       [&](auto& run) {
-        StepOptions o;
-        o.parallel.threads = threads_;
-        auto& s = run.state;
-        const Real tol = 1e-12 * std::max<Real>(1, std::abs(until_time));
-        while (true) {
-          if (s.diverged()) {
-            r.reason = StopReason::kDiverged;
-            break;
-          }
-          if (std::isfinite(until_time) && s.time >= until_time - tol) {
-            r.reason = StopReason::kReached;
-            break;
-          }
-          if (r.steps >= max_steps) {
-            r.reason = std::isfinite(until_time) ? StopReason::kStepLimit : StopReason::kReached;
-            break;
-          }
-          if (should_stop && should_stop()) {
-            r.reason = StopReason::kStopped;
-            break;
-          }
-          o.dt_limit = std::isfinite(until_time) ? until_time - s.time
-                                                 : std::numeric_limits<Real>::infinity();
-          if (!step(*run.model, &s, o)) {
-            r.reason = StopReason::kDiverged;
-            break;
-          }
-          ++r.steps;
+        if (probe_log_) {
+          advance_run<true>(&run, max_steps, until_time, should_stop, &r);
+        } else {
+          advance_run<false>(&run, max_steps, until_time, should_stop, &r);
         }
       },
       run_);
@@ -168,14 +215,37 @@ AdvanceResult Session::advance(int64_t max_steps, double until_time,
 
 void Session::reset() {
   std::lock_guard lock(run_mutex_);
-  std::visit([](auto& run) { run.state = make_initial_state(*run.model); }, run_);
+  std::visit(
+      [&](auto& run) {
+        run.state = make_initial_state(*run.model);
+        if (probe_log_) {
+          {
+            std::lock_guard probe_lock(probe_mutex_);
+            probe_log_->clear();
+            frame_probe_cursor_ = 0;
+          }
+          take_probe_sample(&run);
+        }
+      },
+      run_);
   refresh_summary_locked();
 }
 
-std::shared_ptr<const FrameData> Session::snapshot(const FieldMask& mask) {
+std::shared_ptr<const FrameData> Session::snapshot(const FieldMask& mask, SnapshotProbes probes) {
   std::lock_guard lock(run_mutex_);
   auto out = std::make_shared<FrameData>();
   FrameData& f = *out;
+  if (probe_log_) {
+    std::lock_guard probe_lock(probe_mutex_);
+    const ProbeLog& log = *probe_log_;
+    if (probes == SnapshotProbes::kSinceLastFrame) {
+      const int64_t cap = max_frame_probe_samples(log.num_probes());
+      const int64_t since = std::max(frame_probe_cursor_, log.total() - cap);
+      frame_probe_cursor_ = log.copy(since, cap, &f.probes);
+    } else {
+      log.copy(log.total() - 1, 1, &f.probes);
+    }
+  }
   std::visit(
       [&](const auto& run) {
         const auto& m = *run.model;
@@ -255,6 +325,22 @@ void Session::refresh_summary_locked() {
         time_ = s.time;
       },
       run_);
+}
+
+int64_t Session::probe_samples(int64_t since, int64_t max_samples, v1::ProbeSamples* out) const {
+  std::lock_guard lock(probe_mutex_);
+  if (!probe_log_) {
+    out->Clear();
+    return 0;
+  }
+  return probe_log_->copy(since, max_samples, out);
+}
+
+v1::ProbeSamples Session::newest_probe_sample() const {
+  v1::ProbeSamples out;
+  std::lock_guard lock(probe_mutex_);
+  if (probe_log_) probe_log_->copy(probe_log_->total() - 1, 1, &out);
+  return out;
 }
 
 double Session::time() const {

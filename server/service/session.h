@@ -17,9 +17,11 @@
 
 #include "absl/status/status.h"
 #include "server/engine/compile_scene.h"
+#include "server/engine/probes.h"
 #include "server/engine/state.h"
 #include "server/service/frame_data.h"
 #include "server/service/frame_hub.h"
+#include "server/service/probe_log.h"
 #include "sph/v1/simulation_service.pb.h"
 
 namespace sph::service {
@@ -28,6 +30,8 @@ template <int Dim>
 struct Run {
   ModelPtr<Dim> model;
   State<Dim> state;
+  ProbeScratch<Dim> probe_scratch;  // unused without probes
+  std::vector<Real> probe_values;   // one per probe: the sample being taken
 };
 using AnyRun = std::variant<Run<2>, Run<3>>;
 
@@ -43,6 +47,12 @@ struct FieldMask {
 // Why advance() stopped.
 enum class StopReason { kReached, kDiverged, kStopped, kStepLimit };
 
+// Which probe samples a snapshot carries (FrameData::probes).
+enum class SnapshotProbes {
+  kNewest,          // the newest sample (GetFrame)
+  kSinceLastFrame,  // those taken since the previous kSinceLastFrame snapshot (the frame stream)
+};
+
 struct AdvanceResult {
   int64_t steps = 0;
   StopReason reason = StopReason::kReached;
@@ -51,7 +61,9 @@ struct AdvanceResult {
 
 class Session {
  public:
-  Session(std::string name, v1::Scene scene, AnyModel model, int threads);
+  // Keeps the newest `max_probe_samples` (>= 1) probe samples when the scene has probes.
+  Session(std::string name, v1::Scene scene, AnyModel model, int threads,
+          int64_t max_probe_samples);
 
   const std::string& name() const { return name_; }
   int64_t num_particles() const { return num_particles_; }
@@ -59,17 +71,32 @@ class Session {
   const v1::CompiledFacts& facts() const { return facts_; }
   FrameHub& hub() { return hub_; }
 
+  // Takes a probe sample at step 0 and whenever the step count reaches a multiple of the
+  // scene's probe_every_steps (inside advance(), so also within a long call).
+  //
   // Steps until `max_steps` steps were taken, or simulated time reaches `until_time`
   // (the last step is shortened to land on it), or the run diverges, or `should_stop`
   // returns true (checked before every step). Takes the run lock.
   AdvanceResult advance(int64_t max_steps, double until_time,
                         const std::function<bool()>& should_stop);
 
-  // Back to t = 0 (clears a divergence). Takes the run lock.
+  // Back to t = 0 (clears a divergence and the probe samples, then takes the step-0 sample).
+  // Takes the run lock.
   void reset();
 
-  // A snapshot of the fields in `mask`, in particle id order. Takes the run lock.
-  std::shared_ptr<const FrameData> snapshot(const FieldMask& mask);
+  // A snapshot of the fields in `mask`, in particle id order, with the probe samples `probes`
+  // asks for. Takes the run lock.
+  std::shared_ptr<const FrameData> snapshot(const FieldMask& mask,
+                                            SnapshotProbes probes = SnapshotProbes::kNewest);
+
+  // Whether the scene has probes.
+  bool has_probes() const { return probe_log_ != nullptr; }
+  size_t num_probes() const { return probe_log_ ? probe_log_->num_probes() : 0; }
+  // Probe samples from index `since` on, at most `max_samples` (see ProbeLog::copy); returns
+  // the index to continue from. Empty (no names) without probes. Never waits behind a step.
+  int64_t probe_samples(int64_t since, int64_t max_samples, v1::ProbeSamples* out) const;
+  // The newest probe sample (empty without probes).
+  v1::ProbeSamples newest_probe_sample() const;
 
   // Simulated time and step now (from the summary).
   double time() const;
@@ -104,6 +131,11 @@ class Session {
 
  private:
   void refresh_summary_locked();  // run_mutex_ held
+  template <bool kProbes, int Dim>
+  void advance_run(Run<Dim>* run, int64_t max_steps, double until_time,
+                   const std::function<bool()>& should_stop, AdvanceResult* r);
+  template <int Dim>
+  void take_probe_sample(Run<Dim>* run);  // run_mutex_ held
 
   const std::string name_;
   const v1::Scene scene_;
@@ -124,6 +156,11 @@ class Session {
   double total_wall_ = 0;
   std::chrono::steady_clock::time_point last_use_;
   std::chrono::system_clock::time_point last_use_wall_;
+
+  // Probe samples: null without probes. Its own lock, so GetProbes never waits for a step.
+  mutable std::mutex probe_mutex_;
+  std::unique_ptr<ProbeLog> probe_log_;
+  int64_t frame_probe_cursor_ = 0;  // the first sample the next frame of the stream carries
 
   std::atomic<int> busy_{0};
   FrameHub hub_;

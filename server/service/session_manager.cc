@@ -38,7 +38,8 @@ absl::StatusOr<std::shared_ptr<Session>> SessionManager::create(const v1::Scene&
         "max_sessions: the server holds %d sessions, its limit", limits_.max_sessions));
   }
   std::string name = new_name();
-  auto session = std::make_shared<Session>(name, proto, *std::move(model), threads_per_session_);
+  auto session = std::make_shared<Session>(name, proto, *std::move(model), threads_per_session_,
+                                           limits_.max_probe_samples);
   if (total_particles_ + session->num_particles() > limits_.max_total_particles) {
     return absl::ResourceExhaustedError(absl::StrFormat(
         "max_total_particles: %d particles in open sessions plus %d would pass the limit %d",

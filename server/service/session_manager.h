@@ -20,7 +20,8 @@ struct Limits {
   int64_t max_particles_per_session = 2'000'000;
   int64_t max_total_particles = 8'000'000;
   int64_t max_steps_per_call = 1'000'000;
-  double idle_timeout_seconds = 3600;  // 0 = never expire
+  double idle_timeout_seconds = 3600;   // 0 = never expire
+  int64_t max_probe_samples = 200'000;  // newest probe samples kept per session, >= 1
 };
 
 class SessionManager {

@@ -198,6 +198,7 @@ grpc::Status SimulationServiceImpl::StepSession(grpc::ServerContext* ctx,
   resp->set_wall_seconds(result->wall_seconds);
   resp->set_truncated(result->reason == StopReason::kStopped ||
                       result->reason == StopReason::kStepLimit);
+  if (s->has_probes()) *resp->mutable_probes() = s->newest_probe_sample();
   if (result->reason == StopReason::kDiverged) {
     spdlog::warn("{} diverged: {}", s->name(), d.diagnosis().message());
   }
@@ -264,7 +265,10 @@ grpc::Status SimulationServiceImpl::StreamFrames(
       const double t0 = s->time();
       int64_t frames = 0;
       while (!(*stop)()) {
-        if (!s->hub().publish(s->snapshot(s->hub().wanted()), std::ref(*stop))) break;
+        if (!s->hub().publish(s->snapshot(s->hub().wanted(), SnapshotProbes::kSinceLastFrame),
+                              std::ref(*stop))) {
+          break;
+        }
         ++frames;
         if (frames >= max_frames || s->diverged()) break;
         if (s->time() >= until - 1e-12 * std::max(1.0, std::abs(until))) break;
@@ -359,6 +363,30 @@ grpc::Status SimulationServiceImpl::GetFrame(grpc::ServerContext* ctx,
   return grpc::Status::OK;
 }
 
+grpc::Status SimulationServiceImpl::GetProbes(grpc::ServerContext* ctx,
+                                              const v1::GetProbesRequest* req,
+                                              v1::GetProbesResponse* resp) {
+  CallScope scope(this);
+  if (grpc::Status st = check_call(ctx); !st.ok()) return st;
+  auto found = sessions_->get(req->name());
+  if (!found.ok()) return to_grpc(found.status());
+  if (req->since_sample() < 0 || req->max_samples() < 0) {
+    return {grpc::StatusCode::INVALID_ARGUMENT,
+            absl::StrFormat("since_sample, max_samples: must be >= 0, got %d and %d",
+                            req->since_sample(), req->max_samples())};
+  }
+  std::shared_ptr<Session> s = *found;
+  Session::Use use(s.get());
+  // Per sample at most 10 bytes of step, 8 of time and 8 per value, plus field tags: a cap of
+  // 2 MiB of samples keeps the reply well under the 4 MiB default message limit.
+  constexpr int64_t kReplySampleBytes = 2 << 20;
+  const int64_t cap =
+      std::max<int64_t>(1, kReplySampleBytes / static_cast<int64_t>(20 + 9 * s->num_probes()));
+  const int64_t want = req->max_samples() > 0 ? std::min(req->max_samples(), cap) : cap;
+  resp->set_next_sample(s->probe_samples(req->since_sample(), want, resp->mutable_samples()));
+  return grpc::Status::OK;
+}
+
 grpc::Status SimulationServiceImpl::GetServerInfo(grpc::ServerContext* ctx,
                                                   const v1::GetServerInfoRequest*,
                                                   v1::GetServerInfoResponse* resp) {
@@ -393,6 +421,7 @@ grpc::Status SimulationServiceImpl::GetServerInfo(grpc::ServerContext* ctx,
   lim->set_frame_chunk_bytes(options_.frame_chunk_bytes);
   lim->set_core_budget(options_.core_budget);
   lim->set_threads_per_session(options_.threads_per_session);
+  lim->set_max_probe_samples(l.max_probe_samples);
   resp->set_sessions(sessions_->size());
   resp->set_total_particles(sessions_->total_particles());
   resp->set_auth_required(!options_.auth_token.empty());

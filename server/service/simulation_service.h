@@ -52,6 +52,11 @@ class SimulationServiceImpl final : public v1::SimulationService::Service {
                             grpc::ServerWriter<v1::StreamFramesResponse>* writer) override;
   grpc::Status GetFrame(grpc::ServerContext* ctx, const v1::GetFrameRequest* req,
                         grpc::ServerWriter<v1::GetFrameResponse>* writer) override;
+  // Probe samples from since_sample on, at most max_samples and at most about 2 MiB of them per
+  // reply (next_sample continues). NOT_FOUND for an unknown session, INVALID_ARGUMENT for a
+  // negative since_sample or max_samples. A session without probes gives an empty reply.
+  grpc::Status GetProbes(grpc::ServerContext* ctx, const v1::GetProbesRequest* req,
+                         v1::GetProbesResponse* resp) override;
   grpc::Status GetServerInfo(grpc::ServerContext* ctx, const v1::GetServerInfoRequest* req,
                              v1::GetServerInfoResponse* resp) override;
 

@@ -1,6 +1,6 @@
 # Integration tests: the real sphd binary on a loopback port, driven over gRPC.
 include(GoogleTest)
-foreach(t service_test streaming_test)
+foreach(t service_test streaming_test probe_service_test)
   sph_add_test(${t} SOURCES ${t}.cc LIBS sph_client_core sph_service sph_scenes LABELS integration
                TIMEOUT 300)
   target_compile_definitions(${t} PRIVATE SPHD_BINARY="$<TARGET_FILE:sphd>")
