@@ -51,10 +51,14 @@ commands:
                               advance a session and write frames as it goes
   snapshot NAME [--fields F] [--format FMT] [--out FILE]
                               write the current state as one frame
+  probes NAME [--since N] [--csv FILE]
+                              the session's probe samples (Scene.probes) from sample N on, as
+                              a table, or as CSV (columns step,time,<probe names>) in FILE
   reset NAME                  back to t = 0
   delete NAME                 delete a session
-  run SCENE.json --until S --every S [frame flags]
-                              create, stream to files, delete: a scene file to a folder of frames
+  run SCENE.json --until S --every S [frame flags] [--probes FILE]
+                              create, stream to files, delete: a scene file to a folder of
+                              frames; --probes writes every probe sample to FILE as CSV
 
 frame flags:
   --fields F      comma-separated: position,velocity,density,pressure,kind,id (default position)
@@ -92,7 +96,8 @@ const FlagSpec kFrameFlags = {{"--fields", true},   {"--format", true},      {"-
                               {"--encoding", true}, {"--solids", false},     {"--latest", false},
                               {"--watch", false},   {"--color-by", true},    {"--size", true},
                               {"--every", true},    {"--every-steps", true}, {"--until", true},
-                              {"--frames", true},   {"--keep", false},       {"--help", false}};
+                              {"--frames", true},   {"--keep", false},       {"--help", false},
+                              {"--since", true},    {"--csv", true},         {"--probes", true}};
 
 bool parse_double(const std::string& s, double* out) {
   char* end = nullptr;
@@ -520,6 +525,105 @@ int stream_frames(Context& c, const std::string& name, const Args& a, const Fram
 
 std::array<double, 3> vec(const v1::Vec3& v) { return {v.x(), v.y(), v.z()}; }
 
+// Every probe sample of `name` from sample `since` on, paging through GetProbes.
+absl::StatusOr<v1::ProbeSamples> fetch_probes(Context& c, const std::string& name, int64_t since) {
+  v1::ProbeSamples all;
+  bool first = true;
+  while (true) {
+    auto ctx = c.client->context();
+    v1::GetProbesRequest req;
+    req.set_name(name);
+    req.set_since_sample(since);
+    v1::GetProbesResponse resp;
+    grpc::Status st = c.client->stub()->GetProbes(ctx.get(), req, &resp);
+    if (!st.ok()) {
+      return absl::Status(static_cast<absl::StatusCode>(st.error_code()), st.error_message());
+    }
+    const v1::ProbeSamples& p = resp.samples();
+    if (first) {
+      *all.mutable_names() = p.names();
+      all.set_first_sample(p.first_sample());
+      all.set_samples_dropped(p.samples_dropped());
+      first = false;
+    }
+    all.mutable_steps()->MergeFrom(p.steps());
+    all.mutable_times()->MergeFrom(p.times());
+    all.mutable_values()->MergeFrom(p.values());
+    if (resp.next_sample() <= since || p.steps_size() == 0) break;
+    since = resp.next_sample();
+  }
+  return all;
+}
+
+// CSV with a header row step,time,<probe names> and one row per sample.
+absl::Status write_probe_csv(const v1::ProbeSamples& p, const std::string& path) {
+  std::ofstream out(path);
+  if (!out) return absl::PermissionDeniedError(path + ": cannot write");
+  out << "step,time";
+  for (const std::string& n : p.names()) out << ',' << n;
+  out << '\n';
+  const int k = p.names_size();
+  for (int i = 0; i < p.steps_size(); ++i) {
+    out << p.steps(i) << ',' << absl::StrFormat("%.17g", p.times(i));
+    for (int j = 0; j < k; ++j) out << ',' << absl::StrFormat("%.17g", p.values(i * k + j));
+    out << '\n';
+  }
+  out.flush();
+  if (!out) return absl::DataLossError(path + ": write failed");
+  return absl::OkStatus();
+}
+
+int cmd_probes(Context& c, const Args& a) {
+  if (a.positional.size() != 1) {
+    return fail(c.g, kUsage, "usage: sphctl probes NAME [--since N] [--csv FILE]");
+  }
+  int64_t since = 0;
+  if (a.has("--since") && (!parse_int(a.get("--since"), &since) || since < 0)) {
+    return fail(c.g, kUsage, "--since: must be an integer >= 0");
+  }
+  auto p = fetch_probes(c, a.positional[0], since);
+  if (!p.ok()) return fail(c.g, exit_code_for(p.status()), std::string(p.status().message()));
+  if (p->names_size() == 0 && interactive(c.g)) {
+    std::fprintf(stderr, "%s has no probes (see Scene.probes)\n", a.positional[0].c_str());
+  }
+  if (p->samples_dropped() > since && interactive(c.g)) {
+    std::fprintf(stderr, "%ld older samples were dropped (sphd --max_probe_samples)\n",
+                 static_cast<long>(p->samples_dropped()));
+  }
+  if (a.has("--csv")) {
+    const std::string path = a.get("--csv");
+    if (absl::Status st = write_probe_csv(*p, path); !st.ok()) {
+      return fail(c.g, kError, std::string(st.message()));
+    }
+    if (c.g.json) {
+      std::printf("{\"file\":\"%s\",\"samples\":%d,\"first_sample\":%ld}\n", path.c_str(),
+                  p->steps_size(), static_cast<long>(p->first_sample()));
+    } else if (!c.g.quiet) {
+      std::printf("%s\n", path.c_str());
+    }
+    return kOk;
+  }
+  if (c.g.json) {
+    std::printf("%s\n", to_json_line(*p).c_str());
+    return kOk;
+  }
+  // A table: one column per probe, widths from the names.
+  const int k = p->names_size();
+  std::vector<int> width(k);
+  std::string line = absl::StrFormat("%10s %14s", "step", "time");
+  for (int j = 0; j < k; ++j) {
+    width[j] = std::max<int>(14, static_cast<int>(p->names(j).size()));
+    line += absl::StrFormat(" %*s", width[j], p->names(j));
+  }
+  std::printf("%s\n", line.c_str());
+  for (int i = 0; i < p->steps_size(); ++i) {
+    line = absl::StrFormat("%10d %14.8g", p->steps(i), p->times(i));
+    for (int j = 0; j < k; ++j) line += absl::StrFormat(" %*.8g", width[j], p->values(i * k + j));
+    std::printf("%s\n", line.c_str());
+  }
+  return kOk;
+}
+
 int cmd_stream(Context& c, const Args& a) {
   if (a.positional.size() != 1) return fail(c.g, kUsage, "usage: sphctl stream NAME ...");
   FrameOutput fo;
@@ -542,7 +646,7 @@ int cmd_run(Context& c, const Args& a) {
       (!a.has("--every") && !a.has("--every-steps"))) {
     return fail(c.g, kUsage,
                 "usage: sphctl run SCENE.json --until SECONDS --every SECONDS [--format FMT] "
-                "[--fields F] [--out DIR]");
+                "[--fields F] [--out DIR] [--probes FILE]");
   }
   FrameOutput fo;
   if (absl::Status st = parse_frame_output(a, false, &fo); !st.ok()) {
@@ -565,6 +669,19 @@ int cmd_run(Context& c, const Args& a) {
     rc = fail(c.g, kError, std::string(st.message()));
   } else {
     rc = stream_frames(c, s->name(), a, fo, until, &sink);
+  }
+  // The probe samples, also of a run that diverged (they show how it went).
+  if (a.has("--probes") && (rc == kOk || rc == kDiverged)) {
+    auto p = fetch_probes(c, s->name(), 0);
+    absl::Status st = p.ok() ? write_probe_csv(*p, a.get("--probes")) : p.status();
+    if (!st.ok()) {
+      rc = fail(c.g, exit_code_for(st), "--probes: " + std::string(st.message()));
+    } else if (p->samples_dropped() > 0) {
+      std::fprintf(stderr,
+                   "sphctl: --probes: the first %ld samples were dropped (sphd "
+                   "--max_probe_samples)\n",
+                   static_cast<long>(p->samples_dropped()));
+    }
   }
   if (!a.has("--keep")) {
     auto ctx = c.client->context();
@@ -694,8 +811,8 @@ int main(int argc, char** argv) {
     std::printf("%s", kUsageText);
     return kOk;
   }
-  const std::vector<std::string> known = {"health", "info",     "create", "list",   "get", "step",
-                                          "stream", "snapshot", "reset",  "delete", "run"};
+  const std::vector<std::string> known = {"health", "info",     "create", "list",  "get",    "step",
+                                          "stream", "snapshot", "probes", "reset", "delete", "run"};
   if (std::find(known.begin(), known.end(), command) == known.end()) {
     return fail(g, kUsage, "unknown command '" + command + "' (see sphctl --help)");
   }
@@ -710,6 +827,7 @@ int main(int argc, char** argv) {
   if (command == "step") return cmd_step(c, a);
   if (command == "stream") return cmd_stream(c, a);
   if (command == "snapshot") return cmd_snapshot(c, a);
+  if (command == "probes") return cmd_probes(c, a);
   if (command == "reset" || command == "delete") return cmd_simple(c, a, command);
   return cmd_run(c, a);
 }

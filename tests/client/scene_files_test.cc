@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "server/engine/compile_scene.h"
+#include "server/engine/probes.h"
 #include "server/engine/state.h"
 #include "server/engine/step.h"
 #include "server/service/scene_convert.h"
@@ -190,6 +191,45 @@ TEST(SceneFiles, DamBreak2dIsAFiftyByHundredColumn) {
   EXPECT_NEAR(ymax, 1.99, 1e-9);
   EXPECT_NEAR(m->c0, 10 * std::sqrt(2 * 9.81 * 2.0), 0.01);
   EXPECT_EQ(kinetic_energy(*m), 0);
+}
+
+// The probes at t = 0 of a scene file, by name.
+template <int Dim>
+std::map<std::string, Real> probes_at_start(const Model<Dim>& m) {
+  std::vector<Real> v(m.probes.size());
+  ProbeScratch<Dim> scratch;
+  evaluate_probes(m, make_initial_state(m), Parallel{}, &scratch, std::span<Real>(v));
+  std::map<std::string, Real> out;
+  for (size_t k = 0; k < v.size(); ++k) out[m.probes.names[k]] = v[k];
+  return out;
+}
+
+// Front along +x, water height and pressure at the back wall, kinetic energy; every 10 steps.
+TEST(SceneFiles, DamBreak2dProbesStartAtTheColumn) {
+  auto m = load_model<2>("dam_break_2d");
+  ASSERT_NE(m, nullptr);
+  EXPECT_EQ(m->probes.every_steps, 10);
+  std::map<std::string, Real> p = probes_at_start(*m);
+  ASSERT_EQ(p.size(), 4u);
+  EXPECT_NEAR(p["front"], 0.99, 1e-9) << "the column's last row";
+  EXPECT_NEAR(p["height_back_wall"], 2.0, 0.01) << "the column top, within dx/2";
+  EXPECT_EQ(p["kinetic_energy"], 0);
+  EXPECT_GE(p["p_back_wall"], 0) << "clamped Tait: no tension";
+}
+
+// Pressure at four depths on x = 1, the fill height, the max compression; every 10 steps.
+TEST(SceneFiles, HydrostaticTankProbesReadRhoGDepth) {
+  auto m = load_model<2>("hydrostatic_tank");
+  ASSERT_NE(m, nullptr);
+  std::map<std::string, Real> p = probes_at_start(*m);
+  ASSERT_EQ(p.size(), 6u);
+  for (const Real y : {0.1, 0.3, 0.5, 0.7}) {
+    const std::string name = "p_y" + std::to_string(y).substr(0, 3);
+    ASSERT_TRUE(p.count(name)) << name;
+    EXPECT_NEAR(p[name], 1000 * 1.0 * (0.9 - y), 0.04 * 1000 * (0.9 - y)) << name;
+  }
+  EXPECT_NEAR(p["height"], 0.9, 0.01);
+  EXPECT_LT(p["max_density_error"], 0.02) << "hydrostatic: about rho0 g H / B = 1 % at the bottom";
 }
 
 // The 3D column (20 x 40 x 20) and a solid shell sampled inside the obstacle box.

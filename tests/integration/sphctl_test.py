@@ -126,6 +126,31 @@ def main():
     r = ctl(srv, "step", name, "--until", "0.01", json_out=True)
     check(abs(json_lines(r)[0]["diagnostics"]["time"] - 0.01) < 1e-12, "step --until")
 
+    # probes: dam_break_2d.json samples its four probes every 10 steps.
+    probe_names = ["front", "height_back_wall", "p_back_wall", "kinetic_energy"]
+    now = int(json_lines(ctl(srv, "get", name, json_out=True))[0]["diagnostics"]["step"])
+    want = list(range(0, now + 1, 10))
+    r = ctl(srv, "probes", name)
+    rows = [l.split() for l in r.stdout.decode().splitlines()]
+    check(r.returncode == 0 and rows and rows[0] == ["step", "time"] + probe_names,
+          f"probes table header: {r.returncode} {rows[:1]} {r.stderr}")
+    check([int(x[0]) for x in rows[1:]] == want, f"probes table steps: {rows[1:3]} vs {want[:2]}")
+    check(all(0.9 < float(x[2]) < 1.5 for x in rows[1:]), "probes table: the front near x = 1 m")
+    r = ctl(srv, "probes", name, "--since", "2", json_out=True)
+    p = json_lines(r)[0] if r.returncode == 0 else {}
+    check(p.get("names") == probe_names and int(p.get("first_sample", 0)) == 2 and
+          [int(x) for x in p.get("steps", [])] == want[2:] and
+          len(p.get("values", [])) == 4 * len(want[2:]), f"probes --since --json: {r.stdout[:300]}")
+    probes_csv = os.path.join(WORK, "probes.csv")
+    r = ctl(srv, "probes", name, "--csv", probes_csv)
+    rows = open(probes_csv).read().splitlines() if r.returncode == 0 else []
+    check(rows and rows[0] == "step,time," + ",".join(probe_names) and len(rows) == 1 + len(want),
+          f"probes --csv: {r.returncode} {r.stderr} {rows[:2]}")
+    r = ctl(srv, "probes", "sessions/nosuch")
+    check(r.returncode == 3, f"probes of an unknown session: {r.returncode}")
+    r = ctl(srv, "probes", name, "--since", "-1")
+    check(r.returncode == 2, f"probes --since -1: {r.returncode}")
+
     # stream: vtp frames and a pvd collection, read back by VTK.
     out = os.path.join(WORK, "stream")
     r = ctl(srv, "stream", name, "--every-steps", "5", "--frames", "3", "--format", "vtp",
@@ -227,6 +252,18 @@ def main():
     r = ctl(srv, "run", diverging, "--until", "1", "--every", "0.1", "--out",
             os.path.join(WORK, "div"))
     check(r.returncode == 5 and b"diverged" in r.stderr, f"diverged: {r.returncode} {r.stderr}")
+    # run --probes: every sample of the run as CSV, fetched before the session is deleted.
+    run_csv = os.path.join(WORK, "run-probes.csv")
+    r = ctl(srv, "run", scene, "--until", "0.005", "--every", "0.0025", "--out",
+            os.path.join(WORK, "run-probes"), "--probes", run_csv)
+    rows = [l.split(",") for l in open(run_csv).read().splitlines()] if r.returncode == 0 else []
+    check(rows and rows[0] == ["step", "time"] + probe_names and len(rows) > 3,
+          f"run --probes: {r.returncode} {r.stderr} {rows[:2]}")
+    steps = [int(x[0]) for x in rows[1:]]
+    times = [float(x[1]) for x in rows[1:]]
+    check(steps == list(range(0, 10 * len(steps), 10)) and times == sorted(times) and
+          times[0] == 0 and times[-1] <= 0.005 + 1e-12, f"run --probes rows: {steps} {times}")
+    check(all(float(x[5]) >= 0 for x in rows[1:]), "run --probes: kinetic energy >= 0")
     check(srv.stop() == 0, "sphd exits 0 on SIGTERM")
 
     # Authentication.
