@@ -1,5 +1,6 @@
 // Engine throughput: particle-steps per second for 2D and 3D dam breaks at about 10k and 100k
-// fluid particles, with and without viscosity, and the share of each stage.
+// fluid particles, with and without viscosity, and the share of each stage; and the cost of one
+// probe sample (front, water height, pressure, kinetic energy) against one step.
 //
 //   build/bin/sph_engine_bench [--threads=N] [--benchmark_min_time=S] [--benchmark_filter=RE]
 //
@@ -8,13 +9,16 @@
 // scene is first stepped 20 times so the timing starts from a moving fluid.
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdlib>
 #include <cstring>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "server/engine/compile_scene.h"
+#include "server/engine/probes.h"
 #include "server/engine/step.h"
 #include "server/scenes/example_scenes.h"
 
@@ -61,6 +65,51 @@ void run_scene(benchmark::State& bs, const sph::Scene& scene) {
   bs.counters["other%"] = 100 * (stages.time_step + stages.integrate + stages.monitor) / total;
 }
 
+// One iteration is one sample of four probes: the dam break's front along +x, the water height
+// and the pressure near the back wall, the kinetic energy. Counters: ns per sample, ns per step
+// (timed over 20 steps first), and the sample's cost as a share of a step.
+template <int Dim>
+void run_probes(benchmark::State& bs, sph::Scene scene) {
+  using sph::ProbeKind;
+  sph::Vec3 near_wall{0.05, 0.1, 0}, height_at{0.1, 0.5, 0};
+  if (Dim == 3) near_wall.z = height_at.z = 0.5;
+  scene.probes = {{"front", ProbeKind::kFront, {}, {1, 0, 0}},
+                  {"height", ProbeKind::kWaterHeight, height_at, {1, 0, 0}},
+                  {"p_wall", ProbeKind::kPressure, near_wall, {1, 0, 0}},
+                  {"ke", ProbeKind::kKineticEnergy, {}, {1, 0, 0}}};
+  auto model = sph::compile_scene_as<Dim>(scene);
+  if (!model.ok()) {
+    bs.SkipWithError(std::string(model.status().message()).c_str());
+    return;
+  }
+  const sph::Model<Dim>& m = **model;
+  sph::State<Dim> s = sph::make_initial_state(m);
+  sph::StepOptions o;
+  o.parallel.threads = g_threads;
+  sph::step_n(m, &s, 20, o);
+  const auto t0 = std::chrono::steady_clock::now();
+  sph::step_n(m, &s, 20, o);
+  const double step_ns =
+      1e9 * std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / 20;
+  sph::ProbeScratch<Dim> scratch;
+  std::vector<sph::Real> values(m.probes.size());
+  int64_t samples = 0;
+  const auto t1 = std::chrono::steady_clock::now();
+  for (auto _ : bs) {
+    sph::evaluate_probes(m, s, o.parallel, &scratch, std::span<sph::Real>(values));
+    benchmark::DoNotOptimize(values.data());
+    ++samples;
+  }
+  const double sample_ns =
+      1e9 * std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count() /
+      std::max<int64_t>(1, samples);
+  bs.counters["fluid"] = static_cast<double>(m.num_fluid());
+  bs.counters["threads"] = g_threads;
+  bs.counters["ns_per_sample"] = sample_ns;
+  bs.counters["ns_per_step"] = step_ns;
+  bs.counters["sample_%_of_step"] = 100 * sample_ns / step_ns;
+}
+
 void register_all() {
   using sph::scenes::benchmark_dam_break_2d;
   using sph::scenes::benchmark_dam_break_3d;
@@ -87,6 +136,12 @@ void register_all() {
       }
     }
   }
+  benchmark::RegisterBenchmark("probes/dam_break_2d_10k", [](benchmark::State& bs) {
+    run_probes<2>(bs, benchmark_dam_break_2d(0.0075, 0.0));
+  })->Unit(benchmark::kMicrosecond);
+  benchmark::RegisterBenchmark("probes/dam_break_3d_10k", [](benchmark::State& bs) {
+    run_probes<3>(bs, benchmark_dam_break_3d(0.0227, 0.0));
+  })->Unit(benchmark::kMicrosecond);
 }
 
 }  // namespace
