@@ -144,7 +144,7 @@ void Session::take_probe_sample(Run<Dim>* run) {
   evaluate_probes(*run->model, run->state, par, &run->probe_scratch,
                   std::span<Real>(run->probe_values));
   // The unstepped-state copy is needed at step 0 only.
-  run->probe_scratch.fresh = State<Dim>();
+  if (!run->probe_scratch.fresh.x.empty()) run->probe_scratch.fresh = State<Dim>();
   std::lock_guard lock(probe_mutex_);
   probe_log_->append(run->state.step, run->state.time, run->probe_values);
 }
