@@ -120,8 +120,9 @@ void validate_probes(const Scene& s, Checker* c) {
     const ProbeSpec& pr = s.probes[i];
     const std::string p = absl::StrCat("probes[", i, "]");
     if (!valid_probe_name(pr.name)) {
-      c->fail(p + ".name", absl::StrFormat("must be 1-%d characters of [A-Za-z0-9_.-], got \"%s\"",
-                                           kMaxProbeNameLength, absl::CEscape(pr.name)));
+      c->fail(p + ".name",
+              absl::StrFormat("must be 1-%d characters of [A-Za-z0-9_.-], got \"%s\"",
+                              kMaxProbeNameLength, absl::CEscape(pr.name.substr(0, 80))));
       break;
     }
     if (auto [it, inserted] = seen.emplace(pr.name, i); !inserted) {
