@@ -27,6 +27,9 @@ inline constexpr size_t kMaxObstacles = 256;
 // stiffness, the pressures and the forces overflow double precision long before the step,
 // c0 / h, becomes useful, and at 1e150 m/s the step no longer advances the clock at all.
 inline constexpr double kMaxSoundSpeed = 1e6;
+// Most probes a scene may have, and the longest probe name.
+inline constexpr size_t kMaxProbes = 256;
+inline constexpr size_t kMaxProbeNameLength = 64;
 
 template <int Dim>
 using ModelPtr = std::shared_ptr<const Model<Dim>>;

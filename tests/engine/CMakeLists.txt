@@ -11,3 +11,4 @@ sph_add_test(taylor_green_test SOURCES taylor_green_test.cc LIBS sph_engine LABE
 sph_add_test(density_methods_test SOURCES density_methods_test.cc LIBS sph_engine sph_scenes LABELS physics)
 sph_add_test(stability_test SOURCES stability_test.cc LIBS sph_engine LABELS physics)
 sph_add_test(time_step_test SOURCES time_step_test.cc LIBS sph_engine LABELS unit)
+sph_add_test(probes_test SOURCES probes_test.cc LIBS sph_engine sph_scenes LABELS physics)
