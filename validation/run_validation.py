@@ -103,6 +103,10 @@ def main(argv):
                                          log=lambda s: print(s, flush=True))
         failures += [f"stability {r['case']}: {r['outcome']} ({r['diagnosis']})"
                      for r in stab_rows if r["outcome"] in stability.FAILURES]
+        # An outcome other than the one the case expects is a regression too.
+        failures += [f"stability {r['case']}: {r['outcome']}, expected {r['expected']}"
+                     for r in stab_rows
+                     if r["outcome"] not in stability.FAILURES and not stability.matches(r)]
 
     report.save_rows(args.out, rows, stab_rows)
     rc = server.stop()
