@@ -24,6 +24,13 @@ def outside_domain(scene, x):
     lo = np.array([scene["domain"]["lo"].get(a, 0.0) for a in "xyz"][:d])
     hi = np.array([scene["domain"]["hi"].get(a, 0.0) for a in "xyz"][:d])
     tol = 1e-6 * float(np.max(hi - lo))
+    # Solid-particle walls (the default): a particle is through a wall once it is past the wall's
+    # solid layers, which the support radius bounds (the engine's own LEFT_DOMAIN check uses the
+    # outermost layer); inside the layers it is still being pushed back.
+    if scene.get("boundary", {}).get("walls", "WALL_KIND_SOLID_PARTICLES") != "WALL_KIND_REFLECT":
+        tol += float(scene.get("support_factor", 2.0)) * float(scene["particle_spacing"])
+    periodic = np.array((list(scene.get("periodic", [])) + [False] * 3)[:d], dtype=bool)
+    tol = np.where(periodic, 1e-6 * float(np.max(hi - lo)), tol)
     out = (x < lo - tol) | (x > hi + tol)
     return int(out.any(axis=1).sum())
 
