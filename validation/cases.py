@@ -145,17 +145,26 @@ class DamBreak2D:
     goal_check = ("front_rms_T2.5", "finest", 0.05)
     goal = "RMS front error (T <= 2.5) < 0.05 at the finest resolution"
     parameters = ("tank 5 x 3 m, column [0, 1] x [0, 2] m against the back wall x = 0 (a = 1 m, n^2 = 2), "
-                  "rho0 = 1000, g = 9.81, Tait gamma = 7, laminar viscosity nu = 0.01 m^2/s, continuity density "
-                  "with delta-SPH diffusion 0.1, cubic spline, support 2 dx, no-slip solid-particle walls "
-                  "(rest-density padding), adaptive dt, t_end = 0.72 s; "
+                  "rho0 = 1000, g = 9.81, Tait gamma = 7, continuity density with delta-SPH diffusion 0.1, "
+                  "cubic spline, support 2 dx, solid-particle walls (rest-density padding), adaptive dt, "
+                  "t_end = 0.72 s; settings 'no-slip': laminar nu = 0.01 m^2/s with no-slip walls, "
+                  "'slip': artificial viscosity alpha = 0.02 with slip walls; "
                   "front = max x of the fluid (FRONT probe along +x), height = WATER_HEIGHT probe at "
                   "x = h (the support radius, -> 0 with dx); T = t sqrt(2g/a), tau = t sqrt(g/a)")
     refdata = ["dambreak2d_martin_moyce_n2-2_front_table.csv", "dambreak2d_martin_moyce_n2-2_height_table.csv"]
     # SPlisHSPlasH 2.16 WCSPH, stiffness 5e4, gamma 7 (the issue's table): (wall s, RMS front error T <= 2.5).
     splishsplash = [(0.56, 0.130), (4.2, 0.094), (33.0, 0.072), (321.0, 0.063)]
-    settings = {"B=5e4 (c0=18.7)": {"tait_stiffness": 5e4},
-                "c0=40": {"sound_speed": 40.0},
-                "c0=80": {"sound_speed": 80.0}}
+    # Each setting: the fluid's stiffness and viscosity, and whether the walls are no-slip.
+    # "no-slip": the issue's viscosity 0.01 read as nu = 0.01 m^2/s (10^4 x water's) with
+    # no-slip walls, which slows the front along the bed but holds water up on the back wall.
+    # "slip": water-like (nu negligible), artificial viscosity alpha = 0.02 for the impact, slip
+    # walls, as inviscid SPH set-ups (DualSPHysics' alpha = 0.01) are.
+    laminar = {"viscosity": "VISCOSITY_LAMINAR", "kinematic_viscosity": 0.01}
+    artificial = {"viscosity": "VISCOSITY_ARTIFICIAL", "alpha": 0.02, "beta": 0}
+    settings = {"B=5e4 (c0=18.7) no-slip": ({"tait_stiffness": 5e4, **laminar}, True),
+                "c0=40 no-slip": ({"sound_speed": 40.0, **laminar}, True),
+                "c0=80 no-slip": ({"sound_speed": 80.0, **laminar}, True),
+                "B=5e4 (c0=18.7) slip": ({"tait_stiffness": 5e4, **artificial}, False)}
 
     def runs(self, quick):
         """Coarse to fine across the settings, so the costly finest run (full mode only, at the
@@ -164,22 +173,21 @@ class DamBreak2D:
         out = [Run(self.name, f"dx={dx:g}", dx, label, fluid)
                for dx in dxs for label, fluid in self.settings.items()]
         if not quick:
-            label = "B=5e4 (c0=18.7)"
+            label = "B=5e4 (c0=18.7) no-slip"
             out.append(Run(self.name, "dx=0.005", 0.005, label, self.settings[label]))
         return out
 
     def scene(self, run):
+        params, no_slip = run.params
         fluid = {"rest_density": 1000, "eos": "EQUATION_OF_STATE_TAIT", "gamma": 7,
-                 "viscosity": "VISCOSITY_LAMINAR", "kinematic_viscosity": 0.01,
-                 "density": "DENSITY_METHOD_CONTINUITY", "density_diffusion": 0.1}
-        fluid.update(run.params)
+                 "density": "DENSITY_METHOD_CONTINUITY", "density_diffusion": 0.1, **params}
         return {
             "dimension": 2, "domain": box((0, 0), (5, 3)), "periodic": [False, False, False],
             "particle_spacing": run.spacing, "support_factor": 2, "kernel": "KERNEL_CUBIC_SPLINE",
             "gravity": vec(0, -self.g), "fluid": fluid,
             "time_step": {"mode": "TIME_STEP_MODE_ADAPTIVE"},
             "boundary": {"walls": "WALL_KIND_SOLID_PARTICLES", "solid_model": "SOLID_MODEL_REST_DENSITY",
-                         "no_slip": True},
+                         "no_slip": no_slip},
             "fluid_blocks": [{"shape": "FLUID_SHAPE_BOX", "box": box((0, 0), (self.a, 2 * self.a))}],
         }
 
@@ -267,7 +275,7 @@ class TaylorGreen:
     primary = "decay_rel_err"
     goal_check = ("decay_rel_err", "nx=50", 0.05)
     goal = "decay rate of max|v| within 5 % at nx = 50"
-    parameters = ("periodic [0, 1]^2, U = 1, rho0 = 1, nu = 0.01 (Re = 100), laminar viscosity, continuity density with delta-SPH diffusion 0.1, particle shifting A = 2, Tait gamma = 1, "
+    parameters = ("periodic [0, 1]^2, U = 1, rho0 = 1, nu = 0.01 (Re = 100), laminar viscosity, continuity density with delta-SPH diffusion 0.1, particle shifting A = 4, Tait gamma = 1, "
                   "c0 = 10 U, negative pressure allowed, no background pressure or shifting (not in the "
                   "engine), cubic spline, support 3 dx, adaptive dt, t_end = 2 s; nx = 1/dx; "
                   "max|v| from the step replies' diagnostics, l1 from the final frame")
@@ -284,7 +292,7 @@ class TaylorGreen:
             "fluid": {"rest_density": 1, "eos": "EQUATION_OF_STATE_TAIT", "gamma": 1, "sound_speed": 10 * self.U,
                       "allow_negative_pressure": True, "viscosity": "VISCOSITY_LAMINAR",
                       "kinematic_viscosity": self.nu, "density": "DENSITY_METHOD_CONTINUITY",
-                      "density_diffusion": 0.1, "particle_shifting": 2},
+                      "density_diffusion": 0.1, "particle_shifting": 4},
             "time_step": {"mode": "TIME_STEP_MODE_ADAPTIVE"},
             "fluid_blocks": [{"shape": "FLUID_SHAPE_BOX", "box": box((0, 0), (self.L, self.L)),
                               "taylor_green_speed": self.U, "taylor_green_wavelength": self.L}],

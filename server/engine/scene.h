@@ -117,7 +117,7 @@ struct FluidParams {
   // after each step every particle away from a free surface moves by
   //   dr_i = -A l |v|max dt sum_j V_j (1 + 0.2 (W_ij / W(dx))^4) grad W_ij,
   // which keeps the particles evenly spread where the flow stretches them (the Taylor-Green
-  // vortex). A in [0, 10]; 0 = off, 2 usual.
+  // vortex). A in [0, 10]; 0 = off; 4 is Sun et al.'s CFL Ma (2h)^2 scaling.
   Real particle_shifting = 0;
 };
 

@@ -161,7 +161,7 @@ TEST(ParticleShifting, HoldsTheTaylorGreenDecay) {
     EXPECT_FALSE(st.diverged()) << st.diagnosis.message;
     return st.last.max_speed / std::exp(-8 * std::numbers::pi * std::numbers::pi * 0.01 * t);
   };
-  const Real with = peak_ratio(2), without = peak_ratio(0);
+  const Real with = peak_ratio(4), without = peak_ratio(0);
   EXPECT_NEAR(with, 1.0, 0.08);
   EXPECT_LT(without, 0.8);  // the plain scheme fails the case (the reason for shifting)
 }
