@@ -42,6 +42,19 @@ TEST(Determinism, OneAndTwoThreadsBitwiseIdentical2d) {
   expect_bitwise_equal(run(*model, 1, 300), run(*model, 2, 300));
 }
 
+// The same with continuity density, delta-SPH diffusion and particle shifting (their loops
+// write only their own particle too).
+TEST(Determinism, OneAndTwoThreadsBitwiseIdenticalWithDensityDiffusionAndShifting) {
+  scenes::DamBreakOptions opt;
+  opt.spacing = 0.04;
+  Scene scene = scenes::dam_break_2d(opt);
+  scene.fluid.density = DensityMethod::kContinuity;
+  scene.fluid.density_diffusion = 0.1;
+  scene.fluid.particle_shifting = 4;
+  auto model = testing::compile_or_die<2>(scene);
+  expect_bitwise_equal(run(*model, 1, 300), run(*model, 2, 300));
+}
+
 TEST(Determinism, OneAndTwoThreadsBitwiseIdentical3d) {
   scenes::DamBreakOptions opt;
   opt.spacing = 0.1;
