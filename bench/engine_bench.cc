@@ -1,6 +1,7 @@
 // Engine throughput: particle-steps per second for 2D and 3D dam breaks at about 10k and 100k
-// fluid particles, with and without viscosity, and the share of each stage; and the cost of one
-// probe sample (front, water height, pressure, kinetic energy) against one step.
+// fluid particles, with and without viscosity, and the share of each stage; the cost of the
+// optional density terms (continuity, delta-SPH, shifting) on the 2D 100k scene; and the cost of
+// one probe sample (front, water height, pressure, kinetic energy) against one step.
 //
 //   build/bin/sph_engine_bench [--threads=N] [--benchmark_min_time=S] [--benchmark_filter=RE]
 //
@@ -135,6 +136,26 @@ void register_all() {
         })->Unit(benchmark::kMillisecond);
       }
     }
+  }
+  // The cost of each optional density/shifting term, side by side with the plain 2D 100k scene.
+  struct Variant {
+    const char* name;
+    sph::DensityMethod density;
+    double delta, shifting;
+  };
+  const Variant variants[] = {{"summation", sph::DensityMethod::kSummation, 0, 0},
+                              {"continuity", sph::DensityMethod::kContinuity, 0, 0},
+                              {"continuity_delta", sph::DensityMethod::kContinuity, 0.1, 0},
+                              {"continuity_delta_shifting", sph::DensityMethod::kContinuity, 0.1, 4}};
+  for (const Variant& v : variants) {
+    const std::string name = std::string("terms/dam_break_2d_100k/") + v.name;
+    benchmark::RegisterBenchmark(name.c_str(), [=](benchmark::State& bs) {
+      sph::Scene scene = benchmark_dam_break_2d(0.0025, 0.0);
+      scene.fluid.density = v.density;
+      scene.fluid.density_diffusion = v.delta;
+      scene.fluid.particle_shifting = v.shifting;
+      run_scene<2>(bs, scene);
+    })->Unit(benchmark::kMillisecond);
   }
   benchmark::RegisterBenchmark("probes/dam_break_2d_10k", [](benchmark::State& bs) {
     run_probes<2>(bs, benchmark_dam_break_2d(0.0075, 0.0));
