@@ -270,8 +270,9 @@ std::shared_ptr<const FrameData> Session::snapshot(const FieldMask& mask, Snapsh
         // Row of particle id k in the state's (cell-sorted) arrays.
         std::vector<uint32_t> at(nf);
         for (size_t k = 0; k < nf; ++k) at[s.id[k]] = static_cast<uint32_t>(k);
-        // Density and pressure exist once a step has run; at t = 0 they are the rest values.
-        const bool derived = s.rho.size() == nf;
+        // Density and pressure exist once a step has run; at t = 0 they are the rest values, or
+        // with continuity density the state's initial densities and their pressures.
+        const bool has_rho = s.rho.size() == nf, has_p = s.p.size() == nf;
         const auto eos_p = [&](Real rho) {
           return std::visit([&](const auto& e) { return e.pressure(rho); }, m.eos);
         };
@@ -292,14 +293,16 @@ std::shared_ptr<const FrameData> Session::snapshot(const FieldMask& mask, Snapsh
         }
         if (mask.density) {
           f.density.assign(n, m.rho0);
-          if (derived) {
+          if (has_rho) {
             for (size_t i = 0; i < nf; ++i) f.density[i] = s.rho[at[i]];
           }
         }
         if (mask.pressure) {
           f.pressure.assign(n, eos_p(m.rho0));
-          if (derived) {
+          if (has_p) {
             for (size_t i = 0; i < nf; ++i) f.pressure[i] = s.p[at[i]];
+          } else if (has_rho) {
+            for (size_t i = 0; i < nf; ++i) f.pressure[i] = eos_p(s.rho[at[i]]);
           }
           // Solid particles mirror the pressure of the fluid next to them; they carry 0 here.
           for (size_t b = 0; b < ns; ++b) f.pressure[nf + b] = 0;

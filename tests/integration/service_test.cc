@@ -364,6 +364,39 @@ TEST(Service, DivergedSessionIsFailedPreconditionUntilReset) {
   for (float x : f->velocity) ASSERT_TRUE(std::isfinite(x));
 }
 
+// With continuity density the state has densities from t = 0 but no pressures until the first
+// step: a frame at t = 0 (and after a reset) gives the pressures of those densities, not a read
+// past the end of an empty array.
+TEST(Service, ContinuityDensityFrameAtTimeZeroHasItsPressures) {
+  SphdProcess sphd;
+  ASSERT_TRUE(sphd.started()) << sphd.log();
+  auto stub = sphd.stub();
+  scenes::DamBreakOptions o;
+  o.spacing = 0.05;
+  Scene scene = scenes::dam_break_2d(o);
+  scene.fluid.density = DensityMethod::kContinuity;
+  scene.fluid.density_diffusion = 0.1;
+  scene.fluid_blocks[0].hydrostatic = true;  // densities above rho0 at depth, pressures > 0
+  v1::Session s;
+  ASSERT_TRUE(create(stub.get(), service::scene_to_proto(scene), &s).ok());
+  v1::FrameRequestOptions opt;
+  opt.add_fields(v1::FIELD_POSITION);
+  opt.add_fields(v1::FIELD_DENSITY);
+  opt.add_fields(v1::FIELD_PRESSURE);
+  auto f = get_frame(stub.get(), s.name(), opt);
+  ASSERT_TRUE(f.ok()) << f.status();
+  const size_t n = static_cast<size_t>(s.facts().num_fluid());
+  ASSERT_GE(f->pressure.size(), n);
+  float p_max = 0;
+  for (size_t i = 0; i < n; ++i) {
+    ASSERT_TRUE(std::isfinite(f->pressure[i]) && std::isfinite(f->density[i]));
+    // The bottom of the 2 m column: rho0 g H = 19.6 kPa at most.
+    ASSERT_LE(f->pressure[i], 1000 * 9.81 * 2.0 * 1.01);
+    p_max = std::max(p_max, f->pressure[i]);
+  }
+  EXPECT_GT(p_max, 0.9 * 1000 * 9.81 * 2.0);
+}
+
 TEST(Service, DeadlineAndCancellationStopStepping) {
   SphdProcess sphd;
   ASSERT_TRUE(sphd.started()) << sphd.log();
