@@ -1,0 +1,457 @@
+// One benchmark command for the engine's throughput, with a stable output format.
+//
+//   build/bin/sph_bench [--quick] [--threads N] [--reps K] [--steps S] [--bandwidth]
+//
+// Sections (fixed-width tables, a header line naming the columns):
+//   1. reference scenes: SPlisHSPlasH 2.16's WCSPH comparison (example_scenes.h
+//      benchmark_dam_break_2d/3d, nu = 0.01, at r = 0.0025, 0.005 (2D), 0.0125, 0.01 (3D)):
+//      particles, steps timed, ns per fluid particle-step (median, min, max of K repetitions),
+//      the ratio to SPlisHSPlasH's ns per fluid particle-step, peak RSS per particle, and the
+//      time per stage (State::last.stages) in ms per step and %.
+//   2. scaling series: ns per fluid particle-step against the ~10k scene of the same dimension.
+//   3. thread series: 1 vs N threads on the two ~100k reference scenes.
+//   4. (--bandwidth, and always in the full run) a STREAM-like triad a[i] = b[i] + s c[i].
+//   5. a machine-readable block: one "key=value,key=value" line per measurement, prefixed
+//      "RESULT " so runs can be grepped and diffed.
+//
+// Every scene runs in a fresh forked child (the parent never starts OpenMP), so its peak RSS is
+// its own: rss_peak is the child's VmHWM at the end, rss_delta = VmHWM - VmRSS at the child's
+// start (before the scene is built), and bytes per particle = rss_delta / (fluid + solid).
+// Each scene is first stepped 20 times (warm-up, so timing starts from a moving fluid), then
+// K repetitions of S steps are timed; a repetition's ns per fluid particle-step is its wall time
+// / (S * fluid). Stage times are summed over all timed steps.
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "server/engine/compile_scene.h"
+#include "server/engine/step.h"
+#include "server/scenes/example_scenes.h"
+
+namespace {
+
+struct Options {
+  bool quick = false;
+  bool bandwidth_only = false;
+  int threads = 0;
+  int reps = 0;   // 0 = default (5 full, 3 quick)
+  int steps = 0;  // 0 = auto from the fluid count
+};
+
+// What a child sends back through its pipe (plain struct, same binary).
+struct Result {
+  int ok = 0;
+  char error[200] = {};
+  int64_t fluid = 0, solid = 0;
+  int steps = 0, reps = 0, threads = 0;
+  double ns_median = 0, ns_min = 0, ns_max = 0;
+  double ms_per_step = 0;
+  sph::StageTimes stages;  // ms per step, averaged over the timed steps
+  double rss_peak_bytes = 0, rss_delta_bytes = 0;
+  double compile_s = 0;
+};
+
+double proc_status_kb(const char* key) {
+  std::ifstream f("/proc/self/status");
+  std::string line;
+  const size_t n = std::strlen(key);
+  while (std::getline(f, line)) {
+    if (line.compare(0, n, key) == 0) return std::atof(line.c_str() + n + 1);
+  }
+  return 0;
+}
+
+int auto_steps(int64_t fluid, bool quick) {
+  // About 3 M (quick: 0.5 M) fluid particle-steps per repetition, 5..100 steps.
+  const double target = quick ? 0.5e6 : 3e6;
+  return static_cast<int>(std::clamp<double>(std::round(target / std::max<int64_t>(1, fluid)), 5, 100));
+}
+
+template <int Dim>
+Result run_scene(const sph::Scene& scene, const Options& opt, int threads) {
+  Result r;
+  const double rss0 = proc_status_kb("VmRSS:") * 1024;
+  const auto tc = std::chrono::steady_clock::now();
+  auto model = sph::compile_scene_as<Dim>(scene);
+  if (!model.ok()) {
+    std::snprintf(r.error, sizeof r.error, "%s", std::string(model.status().message()).c_str());
+    return r;
+  }
+  const sph::Model<Dim>& m = **model;
+  sph::State<Dim> s = sph::make_initial_state(m);
+  r.compile_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - tc).count();
+  r.fluid = static_cast<int64_t>(m.num_fluid());
+  r.solid = static_cast<int64_t>(m.num_solid());
+  r.threads = threads;
+  r.reps = opt.reps > 0 ? opt.reps : (opt.quick ? 3 : 5);
+  r.steps = opt.steps > 0 ? opt.steps : auto_steps(r.fluid, opt.quick);
+  sph::StepOptions o;
+  o.parallel.threads = threads;
+  if (sph::step_n(m, &s, 20, o) != 20) {
+    std::snprintf(r.error, sizeof r.error, "warm-up: %s", s.diagnosis.message.c_str());
+    return r;
+  }
+  std::vector<double> ns;
+  sph::StageTimes stages;
+  double total_s = 0;
+  for (int k = 0; k < r.reps; ++k) {
+    const auto t0 = std::chrono::steady_clock::now();
+    for (int i = 0; i < r.steps; ++i) {
+      if (!sph::step(m, &s, o)) {
+        std::snprintf(r.error, sizeof r.error, "step: %s", s.diagnosis.message.c_str());
+        return r;
+      }
+      stages += s.last.stages;
+    }
+    const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    total_s += secs;
+    ns.push_back(1e9 * secs / (static_cast<double>(r.steps) * static_cast<double>(r.fluid)));
+  }
+  std::vector<double> sorted = ns;
+  std::sort(sorted.begin(), sorted.end());
+  const size_t n = sorted.size();
+  r.ns_median = n % 2 ? sorted[n / 2] : 0.5 * (sorted[n / 2 - 1] + sorted[n / 2]);
+  r.ns_min = sorted.front();
+  r.ns_max = sorted.back();
+  const double total_steps = static_cast<double>(r.steps) * r.reps;
+  r.ms_per_step = 1e3 * total_s / total_steps;
+  const double f = 1e3 / total_steps;
+  r.stages.grid = stages.grid * f;
+  r.stages.density = stages.density * f;
+  r.stages.pressure = stages.pressure * f;
+  r.stages.forces = stages.forces * f;
+  r.stages.time_step = stages.time_step * f;
+  r.stages.integrate = stages.integrate * f;
+  r.stages.monitor = stages.monitor * f;
+  r.rss_peak_bytes = proc_status_kb("VmHWM:") * 1024;
+  if (r.rss_peak_bytes == 0) {
+    rusage ru{};
+    getrusage(RUSAGE_SELF, &ru);
+    r.rss_peak_bytes = static_cast<double>(ru.ru_maxrss) * 1024;
+  }
+  r.rss_delta_bytes = r.rss_peak_bytes - rss0;
+  r.ok = 1;
+  return r;
+}
+
+struct Case {
+  std::string name;
+  int dim;
+  double r;
+  double ref_ns = 0;  // SPlisHSPlasH's ns per fluid particle-step, 0 = none
+  int64_t ref_fluid = 0, ref_solid = 0;
+};
+
+// Runs one case in a forked child and returns its result.
+Result run_case(const Case& c, const Options& opt, int threads) {
+  int fd[2];
+  Result r;
+  if (pipe(fd) != 0) {
+    std::snprintf(r.error, sizeof r.error, "pipe failed");
+    return r;
+  }
+  std::fflush(stdout);
+  const pid_t pid = fork();
+  if (pid == 0) {
+    close(fd[0]);
+    Result cr = c.dim == 2 ? run_scene<2>(sph::scenes::benchmark_dam_break_2d(c.r, 0.01), opt, threads)
+                           : run_scene<3>(sph::scenes::benchmark_dam_break_3d(c.r, 0.01), opt, threads);
+    const char* p = reinterpret_cast<const char*>(&cr);
+    size_t left = sizeof cr;
+    while (left > 0) {
+      const ssize_t w = write(fd[1], p, left);
+      if (w <= 0) break;
+      p += w;
+      left -= static_cast<size_t>(w);
+    }
+    close(fd[1]);
+    _exit(0);
+  }
+  close(fd[1]);
+  char* p = reinterpret_cast<char*>(&r);
+  size_t got = 0;
+  while (got < sizeof r) {
+    const ssize_t n = read(fd[0], p + got, sizeof r - got);
+    if (n <= 0) break;
+    got += static_cast<size_t>(n);
+  }
+  close(fd[0]);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  if (got != sizeof r) {
+    r = Result{};
+    std::snprintf(r.error, sizeof r.error, "child died (status %d)", status);
+  }
+  return r;
+}
+
+// STREAM-like triad a = b + s c over 3 arrays of 2^24 doubles (128 MiB each), best of 10, in a
+// forked child. Bytes counted: 3 x 8 per element (no write-allocate traffic counted).
+double triad_gbs(int threads) {
+  int fd[2];
+  if (pipe(fd) != 0) return 0;
+  std::fflush(stdout);
+  const pid_t pid = fork();
+  if (pid == 0) {
+    close(fd[0]);
+    const int64_t n = int64_t{1} << 24;
+    std::vector<double> a(n), b(n), c(n);
+#pragma omp parallel for num_threads(threads) schedule(static)
+    for (int64_t i = 0; i < n; ++i) {
+      a[i] = 0;
+      b[i] = 1;
+      c[i] = 2;
+    }
+    double best = 1e30;
+    for (int k = 0; k < 10; ++k) {
+      const double s = 0.5 + k;
+      const auto t0 = std::chrono::steady_clock::now();
+#pragma omp parallel for num_threads(threads) schedule(static)
+      for (int64_t i = 0; i < n; ++i) a[i] = b[i] + s * c[i];
+      best = std::min(best, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    }
+    volatile double sink = a[n / 2];
+    (void)sink;
+    const double gbs = 3.0 * 8.0 * static_cast<double>(n) / best / 1e9;
+    (void)!write(fd[1], &gbs, sizeof gbs);
+    close(fd[1]);
+    _exit(0);
+  }
+  close(fd[1]);
+  double gbs = 0;
+  if (read(fd[0], &gbs, sizeof gbs) != sizeof gbs) gbs = 0;
+  close(fd[0]);
+  waitpid(pid, nullptr, 0);
+  return gbs;
+}
+
+// r for about n fluid particles: the 2D block is 1.5 m square, the 3D block 1 m cube, spacing 2r.
+double r_for(int dim, double n) {
+  return dim == 2 ? 1.5 / (2 * std::round(std::sqrt(n))) : 1.0 / (2 * std::round(std::cbrt(n)));
+}
+
+std::vector<std::string> g_results;
+
+void print_stage_table_header() {
+  std::printf("%-18s %8s %8s %6s %4s %8s %8s %8s %7s %7s %9s %9s %8s\n", "scene", "fluid", "solid",
+              "steps", "thr", "ns_med", "ns_min", "ns_max", "ref_ns", "ratio", "ms/step",
+              "B/part", "peakMiB");
+}
+
+std::string stage_line(const Result& r, char sep) {
+  const double t = std::max(1e-12, r.stages.total());
+  char buf[400];
+  const double v[] = {r.stages.grid,      r.stages.density,   r.stages.pressure, r.stages.forces,
+                      r.stages.time_step, r.stages.integrate, r.stages.monitor};
+  std::string s;
+  for (double x : v) {
+    std::snprintf(buf, sizeof buf, "%8.3f %5.1f%%%c", x, 100 * x / t, sep);
+    s += buf;
+  }
+  return s;
+}
+
+void record(const char* section, const Case& c, const Result& r) {
+  char buf[1200];
+  const double parts = static_cast<double>(r.fluid + r.solid);
+  std::snprintf(
+      buf, sizeof buf,
+      "RESULT section=%s,scene=%s,dim=%d,r=%.6g,fluid=%lld,solid=%lld,ref_fluid=%lld,ref_solid=%lld,"
+      "threads=%d,steps=%d,reps=%d,ns_median=%.2f,ns_min=%.2f,ns_max=%.2f,ref_ns=%.0f,ratio=%.4f,"
+      "ms_per_step=%.3f,grid_ms=%.4f,density_ms=%.4f,pressure_ms=%.4f,forces_ms=%.4f,"
+      "time_step_ms=%.4f,integrate_ms=%.4f,monitor_ms=%.4f,rss_peak_mib=%.1f,rss_delta_mib=%.1f,"
+      "bytes_per_particle=%.1f,compile_s=%.2f",
+      section, c.name.c_str(), c.dim, c.r, static_cast<long long>(r.fluid),
+      static_cast<long long>(r.solid), static_cast<long long>(c.ref_fluid),
+      static_cast<long long>(c.ref_solid), r.threads, r.steps, r.reps, r.ns_median, r.ns_min,
+      r.ns_max, c.ref_ns, c.ref_ns > 0 ? r.ns_median / c.ref_ns : 0.0, r.ms_per_step,
+      r.stages.grid, r.stages.density, r.stages.pressure, r.stages.forces, r.stages.time_step,
+      r.stages.integrate, r.stages.monitor, r.rss_peak_bytes / 1048576.0,
+      r.rss_delta_bytes / 1048576.0, parts > 0 ? r.rss_delta_bytes / parts : 0.0, r.compile_s);
+  g_results.push_back(buf);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Options opt;
+  opt.threads = static_cast<int>(std::thread::hardware_concurrency());
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto next = [&]() -> int {
+      if (i + 1 >= argc) {
+        std::fprintf(stderr, "%s needs a value\n", a.c_str());
+        std::exit(2);
+      }
+      return std::atoi(argv[++i]);
+    };
+    if (a == "--quick") opt.quick = true;
+    else if (a == "--threads") opt.threads = next();
+    else if (a == "--reps") opt.reps = next();
+    else if (a == "--steps") opt.steps = next();
+    else if (a == "--bandwidth") opt.bandwidth_only = true;
+    else {
+      std::fprintf(stderr,
+                   "usage: sph_bench [--quick] [--threads N] [--reps K] [--steps S] [--bandwidth]\n");
+      return 2;
+    }
+  }
+  if (opt.threads < 1) opt.threads = 1;
+  const auto t_start = std::chrono::steady_clock::now();
+  std::printf("sph_bench: %s mode, %d threads, reps %s, steps %s, Real = %s\n",
+              opt.quick ? "quick" : "full", opt.threads,
+              opt.reps > 0 ? std::to_string(opt.reps).c_str() : "auto",
+              opt.steps > 0 ? std::to_string(opt.steps).c_str() : "auto",
+              sizeof(sph::Real) == 8 ? "double" : "float");
+  auto loadavg = [] {
+    std::ifstream f("/proc/loadavg");
+    std::string l;
+    std::getline(f, l);
+    return l;
+  };
+  std::printf("load average at start: %s\n", loadavg().c_str());
+  std::printf("scenes: SPlisHSPlasH WCSPH comparison set-up, nu = 0.01; warm-up 20 steps; each "
+              "scene in a fresh child process\n");
+
+  if (opt.bandwidth_only) {
+    const double g1 = triad_gbs(1), gn = triad_gbs(opt.threads);
+    std::printf("\n== bandwidth (triad a = b + s*c, 3 x 128 MiB, best of 10, 24 B/element) ==\n");
+    std::printf("%-8s %10s\n", "threads", "GB/s");
+    std::printf("%-8d %10.2f\n%-8d %10.2f\n", 1, g1, opt.threads, gn);
+    std::printf("RESULT section=bandwidth,threads=1,triad_gbs=%.2f\n", g1);
+    std::printf("RESULT section=bandwidth,threads=%d,triad_gbs=%.2f\n", opt.threads, gn);
+    return 0;
+  }
+
+  // 1. Reference scenes (the table: SPlisHSPlasH 2.16, 2 threads, single precision).
+  const std::vector<Case> refs = {
+      {"ref_2d_r0.0025", 2, 0.0025, 580, 89401, 3664},
+      {"ref_2d_r0.005", 2, 0.005, 425, 22201, 1832},
+      {"ref_3d_r0.0125", 3, 0.0125, 1410, 59319, 177095},
+      {"ref_3d_r0.01", 3, 0.01, 1280, 117649, 276678},
+  };
+  std::vector<Result> ref_results;
+  for (const Case& c : refs) {
+    ref_results.push_back(run_case(c, opt, opt.threads));
+    if (!ref_results.back().ok) std::fprintf(stderr, "%s: %s\n", c.name.c_str(), ref_results.back().error);
+    else record("reference", c, ref_results.back());
+  }
+  std::printf("\n== reference scenes (ns = ns per fluid particle-step; ratio = ours / SPlisHSPlasH; "
+              "B/part = RSS delta / (fluid+solid)) ==\n");
+  print_stage_table_header();
+  for (size_t i = 0; i < refs.size(); ++i) {
+    const Result& r = ref_results[i];
+    if (!r.ok) {
+      std::printf("%-18s FAILED: %s\n", refs[i].name.c_str(), r.error);
+      continue;
+    }
+    std::printf("%-18s %8lld %8lld %6d %4d %8.1f %8.1f %8.1f %7.0f %7.3f %9.3f %9.0f %8.1f\n",
+                refs[i].name.c_str(), static_cast<long long>(r.fluid), static_cast<long long>(r.solid),
+                r.steps * r.reps, r.threads, r.ns_median, r.ns_min, r.ns_max, refs[i].ref_ns,
+                r.ns_median / refs[i].ref_ns, r.ms_per_step,
+                r.rss_delta_bytes / static_cast<double>(r.fluid + r.solid),
+                r.rss_peak_bytes / 1048576.0);
+  }
+  std::printf("\n%-18s %8s %8s %9s %9s\n", "scene", "fluid", "solid", "SPH_fluid", "SPH_solid");
+  for (size_t i = 0; i < refs.size(); ++i) {
+    std::printf("%-18s %8lld %8lld %9lld %9lld\n", refs[i].name.c_str(),
+                static_cast<long long>(ref_results[i].fluid), static_cast<long long>(ref_results[i].solid),
+                static_cast<long long>(refs[i].ref_fluid), static_cast<long long>(refs[i].ref_solid));
+  }
+  std::printf("\n== stages (ms per step and share of the staged time) ==\n");
+  std::printf("%-18s %15s %15s %15s %15s %15s %15s %15s\n", "scene", "grid/sort", "density",
+              "pressure", "forces", "time_step", "integrate", "monitor");
+  for (size_t i = 0; i < refs.size(); ++i) {
+    if (!ref_results[i].ok) continue;
+    std::printf("%-18s %s\n", refs[i].name.c_str(), stage_line(ref_results[i], ' ').c_str());
+  }
+  std::fflush(stdout);
+
+  // 2. Scaling series.
+  std::vector<double> sizes2 = {1e4, 3e4, 1e5, 3e5, 1e6};
+  std::vector<double> sizes3 = {1e4, 5e4, 1e5, 2.5e5, 5e5};
+  if (opt.quick) {
+    sizes2.resize(3);
+    sizes3 = {1e4, 5e4, 1e5};
+  }
+  std::printf("\n== scaling series (%d threads; ratio = ns / ns at ~10k of the same dimension) ==\n",
+              opt.threads);
+  std::printf("%-18s %8s %8s %6s %8s %8s %8s %7s %9s %9s\n", "scene", "fluid", "solid", "steps",
+              "ns_med", "ns_min", "ns_max", "ratio", "ms/step", "B/part");
+  for (int dim : {2, 3}) {
+    double base = 0;
+    for (double n : dim == 2 ? sizes2 : sizes3) {
+      char name[64];
+      std::snprintf(name, sizeof name, "scale_%dd_%gk", dim, n / 1000);
+      const Case c{name, dim, r_for(dim, n)};
+      const Result r = run_case(c, opt, opt.threads);
+      if (!r.ok) {
+        std::printf("%-18s FAILED: %s\n", name, r.error);
+        continue;
+      }
+      if (base == 0) base = r.ns_median;
+      record("scaling", c, r);
+      std::printf("%-18s %8lld %8lld %6d %8.1f %8.1f %8.1f %7.3f %9.3f %9.0f\n", name,
+                  static_cast<long long>(r.fluid), static_cast<long long>(r.solid), r.steps * r.reps,
+                  r.ns_median, r.ns_min, r.ns_max, r.ns_median / base, r.ms_per_step,
+                  r.rss_delta_bytes / static_cast<double>(r.fluid + r.solid));
+      std::fflush(stdout);
+    }
+  }
+
+  // 3. Thread series: 1 vs N on the two ~100k reference scenes (N from section 1).
+  std::printf("\n== thread series (1 vs %d threads; the %d-thread numbers are section 1's) ==\n",
+              opt.threads, opt.threads);
+  std::printf("%-18s %8s %10s %10s %8s %10s\n", "scene", "fluid", "ns_1thr", "ns_Nthr", "speedup",
+              "efficiency");
+  for (size_t i : {size_t{0}, size_t{3}}) {
+    if (!ref_results[i].ok) continue;
+    Case c = refs[i];
+    const Result r1 = run_case(c, opt, 1);
+    if (!r1.ok) {
+      std::printf("%-18s FAILED: %s\n", c.name.c_str(), r1.error);
+      continue;
+    }
+    record("threads", c, r1);
+    const double sp = r1.ns_median / ref_results[i].ns_median;
+    std::printf("%-18s %8lld %10.1f %10.1f %8.2f %9.0f%%\n", c.name.c_str(),
+                static_cast<long long>(r1.fluid), r1.ns_median, ref_results[i].ns_median, sp,
+                100 * sp / opt.threads);
+    char buf[200];
+    std::snprintf(buf, sizeof buf, "RESULT section=speedup,scene=%s,threads=%d,speedup=%.3f",
+                  c.name.c_str(), opt.threads, sp);
+    g_results.push_back(buf);
+    std::fflush(stdout);
+  }
+
+  // 4. Bandwidth (full run only; --bandwidth alone runs just this).
+  if (!opt.quick) {
+    const double g1 = triad_gbs(1), gn = triad_gbs(opt.threads);
+    std::printf("\n== bandwidth (triad a = b + s*c, 3 x 128 MiB, best of 10, 24 B/element) ==\n");
+    std::printf("%-8s %10s\n", "threads", "GB/s");
+    std::printf("%-8d %10.2f\n%-8d %10.2f\n", 1, g1, opt.threads, gn);
+    char buf[200];
+    std::snprintf(buf, sizeof buf, "RESULT section=bandwidth,threads=1,triad_gbs=%.2f", g1);
+    g_results.push_back(buf);
+    std::snprintf(buf, sizeof buf, "RESULT section=bandwidth,threads=%d,triad_gbs=%.2f", opt.threads, gn);
+    g_results.push_back(buf);
+  }
+
+  std::printf("\n== machine-readable ==\n");
+  for (const std::string& s : g_results) std::printf("%s\n", s.c_str());
+  std::printf("load average at end: %s\n", loadavg().c_str());
+  std::printf("RESULT section=total,wall_s=%.1f\n",
+              std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count());
+  return 0;
+}
