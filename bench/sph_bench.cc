@@ -262,6 +262,15 @@ std::string stage_line(const Result& r, char sep) {
   return s;
 }
 
+// The 1-minute load average and running/total tasks (other jobs on a shared machine inflate the
+// multi-threaded timings most: an OpenMP barrier waits for a preempted thread).
+std::string load_now() {
+  std::ifstream f("/proc/loadavg");
+  std::string l1, l5, l15, tasks;
+  f >> l1 >> l5 >> l15 >> tasks;
+  return l1 + "," + "tasks=" + tasks;
+}
+
 void record(const char* section, const Case& c, const Result& r) {
   char buf[1200];
   const double parts = static_cast<double>(r.fluid + r.solid);
@@ -271,14 +280,14 @@ void record(const char* section, const Case& c, const Result& r) {
       "threads=%d,steps=%d,reps=%d,ns_median=%.2f,ns_min=%.2f,ns_max=%.2f,ref_ns=%.0f,ratio=%.4f,"
       "ms_per_step=%.3f,grid_ms=%.4f,density_ms=%.4f,pressure_ms=%.4f,forces_ms=%.4f,"
       "time_step_ms=%.4f,integrate_ms=%.4f,monitor_ms=%.4f,rss_peak_mib=%.1f,rss_delta_mib=%.1f,"
-      "bytes_per_particle=%.1f,compile_s=%.2f",
+      "bytes_per_particle=%.1f,compile_s=%.2f,load1=%s",
       section, c.name.c_str(), c.dim, c.r, static_cast<long long>(r.fluid),
       static_cast<long long>(r.solid), static_cast<long long>(c.ref_fluid),
       static_cast<long long>(c.ref_solid), r.threads, r.steps, r.reps, r.ns_median, r.ns_min,
       r.ns_max, c.ref_ns, c.ref_ns > 0 ? r.ns_median / c.ref_ns : 0.0, r.ms_per_step,
       r.stages.grid, r.stages.density, r.stages.pressure, r.stages.forces, r.stages.time_step,
       r.stages.integrate, r.stages.monitor, r.rss_peak_bytes / 1048576.0,
-      r.rss_delta_bytes / 1048576.0, parts > 0 ? r.rss_delta_bytes / parts : 0.0, r.compile_s);
+      r.rss_delta_bytes / 1048576.0, parts > 0 ? r.rss_delta_bytes / parts : 0.0, r.compile_s, load_now().c_str());
   g_results.push_back(buf);
 }
 
