@@ -271,20 +271,21 @@ std::string load_now() {
   return l1 + "," + "tasks=" + tasks;
 }
 
-void record(const char* section, const Case& c, const Result& r) {
+void record(const char* section, const Case& c, const Result& r, double base_ns = 0) {
   char buf[1200];
   const double parts = static_cast<double>(r.fluid + r.solid);
   std::snprintf(
       buf, sizeof buf,
       "RESULT section=%s,scene=%s,dim=%d,r=%.6g,fluid=%lld,solid=%lld,ref_fluid=%lld,ref_solid=%lld,"
       "threads=%d,steps=%d,reps=%d,ns_median=%.2f,ns_min=%.2f,ns_max=%.2f,ref_ns=%.0f,ratio=%.4f,"
-      "ms_per_step=%.3f,grid_ms=%.4f,density_ms=%.4f,pressure_ms=%.4f,forces_ms=%.4f,"
+      "ratio_to_10k=%.4f,ms_per_step=%.3f,grid_ms=%.4f,density_ms=%.4f,pressure_ms=%.4f,forces_ms=%.4f,"
       "time_step_ms=%.4f,integrate_ms=%.4f,monitor_ms=%.4f,rss_peak_mib=%.1f,rss_delta_mib=%.1f,"
       "bytes_per_particle=%.1f,compile_s=%.2f,load1=%s",
       section, c.name.c_str(), c.dim, c.r, static_cast<long long>(r.fluid),
       static_cast<long long>(r.solid), static_cast<long long>(c.ref_fluid),
       static_cast<long long>(c.ref_solid), r.threads, r.steps, r.reps, r.ns_median, r.ns_min,
-      r.ns_max, c.ref_ns, c.ref_ns > 0 ? r.ns_median / c.ref_ns : 0.0, r.ms_per_step,
+      r.ns_max, c.ref_ns, c.ref_ns > 0 ? r.ns_median / c.ref_ns : 0.0,
+      base_ns > 0 ? r.ns_median / base_ns : 0.0, r.ms_per_step,
       r.stages.grid, r.stages.density, r.stages.pressure, r.stages.forces, r.stages.time_step,
       r.stages.integrate, r.stages.monitor, r.rss_peak_bytes / 1048576.0,
       r.rss_delta_bytes / 1048576.0, parts > 0 ? r.rss_delta_bytes / parts : 0.0, r.compile_s, load_now().c_str());
@@ -410,7 +411,7 @@ int main(int argc, char** argv) {
         continue;
       }
       if (base == 0) base = r.ns_median;
-      record("scaling", c, r);
+      record("scaling", c, r, base);
       std::printf("%-18s %8lld %8lld %6d %8.1f %8.1f %8.1f %7.3f %9.3f %9.0f\n", name,
                   static_cast<long long>(r.fluid), static_cast<long long>(r.solid), r.steps * r.reps,
                   r.ns_median, r.ns_min, r.ns_max, r.ns_median / base, r.ms_per_step,
