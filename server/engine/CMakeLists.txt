@@ -19,3 +19,6 @@ sph_target_defaults(sph_engine)
 target_link_libraries(sph_engine
   PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX absl::status absl::statusor absl::strings
          absl::str_format)
+# sqrt in the pair loops compiles to one instruction instead of a checked call: the engine never
+# reads errno, and every sqrt argument is a squared distance (>= 0).
+target_compile_options(sph_engine PRIVATE -fno-math-errno)
