@@ -50,7 +50,8 @@ void force_loop(const Model<Dim>& model, const K& kernel, const Visc& visc, cons
             const Vec<Dim> r = xq - x[j];
             const Real r2 = r.squaredNorm();
             if (r2 >= h2) continue;
-            const Real F = kernel.grad_factor(std::sqrt(r2));  // grad W_ij = F r
+            const Real dist = std::sqrt(r2);
+            const Real F = kernel.grad_factor(dist);  // grad W_ij = F r
             Real coef = -mass[j] * (pri + pr[j]);
             if constexpr (kLaminar) {
               coef += lap_coef * 2 * mass[j] / (rhoi + rho[j]) * (vi - v[j]).dot(r) / (r2 + eps);
@@ -66,7 +67,7 @@ void force_loop(const Model<Dim>& model, const K& kernel, const Visc& visc, cons
             }
             acc += (coef * F) * r;
             if constexpr (kShift) {
-              const Real w = kernel.W(std::sqrt(r2));
+              const Real w = kernel.W(dist);
               const Real vj = mass[j] / rho[j];
               const Real q = w * inv_wdx, q2 = q * q;
               grad_c += (vj * (1 + 0.2 * q2 * q2) * F) * r;
@@ -81,7 +82,8 @@ void force_loop(const Model<Dim>& model, const K& kernel, const Visc& visc, cons
               const Vec<Dim> r = xq - solids.x[k];
               const Real r2 = r.squaredNorm();
               if (r2 >= h2) continue;
-              const Real F = kernel.grad_factor(std::sqrt(r2));
+              const Real dist = std::sqrt(r2);
+              const Real F = kernel.grad_factor(dist);
               Real coef = -solids.psi[k] * 2 * pri;
               if constexpr (kSolids == SolidCoupling::kPressureAndViscosity) {
                 if constexpr (kLaminar) {
@@ -100,7 +102,7 @@ void force_loop(const Model<Dim>& model, const K& kernel, const Visc& visc, cons
               }
               acc += (coef * F) * r;
               if constexpr (kShift) {
-                const Real w = kernel.W(std::sqrt(r2));
+                const Real w = kernel.W(dist);
                 const Real vb = solids.psi[k] * inv_rho0;
                 const Real q = w * inv_wdx, q2 = q * q;
                 grad_c += (vb * (1 + 0.2 * q2 * q2) * F) * r;

@@ -174,16 +174,7 @@ void apply_hydrostatic_masses(const FluidBlock& block, const Vec<Dim>& gravity, 
   }
   for (size_t i = begin; i < x.size(); ++i) {
     const Real p = rho0 * g * std::max<Real>(0, top - up.dot(x[i]));
-    const Real rho = std::visit(
-        [&](const auto& e) -> Real {
-          if constexpr (std::is_same_v<std::decay_t<decltype(e)>, TaitEos>) {
-            return rho0 * std::pow(1 + p / e.B, 1 / e.gamma);
-          } else {
-            return rho0 + p / e.k;
-          }
-        },
-        eos);
-    (*m)[i] *= rho / rho0;
+    (*m)[i] *= density_at_pressure(eos, p) / rho0;
   }
 }
 
