@@ -10,7 +10,11 @@ endif()
 
 option(SPH_BUILD_TESTS "Build the GoogleTest suites (run with ctest)" ON)
 option(SPH_BUILD_BENCHMARKS "Build the benchmark programs" ON)
-option(SPH_NATIVE "Optimise for the building machine's CPU (-march=native)" OFF)
+# The instruction set the project's own code is compiled for (-march=...). x86-64-v3 (AVX2 + FMA,
+# every x86 CPU since 2013-2015, RHEL 10's baseline) is what the engine's pair loops are tuned
+# for; "native" tunes for the building machine; "" keeps the compiler's default (any x86-64).
+# sphd and sph_bench check at start that the CPU has what the build needs.
+set(SPH_ARCH "x86-64-v3" CACHE STRING "CPU the build targets (-march value; empty = compiler default)")
 
 # Both programs land in build/bin/.
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)

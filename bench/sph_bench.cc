@@ -36,6 +36,7 @@
 #include <vector>
 
 #include "server/engine/compile_scene.h"
+#include "server/engine/cpu_features.h"
 #include "server/engine/step.h"
 #include "server/scenes/example_scenes.h"
 
@@ -47,11 +48,13 @@ struct Options {
   int threads = 0;
   int reps = 0;   // 0 = default (5 full, 3 quick)
   int steps = 0;  // 0 = auto from the fluid count
+  std::string only;  // run only the cases whose name contains this (empty = all)
 };
 
 // What a child sends back through its pipe (plain struct, same binary).
 struct Result {
   int ok = 0;
+  int skipped = 0;  // not run: its name does not match --only
   char error[200] = {};
   int64_t fluid = 0, solid = 0;
   int steps = 0, reps = 0, threads = 0;
@@ -157,6 +160,10 @@ struct Case {
 Result run_case(const Case& c, const Options& opt, int threads) {
   int fd[2];
   Result r;
+  if (!opt.only.empty() && c.name.find(opt.only) == std::string::npos) {
+    r.skipped = 1;
+    return r;
+  }
   if (pipe(fd) != 0) {
     std::snprintf(r.error, sizeof r.error, "pipe failed");
     return r;
@@ -295,6 +302,10 @@ void record(const char* section, const Case& c, const Result& r, double base_ns 
 }  // namespace
 
 int main(int argc, char** argv) {
+  if (const std::string cpu = sph::missing_cpu_features(); !cpu.empty()) {
+    std::fprintf(stderr, "sph_bench: %s\n", cpu.c_str());
+    return 1;
+  }
   Options opt;
   opt.threads = static_cast<int>(std::thread::hardware_concurrency());
   for (int i = 1; i < argc; ++i) {
@@ -311,19 +322,21 @@ int main(int argc, char** argv) {
     else if (a == "--reps") opt.reps = next();
     else if (a == "--steps") opt.steps = next();
     else if (a == "--bandwidth") opt.bandwidth_only = true;
+    else if (a == "--only" && i + 1 < argc) opt.only = argv[++i];
     else {
       std::fprintf(stderr,
-                   "usage: sph_bench [--quick] [--threads N] [--reps K] [--steps S] [--bandwidth]\n");
+                   "usage: sph_bench [--quick] [--threads N] [--reps K] [--steps S] [--bandwidth] "
+                   "[--only NAME_PART]\n");
       return 2;
     }
   }
   if (opt.threads < 1) opt.threads = 1;
   const auto t_start = std::chrono::steady_clock::now();
-  std::printf("sph_bench: %s mode, %d threads, reps %s, steps %s, Real = %s\n",
+  std::printf("sph_bench: %s mode, %d threads, reps %s, steps %s, Real = %s, CPU features %s\n",
               opt.quick ? "quick" : "full", opt.threads,
               opt.reps > 0 ? std::to_string(opt.reps).c_str() : "auto",
               opt.steps > 0 ? std::to_string(opt.steps).c_str() : "auto",
-              sizeof(sph::Real) == 8 ? "double" : "float");
+              sizeof(sph::Real) == 8 ? "double" : "float", sph::build_cpu_features().c_str());
   auto loadavg = [] {
     std::ifstream f("/proc/loadavg");
     std::string l;
@@ -354,6 +367,7 @@ int main(int argc, char** argv) {
   std::vector<Result> ref_results;
   for (const Case& c : refs) {
     ref_results.push_back(run_case(c, opt, opt.threads));
+    if (ref_results.back().skipped) continue;
     if (!ref_results.back().ok) std::fprintf(stderr, "%s: %s\n", c.name.c_str(), ref_results.back().error);
     else record("reference", c, ref_results.back());
   }
@@ -362,6 +376,7 @@ int main(int argc, char** argv) {
   print_stage_table_header();
   for (size_t i = 0; i < refs.size(); ++i) {
     const Result& r = ref_results[i];
+    if (r.skipped) continue;
     if (!r.ok) {
       std::printf("%-18s FAILED: %s\n", refs[i].name.c_str(), r.error);
       continue;
@@ -375,6 +390,7 @@ int main(int argc, char** argv) {
   }
   std::printf("\n%-18s %8s %8s %9s %9s\n", "scene", "fluid", "solid", "SPH_fluid", "SPH_solid");
   for (size_t i = 0; i < refs.size(); ++i) {
+    if (ref_results[i].skipped) continue;
     std::printf("%-18s %8lld %8lld %9lld %9lld\n", refs[i].name.c_str(),
                 static_cast<long long>(ref_results[i].fluid), static_cast<long long>(ref_results[i].solid),
                 static_cast<long long>(refs[i].ref_fluid), static_cast<long long>(refs[i].ref_solid));
@@ -406,6 +422,7 @@ int main(int argc, char** argv) {
       std::snprintf(name, sizeof name, "scale_%dd_%gk", dim, n / 1000);
       const Case c{name, dim, r_for(dim, n)};
       const Result r = run_case(c, opt, opt.threads);
+      if (r.skipped) continue;
       if (!r.ok) {
         std::printf("%-18s FAILED: %s\n", name, r.error);
         continue;
@@ -429,6 +446,7 @@ int main(int argc, char** argv) {
     if (!ref_results[i].ok) continue;
     Case c = refs[i];
     const Result r1 = run_case(c, opt, 1);
+    if (r1.skipped) continue;
     if (!r1.ok) {
       std::printf("%-18s FAILED: %s\n", c.name.c_str(), r1.error);
       continue;

@@ -3,8 +3,8 @@
 # Warnings and optimisation flags for the project's own targets (not directory-wide).
 function(sph_target_defaults target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wno-unknown-pragmas)
-  if(SPH_NATIVE)
-    target_compile_options(${target} PRIVATE -march=native)
+  if(SPH_ARCH)
+    target_compile_options(${target} PRIVATE -march=${SPH_ARCH})
   endif()
   target_include_directories(${target} PUBLIC ${PROJECT_SOURCE_DIR})
 endfunction()

@@ -18,6 +18,7 @@
 #include "absl/strings/strip.h"
 #include "server/app/offline_run.h"
 #include "server/app/server.h"
+#include "server/engine/cpu_features.h"
 #include "server/scenes/example_scenes.h"
 #include "spdlog/spdlog.h"
 
@@ -78,6 +79,10 @@ int run_example(const std::string& example) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  if (const std::string cpu = sph::missing_cpu_features(); !cpu.empty()) {
+    std::fprintf(stderr, "sphd: %s\n", cpu.c_str());
+    return 1;
+  }
   // Frames allocate megabytes per snapshot and chunk; let malloc reuse freed blocks instead of
   // mapping fresh (page-faulting, kernel-zeroed) memory for each frame. Measured on 200k-particle
   // frames: page faults and zeroing were 60 % of the server's streaming time.

@@ -1,5 +1,7 @@
 #include "server/engine/compile_scene.h"
 
+#include "server/engine/candidate_test.h"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -637,6 +639,7 @@ absl::StatusOr<ModelPtr<Dim>> compile_scene_as(const Scene& s, const CompileOpti
     sort_by_cell(g, solid_x, &order, &scratch, &m.solids.cells);
     m.solids.x.resize(solid_x.size());
     for (size_t k = 0; k < order.size(); ++k) m.solids.x[k] = solid_x[order[k]];
+    split_axes_f(m.solids.x, g.origin, kAxisPadding, &m.solids.x_axes);
     m.solids.psi.assign(m.solids.size(), lattice_mass(m.kernel, s.particle_spacing, m.rho0));
     if (s.boundary.solid_model == SolidModel::kAkinci) {
       compute_akinci_weights<Dim>(m.kernel, g, m.rho0, &m.solids);

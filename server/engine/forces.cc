@@ -1,7 +1,10 @@
 #include "server/engine/forces.h"
 
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <numbers>
+#include <span>
 #include <type_traits>
 
 namespace sph {
@@ -13,107 +16,231 @@ enum class SolidCoupling { kNone, kPressure, kPressureAndViscosity };
 // shifted (shifting there would push the surface outwards).
 constexpr Real kShiftSurfaceFraction = 0.85;
 
+// One particle's sums over its neighbour list, in a loop the compiler vectorises (AVX2: four
+// pairs per instruction, the neighbours' fields gathered): the kernel in its branch-free form,
+// one division per pair for the viscosity term, and selects instead of branches.
+struct PairSums {
+  Real a[3] = {0, 0, 0};     // acceleration
+  Real grad[3] = {0, 0, 0};  // shifting: the weighted concentration gradient
+  Real fraction = 0;         // shifting: sum V_j W_ij
+};
+
+template <int Dim, class K, class Visc, bool kShift, bool kPeriodic>
+inline void fluid_pairs(const K& kernel, const Visc& visc, const GridGeometry<Dim>& grid,
+                        const std::span<const uint32_t> list, const Real* x, const Real* v,
+                        const Real* mass, const Real* rho, const Real* pr, const Real* xi,
+                        const Real* vi, Real pri, Real rhoi, Real lap2, Real eps, Real inv_wdx,
+                        PairSums* out) {
+  constexpr bool kLaminar = std::is_same_v<Visc, LaminarViscosity>;
+  constexpr bool kArtificial = std::is_same_v<Visc, ArtificialViscosity>;
+  const uint32_t* js = list.data();
+  const int64_t nn = static_cast<int64_t>(list.size());
+  Real per[3] = {0, 0, 0}, inv_per[3] = {0, 0, 0};
+  if constexpr (kPeriodic) {
+    for (int d = 0; d < Dim; ++d) {
+      if (grid.periodic[d]) {
+        per[d] = grid.period[d];
+        inv_per[d] = 1 / grid.period[d];
+      }
+    }
+  }
+  [[maybe_unused]] Real av_l = 0, av_ac = 0, av_b = 0;
+  if constexpr (kArtificial) {
+    av_l = visc.l;
+    av_ac = visc.alpha * visc.c0;
+    av_b = visc.beta;
+  }
+  Real a0 = 0, a1 = 0, a2 = 0, g0 = 0, g1 = 0, g2 = 0, fr = 0;
+#pragma omp simd if(simd : kVectorPairs<Dim>) reduction(+ : a0, a1, a2, g0, g1, g2, fr)
+  for (int64_t k = 0; k < nn; ++k) {
+    const int64_t j = js[k];
+    Real r[3] = {0, 0, 0}, vr_ij[3] = {0, 0, 0};
+    for (int d = 0; d < Dim; ++d) {
+      r[d] = xi[d] - x[Dim * j + d];
+      if constexpr (kPeriodic) r[d] -= per[d] * std::nearbyint(r[d] * inv_per[d]);
+      vr_ij[d] = vi[d] - v[Dim * j + d];
+    }
+    Real r2 = 0, vr = 0;
+    for (int d = 0; d < Dim; ++d) {
+      r2 += r[d] * r[d];
+      vr += vr_ij[d] * r[d];
+    }
+    const Real dist = std::sqrt(r2);
+    const Real F = kernel.grad_factor_simd(dist);  // grad W_ij = F r
+    const Real mj = mass[j];
+    Real coef = -mj * (pri + pr[j]);
+    if constexpr (kLaminar) {
+      coef += lap2 * mj * vr / ((rhoi + rho[j]) * (r2 + eps));
+    }
+    if constexpr (kArtificial) {
+      // Pi_ij = (-alpha c0 mu + beta mu^2) / rho_bar, mu = l vr / (r2 + eps), for vr < 0.
+      const Real s = r2 + eps;
+      const Real lv = av_l * vr;
+      const Real pi_ij = 2 * lv * (-av_ac * s + av_b * lv) / (s * s * (rhoi + rho[j]));
+      coef -= vr < 0 ? mj * pi_ij : Real{0};
+    }
+    const Real cf = coef * F;
+    a0 += cf * r[0];
+    if constexpr (Dim > 1) a1 += cf * r[1];
+    if constexpr (Dim > 2) a2 += cf * r[2];
+    if constexpr (kShift) {
+      const Real w = kernel.W_simd(dist);
+      const Real vj = mj / rho[j];
+      const Real q = w * inv_wdx, q2 = q * q;
+      const Real gf = vj * (1 + Real{0.2} * q2 * q2) * F;
+      g0 += gf * r[0];
+      if constexpr (Dim > 1) g1 += gf * r[1];
+      if constexpr (Dim > 2) g2 += gf * r[2];
+      fr += vj * w;
+    }
+  }
+  out->a[0] += a0;
+  out->a[1] += a1;
+  out->a[2] += a2;
+  out->grad[0] += g0;
+  out->grad[1] += g1;
+  out->grad[2] += g2;
+  out->fraction += fr;
+}
+
+template <int Dim, class K, class Visc, SolidCoupling kSolids, bool kShift, bool kPeriodic>
+inline void solid_pairs(const K& kernel, const Visc& visc, const GridGeometry<Dim>& grid,
+                        const std::span<const uint32_t> list, const Real* x, const Real* psi,
+                        const Real* xi, const Real* vi, Real pri, Real rhoi, Real rho0, Real lap2,
+                        Real eps, Real inv_wdx, Real inv_rho0, PairSums* out) {
+  constexpr bool kLaminar = std::is_same_v<Visc, LaminarViscosity>;
+  constexpr bool kArtificial = std::is_same_v<Visc, ArtificialViscosity>;
+  constexpr bool kViscous = kSolids == SolidCoupling::kPressureAndViscosity;
+  const uint32_t* ks = list.data();
+  const int64_t nn = static_cast<int64_t>(list.size());
+  Real per[3] = {0, 0, 0}, inv_per[3] = {0, 0, 0};
+  if constexpr (kPeriodic) {
+    for (int d = 0; d < Dim; ++d) {
+      if (grid.periodic[d]) {
+        per[d] = grid.period[d];
+        inv_per[d] = 1 / grid.period[d];
+      }
+    }
+  }
+  [[maybe_unused]] Real av_l = 0, av_ac = 0, av_b = 0;
+  if constexpr (kArtificial) {
+    av_l = visc.l;
+    av_ac = visc.alpha * visc.c0;
+    av_b = visc.beta;
+  }
+  [[maybe_unused]] const Real visc_rho = rhoi + rho0;
+  Real a0 = 0, a1 = 0, a2 = 0, g0 = 0, g1 = 0, g2 = 0, fr = 0;
+#pragma omp simd if(simd : kVectorPairs<Dim>) reduction(+ : a0, a1, a2, g0, g1, g2, fr)
+  for (int64_t n = 0; n < nn; ++n) {
+    const int64_t k = ks[n];
+    Real r[3] = {0, 0, 0};
+    for (int d = 0; d < Dim; ++d) {
+      r[d] = xi[d] - x[Dim * k + d];
+      if constexpr (kPeriodic) r[d] -= per[d] * std::nearbyint(r[d] * inv_per[d]);
+    }
+    Real r2 = 0, vr = 0;
+    for (int d = 0; d < Dim; ++d) {
+      r2 += r[d] * r[d];
+      vr += vi[d] * r[d];
+    }
+    const Real dist = std::sqrt(r2);
+    const Real F = kernel.grad_factor_simd(dist);
+    const Real pk = psi[k];
+    Real coef = -pk * 2 * pri;
+    if constexpr (kViscous && kLaminar) {
+      coef += lap2 * pk * vr / (visc_rho * (r2 + eps));
+    }
+    if constexpr (kViscous && kArtificial) {
+      const Real s = r2 + eps;
+      const Real lv = av_l * vr;
+      const Real pi_ib = 2 * lv * (-av_ac * s + av_b * lv) / (s * s * visc_rho);
+      coef -= vr < 0 ? pk * pi_ib : Real{0};
+    }
+    const Real cf = coef * F;
+    a0 += cf * r[0];
+    if constexpr (Dim > 1) a1 += cf * r[1];
+    if constexpr (Dim > 2) a2 += cf * r[2];
+    if constexpr (kShift) {
+      const Real w = kernel.W_simd(dist);
+      const Real vb = pk * inv_rho0;
+      const Real q = w * inv_wdx, q2 = q * q;
+      const Real gf = vb * (1 + Real{0.2} * q2 * q2) * F;
+      g0 += gf * r[0];
+      if constexpr (Dim > 1) g1 += gf * r[1];
+      if constexpr (Dim > 2) g2 += gf * r[2];
+      fr += vb * w;
+    }
+  }
+  out->a[0] += a0;
+  out->a[1] += a1;
+  out->a[2] += a2;
+  out->grad[0] += g0;
+  out->grad[1] += g1;
+  out->grad[2] += g2;
+  out->fraction += fr;
+}
+
 template <int Dim, class K, class Visc, SolidCoupling kSolids, bool kShift>
 void force_loop(const Model<Dim>& model, const K& kernel, const Visc& visc, const Vec<Dim>& g,
                 const Parallel& par, State<Dim>* s) {
   constexpr bool kLaminar = std::is_same_v<Visc, LaminarViscosity>;
-  constexpr bool kArtificial = std::is_same_v<Visc, ArtificialViscosity>;
-  const Real h2 = model.h * model.h;
-  const VecArray<Dim>& x = s->x;
-  const VecArray<Dim>& v = s->v;
-  const RealArray& mass = s->m;
-  const RealArray& rho = s->rho;
-  const RealArray& pr = s->p_over_rho2;
-  const SolidParticles<Dim>& solids = model.solids;
-  [[maybe_unused]] Real lap_coef = 0, eps = 0;
+  const GridGeometry<Dim>& grid = model.grid;
+  const bool periodic = grid.any_periodic();
+  const NeighborLists& lists = s->neighbors;
+  const int64_t n = static_cast<int64_t>(s->x.size());
+  if (lists.size() != n) {
+    std::fprintf(stderr, "compute_forces: neighbour lists for %lld particles, state has %lld\n",
+                 static_cast<long long>(lists.size()), static_cast<long long>(n));
+    std::abort();
+  }
+  const Real* x = n > 0 ? s->x[0].data() : nullptr;
+  const Real* v = n > 0 ? s->v[0].data() : nullptr;
+  const Real* mass = s->m.data();
+  const Real* rho = s->rho.data();
+  const Real* pr = s->p_over_rho2.data();
+  const Real* xs = model.num_solid() > 0 ? model.solids.x[0].data() : nullptr;
+  const Real* psi = model.solids.psi.data();
+  Real lap2 = 0, eps = 0;
   if constexpr (kLaminar) {
-    lap_coef = 2 * (Dim + 2) * visc.nu;
+    lap2 = 4 * (Dim + 2) * visc.nu;  // 2 * (2 (d + 2) nu)
     eps = visc.eps_h2;
   }
-  if constexpr (kArtificial) eps = visc.eps_h2;
-  [[maybe_unused]] const Real inv_wdx = model.shifting_inv_w_dx;
-  [[maybe_unused]] const Real inv_rho0 = 1 / model.rho0;
-  const int64_t n = static_cast<int64_t>(x.size());
+  if constexpr (std::is_same_v<Visc, ArtificialViscosity>) eps = visc.eps_h2;
+  const Real inv_wdx = model.shifting_inv_w_dx;
+  const Real inv_rho0 = 1 / model.rho0;
   s->a.resize(n);
   if constexpr (kShift) s->shift.resize(n);
 #pragma omp parallel for num_threads(par.threads) schedule(static)
   for (int64_t i = 0; i < n; ++i) {
-    const Vec<Dim> vi = v[i];
-    const Real pri = pr[i];
-    [[maybe_unused]] const Real rhoi = rho[i];
-    Vec<Dim> acc = Vec<Dim>::Zero();
-    [[maybe_unused]] Vec<Dim> grad_c = Vec<Dim>::Zero();
-    [[maybe_unused]] Real fraction = 0;
-    for_each_neighbor_cell<Dim>(
-        model.grid, s->cells, x[i], [&](uint32_t b, uint32_t e, const Vec<Dim>& xq) {
-          for (uint32_t j = b; j < e; ++j) {
-            const Vec<Dim> r = xq - x[j];
-            const Real r2 = r.squaredNorm();
-            if (r2 >= h2) continue;
-            const Real dist = std::sqrt(r2);
-            const Real F = kernel.grad_factor(dist);  // grad W_ij = F r
-            Real coef = -mass[j] * (pri + pr[j]);
-            if constexpr (kLaminar) {
-              coef += lap_coef * 2 * mass[j] / (rhoi + rho[j]) * (vi - v[j]).dot(r) / (r2 + eps);
-            }
-            if constexpr (kArtificial) {
-              const Real vr = (vi - v[j]).dot(r);
-              if (vr < 0) {
-                const Real mu = visc.l * vr / (r2 + eps);
-                const Real pi_ij =
-                    (-visc.alpha * visc.c0 * mu + visc.beta * mu * mu) / (0.5 * (rhoi + rho[j]));
-                coef -= mass[j] * pi_ij;
-              }
-            }
-            acc += (coef * F) * r;
-            if constexpr (kShift) {
-              const Real w = kernel.W(dist);
-              const Real vj = mass[j] / rho[j];
-              const Real q = w * inv_wdx, q2 = q * q;
-              grad_c += (vj * (1 + 0.2 * q2 * q2) * F) * r;
-              fraction += vj * w;
-            }
-          }
-        });
-    if constexpr (kSolids != SolidCoupling::kNone) {
-      for_each_neighbor_cell<Dim>(
-          model.grid, solids.cells, x[i], [&](uint32_t b, uint32_t e, const Vec<Dim>& xq) {
-            for (uint32_t k = b; k < e; ++k) {
-              const Vec<Dim> r = xq - solids.x[k];
-              const Real r2 = r.squaredNorm();
-              if (r2 >= h2) continue;
-              const Real dist = std::sqrt(r2);
-              const Real F = kernel.grad_factor(dist);
-              Real coef = -solids.psi[k] * 2 * pri;
-              if constexpr (kSolids == SolidCoupling::kPressureAndViscosity) {
-                if constexpr (kLaminar) {
-                  coef +=
-                      lap_coef * 2 * solids.psi[k] / (rhoi + model.rho0) * vi.dot(r) / (r2 + eps);
-                }
-                if constexpr (kArtificial) {
-                  const Real vr = vi.dot(r);
-                  if (vr < 0) {
-                    const Real mu = visc.l * vr / (r2 + eps);
-                    const Real pi_ib = (-visc.alpha * visc.c0 * mu + visc.beta * mu * mu) /
-                                       (0.5 * (rhoi + model.rho0));
-                    coef -= solids.psi[k] * pi_ib;
-                  }
-                }
-              }
-              acc += (coef * F) * r;
-              if constexpr (kShift) {
-                const Real w = kernel.W(dist);
-                const Real vb = solids.psi[k] * inv_rho0;
-                const Real q = w * inv_wdx, q2 = q * q;
-                grad_c += (vb * (1 + 0.2 * q2 * q2) * F) * r;
-                fraction += vb * w;
-              }
-            }
-          });
+    const Real* xi = x + Dim * i;
+    const Real* vi = v + Dim * i;
+    const Real pri = pr[i], rhoi = rho[i];
+    PairSums sum;
+    if (periodic) {
+      fluid_pairs<Dim, K, Visc, kShift, true>(kernel, visc, grid, lists.fluid(i), x, v, mass, rho,
+                                              pr, xi, vi, pri, rhoi, lap2, eps, inv_wdx, &sum);
+    } else {
+      fluid_pairs<Dim, K, Visc, kShift, false>(kernel, visc, grid, lists.fluid(i), x, v, mass, rho,
+                                               pr, xi, vi, pri, rhoi, lap2, eps, inv_wdx, &sum);
     }
-    s->a[i] = acc + g;
+    if constexpr (kSolids != SolidCoupling::kNone) {
+      if (periodic) {
+        solid_pairs<Dim, K, Visc, kSolids, kShift, true>(kernel, visc, grid, lists.solid(i), xs,
+                                                         psi, xi, vi, pri, rhoi, model.rho0, lap2,
+                                                         eps, inv_wdx, inv_rho0, &sum);
+      } else {
+        solid_pairs<Dim, K, Visc, kSolids, kShift, false>(kernel, visc, grid, lists.solid(i), xs,
+                                                          psi, xi, vi, pri, rhoi, model.rho0, lap2,
+                                                          eps, inv_wdx, inv_rho0, &sum);
+      }
+    }
+    Vec<Dim> acc;
+    for (int d = 0; d < Dim; ++d) acc[d] = sum.a[d] + g[d];
+    s->a[i] = acc;
     if constexpr (kShift) {
-      s->shift[i] = fraction < kShiftSurfaceFraction ? Vec<Dim>::Zero() : grad_c;
+      Vec<Dim> grad;
+      for (int d = 0; d < Dim; ++d) grad[d] = sum.grad[d];
+      s->shift[i] = sum.fraction < kShiftSurfaceFraction ? Vec<Dim>::Zero() : grad;
     }
   }
 }

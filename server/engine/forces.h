@@ -22,7 +22,8 @@ namespace sph {
 template <int Dim>
 Vec<Dim> body_force_at(const Model<Dim>& model, Real t);
 
-// Fills state->a. Needs rho, p_over_rho2 and cells of this step.
+// Fills state->a (and state->shift with particle shifting). Needs rho, p_over_rho2 and the
+// neighbour lists of this step (compute_density() builds them).
 template <int Dim>
 void compute_forces(const Model<Dim>& model, const Parallel& par, State<Dim>* state);
 

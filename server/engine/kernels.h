@@ -6,6 +6,7 @@
 // division by |r| and of a special case for coincident particles.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 
@@ -51,6 +52,22 @@ class CubicSpline {
     return 0;
   }
 
+  // Branch-free forms of W and grad_factor for vectorised pair loops: the same functions (equal
+  // up to rounding), 0 from r = h on. W = sigma (2 (1-q)_+^3 - 8 (1/2-q)_+^3) is the piecewise
+  // form above in one expression.
+  Real W_simd(Real r) const {
+    const Real q = r * inv_h_;
+    const Real s = std::max<Real>(1 - q, 0), t = std::max<Real>(Real{0.5} - q, 0);
+    return sigma_ * (2 * s * s * s - 8 * t * t * t);
+  }
+  Real grad_factor_simd(Real r) const {
+    const Real q = r * inv_h_;
+    const Real s = std::max<Real>(1 - q, 0);
+    const Real inner = grad_scale_ * (18 * q - 12);
+    const Real outer = -6 * grad_scale_ * s * s / std::max<Real>(q, 0.5);
+    return q <= 0.5 ? inner : outer;
+  }
+
  private:
   Real h_, inv_h_, sigma_ = 0, grad_scale_ = 0;
 };
@@ -85,6 +102,21 @@ class WendlandC2 {
     const Real q = r * inv_h_;
     if (q >= 1) return 0;
     const Real s = 1 - q;
+    if constexpr (Dim == 1) return -12 * grad_scale_ * s * s;
+    return -20 * grad_scale_ * s * s * s;
+  }
+
+  // Branch-free forms for vectorised pair loops (as CubicSpline's).
+  Real W_simd(Real r) const {
+    const Real q = r * inv_h_;
+    const Real s = std::max<Real>(1 - q, 0);
+    if constexpr (Dim == 1) return sigma_ * s * s * s * (1 + 3 * q);
+    const Real s2 = s * s;
+    return sigma_ * s2 * s2 * (1 + 4 * q);
+  }
+  Real grad_factor_simd(Real r) const {
+    const Real q = r * inv_h_;
+    const Real s = std::max<Real>(1 - q, 0);
     if constexpr (Dim == 1) return -12 * grad_scale_ * s * s;
     return -20 * grad_scale_ * s * s * s;
   }

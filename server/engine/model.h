@@ -68,6 +68,7 @@ struct ProbeSet {
 template <int Dim>
 struct SolidParticles {
   VecArray<Dim> x;  // positions, m
+  AxisArraysF<Dim> x_axes;  // the same positions in single precision, relative to grid.origin
   RealArray psi;  // weight in the density sum, kg (rho0 * V_b for Akinci; particle mass otherwise)
   CellRanges cells;  // offsets per cell
   size_t size() const { return x.size(); }

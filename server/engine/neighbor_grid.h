@@ -26,6 +26,13 @@ struct GridGeometry {
   std::array<bool, Dim> periodic{};
   Vec<Dim> period = Vec<Dim>::Zero();  // domain length along periodic axes, m
 
+  bool any_periodic() const {
+    for (int d = 0; d < Dim; ++d) {
+      if (periodic[d]) return true;
+    }
+    return false;
+  }
+
   int64_t num_cells() const {
     int64_t n = 1;
     for (int d = 0; d < Dim; ++d) n *= counts[d];

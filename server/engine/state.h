@@ -11,6 +11,7 @@
 #include "server/engine/diagnostics.h"
 #include "server/engine/model.h"
 #include "server/engine/neighbor_grid.h"
+#include "server/engine/neighbor_list.h"
 #include "server/engine/types.h"
 
 namespace sph {
@@ -41,6 +42,9 @@ struct State {
   VecArray<Dim> shift;
   VecArray<Dim> a;   // acceleration, m/s^2
   CellRanges cells;  // fluid particles per grid cell
+  NeighborLists neighbors;  // built by compute_density(), walked by the later pair stages
+  AxisArraysF<Dim> x_axes;  // x in single precision relative to the grid origin, by axis (for
+                            // the neighbour lists' candidate test)
 
   // --- Scratch, reused between steps. ---
   RealArray p_over_rho2;  // p / rho^2

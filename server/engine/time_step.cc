@@ -20,6 +20,8 @@ Real max_sound_speed(const Model<Dim>& model, const State<Dim>&, Real rho_max) {
 template <int Dim>
 Real max_mu(const Model<Dim>& model, const Parallel& par, const State<Dim>& s,
             const ArtificialViscosity& av) {
+  const GridGeometry<Dim>& grid = model.grid;
+  const bool periodic = grid.any_periodic();
   const Real h2 = model.h * model.h;
   const int64_t n = static_cast<int64_t>(s.num_fluid());
   Real mu_max = 0;
@@ -27,27 +29,23 @@ Real max_mu(const Model<Dim>& model, const Parallel& par, const State<Dim>& s,
   for (int64_t i = 0; i < n; ++i) {
     const Vec<Dim> vi = s.v[i];
     Real m = 0;
-    for_each_neighbor_cell<Dim>(model.grid, s.cells, s.x[i],
-                                [&](uint32_t b, uint32_t e, const Vec<Dim>& xq) {
-                                  for (uint32_t j = b; j < e; ++j) {
-                                    const Vec<Dim> r = xq - s.x[j];
-                                    const Real r2 = r.squaredNorm();
-                                    if (r2 >= h2) continue;
-                                    const Real vr = (vi - s.v[j]).dot(r);
-                                    if (vr < 0) m = std::max(m, -vr / (r2 + av.eps_h2));
-                                  }
-                                });
+    const Vec<Dim> xi = s.x[i];
+    for (const uint32_t j : s.neighbors.fluid(i)) {
+      const Vec<Dim> r = periodic ? min_image(grid, Vec<Dim>(xi - s.x[j])) : Vec<Dim>(xi - s.x[j]);
+      const Real r2 = r.squaredNorm();
+      if (r2 >= h2) continue;  // (a list may hold pairs just past h)
+      const Real vr = (vi - s.v[j]).dot(r);
+      if (vr < 0) m = std::max(m, -vr / (r2 + av.eps_h2));
+    }
     if (model.terms.solid_no_slip) {
-      for_each_neighbor_cell<Dim>(model.grid, model.solids.cells, s.x[i],
-                                  [&](uint32_t b, uint32_t e, const Vec<Dim>& xq) {
-                                    for (uint32_t k = b; k < e; ++k) {
-                                      const Vec<Dim> r = xq - model.solids.x[k];
-                                      const Real r2 = r.squaredNorm();
-                                      if (r2 >= h2) continue;
-                                      const Real vr = vi.dot(r);
-                                      if (vr < 0) m = std::max(m, -vr / (r2 + av.eps_h2));
-                                    }
-                                  });
+      for (const uint32_t k : s.neighbors.solid(i)) {
+        const Vec<Dim> r = periodic ? min_image(grid, Vec<Dim>(xi - model.solids.x[k]))
+                                    : Vec<Dim>(xi - model.solids.x[k]);
+        const Real r2 = r.squaredNorm();
+        if (r2 >= h2) continue;
+        const Real vr = vi.dot(r);
+        if (vr < 0) m = std::max(m, -vr / (r2 + av.eps_h2));
+      }
     }
     mu_max = std::max(mu_max, m);
   }

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <array>
 #include <cstdint>
 #include <vector>
 
@@ -24,6 +25,26 @@ template <int Dim>
 using VecArray = std::vector<Vec<Dim>>;
 
 using RealArray = std::vector<Real>;
+
+// Single-precision positions by axis (structure of arrays), for the vectorised candidate test
+// of the neighbour search: axis d of particle i is axis[d][i].
+template <int Dim>
+struct AxisArraysF {
+  std::array<std::vector<float>, Dim> axis;
+  std::vector<float>& operator[](int d) { return axis[d]; }
+  const std::vector<float>& operator[](int d) const { return axis[d]; }
+};
+
+// x - origin in single precision by axis, with `padding` zeros after the last particle.
+template <int Dim>
+void split_axes_f(const VecArray<Dim>& x, const Eigen::Matrix<Real, Dim, 1>& origin, int padding,
+                  AxisArraysF<Dim>* out) {
+  for (int d = 0; d < Dim; ++d) {
+    std::vector<float>& a = (*out)[d];
+    a.assign(x.size() + padding, 0.0f);
+    for (size_t i = 0; i < x.size(); ++i) a[i] = static_cast<float>(x[i][d] - origin[d]);
+  }
+}
 
 // Three components regardless of dimension: the dimension-agnostic scene uses it; in 2D the z
 // component must be zero.
