@@ -63,6 +63,7 @@ struct Result {
   sph::StageTimes stages;  // ms per step, averaged over the timed steps
   double rss_peak_bytes = 0, rss_delta_bytes = 0;
   double compile_s = 0;
+  double pairs_per_particle = 0;  // neighbour-list entries (fluid + solid, self included) per fluid
 };
 
 double proc_status_kb(const char* key) {
@@ -137,6 +138,7 @@ Result run_scene(const sph::Scene& scene, const Options& opt, int threads) {
   r.stages.time_step = stages.time_step * f;
   r.stages.integrate = stages.integrate * f;
   r.stages.monitor = stages.monitor * f;
+  r.pairs_per_particle = r.fluid > 0 ? static_cast<double>(s.neighbors.entries()) / r.fluid : 0;
   r.rss_peak_bytes = proc_status_kb("VmHWM:") * 1024;
   if (r.rss_peak_bytes == 0) {
     rusage ru{};
@@ -287,7 +289,7 @@ void record(const char* section, const Case& c, const Result& r, double base_ns 
       "threads=%d,steps=%d,reps=%d,ns_median=%.2f,ns_min=%.2f,ns_max=%.2f,ref_ns=%.0f,ratio=%.4f,"
       "ratio_to_10k=%.4f,ms_per_step=%.3f,grid_ms=%.4f,density_ms=%.4f,pressure_ms=%.4f,forces_ms=%.4f,"
       "time_step_ms=%.4f,integrate_ms=%.4f,monitor_ms=%.4f,rss_peak_mib=%.1f,rss_delta_mib=%.1f,"
-      "bytes_per_particle=%.1f,compile_s=%.2f,load1=%s",
+      "bytes_per_particle=%.1f,compile_s=%.2f,pairs_per_particle=%.1f,load1=%s",
       section, c.name.c_str(), c.dim, c.r, static_cast<long long>(r.fluid),
       static_cast<long long>(r.solid), static_cast<long long>(c.ref_fluid),
       static_cast<long long>(c.ref_solid), r.threads, r.steps, r.reps, r.ns_median, r.ns_min,
@@ -295,7 +297,8 @@ void record(const char* section, const Case& c, const Result& r, double base_ns 
       base_ns > 0 ? r.ns_median / base_ns : 0.0, r.ms_per_step,
       r.stages.grid, r.stages.density, r.stages.pressure, r.stages.forces, r.stages.time_step,
       r.stages.integrate, r.stages.monitor, r.rss_peak_bytes / 1048576.0,
-      r.rss_delta_bytes / 1048576.0, parts > 0 ? r.rss_delta_bytes / parts : 0.0, r.compile_s, load_now().c_str());
+      r.rss_delta_bytes / 1048576.0, parts > 0 ? r.rss_delta_bytes / parts : 0.0, r.compile_s,
+      r.pairs_per_particle, load_now().c_str());
   g_results.push_back(buf);
 }
 
@@ -388,12 +391,14 @@ int main(int argc, char** argv) {
                 r.rss_delta_bytes / static_cast<double>(r.fluid + r.solid),
                 r.rss_peak_bytes / 1048576.0);
   }
-  std::printf("\n%-18s %8s %8s %9s %9s\n", "scene", "fluid", "solid", "SPH_fluid", "SPH_solid");
+  std::printf("\n%-18s %8s %8s %9s %9s %10s\n", "scene", "fluid", "solid", "SPH_fluid", "SPH_solid",
+              "pairs/part");
   for (size_t i = 0; i < refs.size(); ++i) {
     if (ref_results[i].skipped) continue;
-    std::printf("%-18s %8lld %8lld %9lld %9lld\n", refs[i].name.c_str(),
+    std::printf("%-18s %8lld %8lld %9lld %9lld %10.1f\n", refs[i].name.c_str(),
                 static_cast<long long>(ref_results[i].fluid), static_cast<long long>(ref_results[i].solid),
-                static_cast<long long>(refs[i].ref_fluid), static_cast<long long>(refs[i].ref_solid));
+                static_cast<long long>(refs[i].ref_fluid), static_cast<long long>(refs[i].ref_solid),
+                ref_results[i].pairs_per_particle);
   }
   std::printf("\n== stages (ms per step and share of the staged time) ==\n");
   std::printf("%-18s %15s %15s %15s %15s %15s %15s %15s\n", "scene", "grid/sort", "density",

@@ -138,8 +138,13 @@ class NeighborLists {
       }
       const size_t begin = *size;
       // The compaction stores whole vectors: room for kLanes - 1 entries past the last.
+      // Grown by a quarter: a block's lists change little from step to step, so the buffer
+      // settles just above its need.
+      // (reserve() first: resize() alone would double the capacity.)
       if (begin + rows->total + kLanes > out->size()) {
-        out->resize(std::max(begin + rows->total + kLanes, 2 * out->size()));
+        const size_t want = std::max(begin + rows->total + kLanes, out->size() + out->size() / 4);
+        out->reserve(want);
+        out->resize(want);
       }
       uint32_t* o = out->data() + begin;
       uint32_t c = 0;
