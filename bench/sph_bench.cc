@@ -1,6 +1,7 @@
 // One benchmark command for the engine's throughput, with a stable output format.
 //
 //   build/bin/sph_bench [--quick] [--threads N] [--reps K] [--steps S] [--bandwidth]
+//                       [--only NAME_PART] [--no-stream]
 //
 // Sections (fixed-width tables, a header line naming the columns):
 //   1. reference scenes: SPlisHSPlasH 2.16's WCSPH comparison (example_scenes.h
@@ -11,7 +12,8 @@
 //   2. scaling series: ns per fluid particle-step against the ~10k scene of the same dimension.
 //   3. thread series: 1 vs N threads on the two ~100k reference scenes.
 //   4. (--bandwidth, and always in the full run) a STREAM-like triad a[i] = b[i] + s c[i].
-//   5. a machine-readable block: one "key=value,key=value" line per measurement, prefixed
+//   5. streaming through the real sphd: sph_stream_bench's table (unless --only or --no-stream).
+//   6. a machine-readable block: one "key=value,key=value" line per measurement, prefixed
 //      "RESULT " so runs can be grepped and diffed.
 //
 // Every scene runs in a fresh forked child (the parent never starts OpenMP), so its peak RSS is
@@ -49,6 +51,7 @@ struct Options {
   int reps = 0;   // 0 = default (5 full, 3 quick)
   int steps = 0;  // 0 = auto from the fluid count
   std::string only;  // run only the cases whose name contains this (empty = all)
+  bool stream = true;  // run sph_stream_bench (streaming overhead, round trip) at the end
 };
 
 // What a child sends back through its pipe (plain struct, same binary).
@@ -326,10 +329,11 @@ int main(int argc, char** argv) {
     else if (a == "--steps") opt.steps = next();
     else if (a == "--bandwidth") opt.bandwidth_only = true;
     else if (a == "--only" && i + 1 < argc) opt.only = argv[++i];
+    else if (a == "--no-stream") opt.stream = false;
     else {
       std::fprintf(stderr,
                    "usage: sph_bench [--quick] [--threads N] [--reps K] [--steps S] [--bandwidth] "
-                   "[--only NAME_PART]\n");
+                   "[--only NAME_PART] [--no-stream]\n");
       return 2;
     }
   }
@@ -479,6 +483,47 @@ int main(int argc, char** argv) {
     g_results.push_back(buf);
     std::snprintf(buf, sizeof buf, "RESULT section=bandwidth,threads=%d,triad_gbs=%.2f", opt.threads, gn);
     g_results.push_back(buf);
+  }
+
+  // 5. Streaming through the real sphd (sph_stream_bench next to this program): frames per
+  // second, the overhead of streaming a frame every 10 steps against stepping alone, and the
+  // StepSession round trip. Skipped with --only or --no-stream.
+  if (opt.stream && opt.only.empty()) {
+    std::string dir = "/proc/self/exe";
+    char buf[4096];
+    const ssize_t len = readlink("/proc/self/exe", buf, sizeof buf - 1);
+    dir = len > 0 ? std::string(buf, static_cast<size_t>(len)) : std::string(argv[0]);
+    dir = dir.substr(0, dir.find_last_of('/') + 1);
+    const std::string cmd = dir + "sph_stream_bench" + (opt.quick ? " --quick" : "") + " 2>&1";
+    std::printf("\n== streaming (%s) ==\n", cmd.c_str());
+    std::fflush(stdout);
+    if (FILE* f = popen(cmd.c_str(), "r")) {
+      char line[1024];
+      while (std::fgets(line, sizeof line, f) != nullptr) {
+        std::fputs(line, stdout);
+        std::string l(line);
+        const size_t k = l.rfind("overhead");
+        if (l.rfind("overhead", 0) == 0 && k != std::string::npos && k > 0) {
+          const size_t parts = l.find("particles");
+          long long n = parts != std::string::npos ? std::atoll(l.c_str() + parts + 9) : 0;
+          char rb[200];
+          std::snprintf(rb, sizeof rb, "RESULT section=streaming,particles=%lld,overhead_pct=%.2f", n,
+                        std::atof(l.c_str() + k + 8));
+          g_results.push_back(rb);
+        }
+        if (l.rfind("round trip", 0) == 0) {
+          const size_t med = l.find("median");
+          char rb[200];
+          std::snprintf(rb, sizeof rb, "RESULT section=round_trip,median_us=%.0f",
+                        med != std::string::npos ? std::atof(l.c_str() + med + 6) : 0.0);
+          g_results.push_back(rb);
+        }
+      }
+      const int rc = pclose(f);
+      if (rc != 0) std::printf("sph_stream_bench exited with status %d\n", rc);
+    } else {
+      std::printf("could not run %s\n", cmd.c_str());
+    }
   }
 
   std::printf("\n== machine-readable ==\n");
