@@ -13,3 +13,12 @@ add_executable(sph_bench sph_bench.cc)
 sph_target_defaults(sph_bench)
 target_link_libraries(sph_bench PRIVATE sph_engine sph_scenes)
 add_dependencies(sph_bench sph_stream_bench)
+
+# The benchmark command itself must keep working: one small scene, one repetition (a smoke test,
+# not a timing: the figures are for people, in the README).
+if(SPH_BUILD_TESTS)
+  add_test(NAME sph_bench_smoke
+           COMMAND $<TARGET_FILE:sph_bench> --quick --only ref_2d_r0.005 --reps 1 --steps 5)
+  set_tests_properties(sph_bench_smoke PROPERTIES LABELS bench TIMEOUT 120
+                       PASS_REGULAR_EXPRESSION "RESULT section=reference,scene=ref_2d_r0.005,.*ns_median=[0-9]")
+endif()
