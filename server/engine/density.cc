@@ -7,21 +7,6 @@
 namespace sph {
 namespace {
 
-// The minimum-image separation along the periodic axes, as the vectorised loops compute it:
-// per[d] = 0 along the others, so that axis is left as it is.
-struct PeriodicShift {
-  Real per[3] = {0, 0, 0}, inv_per[3] = {0, 0, 0};
-  template <int Dim>
-  explicit PeriodicShift(const GridGeometry<Dim>& grid) {
-    for (int d = 0; d < Dim; ++d) {
-      if (grid.periodic[d]) {
-        per[d] = grid.period[d];
-        inv_per[d] = 1 / grid.period[d];
-      }
-    }
-  }
-};
-
 // sum_k w[idx_k] W(|x_i - x_idx_k|) over a neighbour list (w: masses or solid weights), in a
 // loop the compiler vectorises.
 template <int Dim, class K, bool kPeriodic>

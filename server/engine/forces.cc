@@ -19,6 +19,19 @@ constexpr Real kShiftSurfaceFraction = 0.85;
 // One particle's sums over its neighbour list, in a loop the compiler vectorises (AVX2: four
 // pairs per instruction, the neighbours' fields gathered): the kernel in its branch-free form,
 // one division per pair for the viscosity term, and selects instead of branches.
+// Artificial viscosity's constants as the pair loops use them (zero for the other terms).
+struct ArtificialCoefficients {
+  Real l = 0, alpha_c0 = 0, beta = 0;
+  template <class Visc>
+  explicit ArtificialCoefficients(const Visc& visc) {
+    if constexpr (std::is_same_v<Visc, ArtificialViscosity>) {
+      l = visc.l;
+      alpha_c0 = visc.alpha * visc.c0;
+      beta = visc.beta;
+    }
+  }
+};
+
 struct PairSums {
   Real a[3] = {0, 0, 0};     // acceleration
   Real grad[3] = {0, 0, 0};  // shifting: the weighted concentration gradient
@@ -35,21 +48,8 @@ inline void fluid_pairs(const K& kernel, const Visc& visc, const GridGeometry<Di
   constexpr bool kArtificial = std::is_same_v<Visc, ArtificialViscosity>;
   const uint32_t* js = list.data();
   const int64_t nn = static_cast<int64_t>(list.size());
-  Real per[3] = {0, 0, 0}, inv_per[3] = {0, 0, 0};
-  if constexpr (kPeriodic) {
-    for (int d = 0; d < Dim; ++d) {
-      if (grid.periodic[d]) {
-        per[d] = grid.period[d];
-        inv_per[d] = 1 / grid.period[d];
-      }
-    }
-  }
-  [[maybe_unused]] Real av_l = 0, av_ac = 0, av_b = 0;
-  if constexpr (kArtificial) {
-    av_l = visc.l;
-    av_ac = visc.alpha * visc.c0;
-    av_b = visc.beta;
-  }
+  const PeriodicShift ps(grid);
+  const ArtificialCoefficients av(visc);
   Real a0 = 0, a1 = 0, a2 = 0, g0 = 0, g1 = 0, g2 = 0, fr = 0;
 #pragma omp simd if(simd : kVectorPairs<Dim>) reduction(+ : a0, a1, a2, g0, g1, g2, fr)
   for (int64_t k = 0; k < nn; ++k) {
@@ -57,7 +57,7 @@ inline void fluid_pairs(const K& kernel, const Visc& visc, const GridGeometry<Di
     Real r[3] = {0, 0, 0}, vr_ij[3] = {0, 0, 0};
     for (int d = 0; d < Dim; ++d) {
       r[d] = xi[d] - x[Dim * j + d];
-      if constexpr (kPeriodic) r[d] -= per[d] * std::nearbyint(r[d] * inv_per[d]);
+      if constexpr (kPeriodic) r[d] -= ps.per[d] * std::nearbyint(r[d] * ps.inv_per[d]);
       vr_ij[d] = vi[d] - v[Dim * j + d];
     }
     Real r2 = 0, vr = 0;
@@ -75,8 +75,8 @@ inline void fluid_pairs(const K& kernel, const Visc& visc, const GridGeometry<Di
     if constexpr (kArtificial) {
       // Pi_ij = (-alpha c0 mu + beta mu^2) / rho_bar, mu = l vr / (r2 + eps), for vr < 0.
       const Real s = r2 + eps;
-      const Real lv = av_l * vr;
-      const Real pi_ij = 2 * lv * (-av_ac * s + av_b * lv) / (s * s * (rhoi + rho[j]));
+      const Real lv = av.l * vr;
+      const Real pi_ij = 2 * lv * (-av.alpha_c0 * s + av.beta * lv) / (s * s * (rhoi + rho[j]));
       coef -= vr < 0 ? mj * pi_ij : Real{0};
     }
     const Real cf = coef * F;
@@ -113,21 +113,8 @@ inline void solid_pairs(const K& kernel, const Visc& visc, const GridGeometry<Di
   constexpr bool kViscous = kSolids == SolidCoupling::kPressureAndViscosity;
   const uint32_t* ks = list.data();
   const int64_t nn = static_cast<int64_t>(list.size());
-  Real per[3] = {0, 0, 0}, inv_per[3] = {0, 0, 0};
-  if constexpr (kPeriodic) {
-    for (int d = 0; d < Dim; ++d) {
-      if (grid.periodic[d]) {
-        per[d] = grid.period[d];
-        inv_per[d] = 1 / grid.period[d];
-      }
-    }
-  }
-  [[maybe_unused]] Real av_l = 0, av_ac = 0, av_b = 0;
-  if constexpr (kArtificial) {
-    av_l = visc.l;
-    av_ac = visc.alpha * visc.c0;
-    av_b = visc.beta;
-  }
+  const PeriodicShift ps(grid);
+  const ArtificialCoefficients av(visc);
   [[maybe_unused]] const Real visc_rho = rhoi + rho0;
   Real a0 = 0, a1 = 0, a2 = 0, g0 = 0, g1 = 0, g2 = 0, fr = 0;
 #pragma omp simd if(simd : kVectorPairs<Dim>) reduction(+ : a0, a1, a2, g0, g1, g2, fr)
@@ -136,7 +123,7 @@ inline void solid_pairs(const K& kernel, const Visc& visc, const GridGeometry<Di
     Real r[3] = {0, 0, 0};
     for (int d = 0; d < Dim; ++d) {
       r[d] = xi[d] - x[Dim * k + d];
-      if constexpr (kPeriodic) r[d] -= per[d] * std::nearbyint(r[d] * inv_per[d]);
+      if constexpr (kPeriodic) r[d] -= ps.per[d] * std::nearbyint(r[d] * ps.inv_per[d]);
     }
     Real r2 = 0, vr = 0;
     for (int d = 0; d < Dim; ++d) {
@@ -152,8 +139,8 @@ inline void solid_pairs(const K& kernel, const Visc& visc, const GridGeometry<Di
     }
     if constexpr (kViscous && kArtificial) {
       const Real s = r2 + eps;
-      const Real lv = av_l * vr;
-      const Real pi_ib = 2 * lv * (-av_ac * s + av_b * lv) / (s * s * visc_rho);
+      const Real lv = av.l * vr;
+      const Real pi_ib = 2 * lv * (-av.alpha_c0 * s + av.beta * lv) / (s * s * visc_rho);
       coef -= vr < 0 ? pk * pi_ib : Real{0};
     }
     const Real cf = coef * F;

@@ -193,6 +193,22 @@ float candidate_radius2(const GridGeometry<Dim>& grid, Real h) {
   return static_cast<float>(h * h * (1 + rel + 1e-6));
 }
 
+// The minimum-image separation along the periodic axes as the vectorised pair loops compute it,
+// r[d] -= per[d] * nearbyint(r[d] * inv_per[d]): per[d] = 0 along the other axes leaves them as
+// they are.
+struct PeriodicShift {
+  Real per[3] = {0, 0, 0}, inv_per[3] = {0, 0, 0};
+  template <int Dim>
+  explicit PeriodicShift(const GridGeometry<Dim>& grid) {
+    for (int d = 0; d < Dim; ++d) {
+      if (grid.periodic[d]) {
+        per[d] = grid.period[d];
+        inv_per[d] = 1 / grid.period[d];
+      }
+    }
+  }
+};
+
 // x_i - x_j as the nearest periodic image along the periodic axes.
 template <int Dim>
 inline Vec<Dim> min_image(const GridGeometry<Dim>& grid, Vec<Dim> r) {
