@@ -22,3 +22,15 @@ if(SPH_BUILD_TESTS)
   set_tests_properties(sph_bench_smoke PROPERTIES LABELS bench TIMEOUT 120
                        PASS_REGULAR_EXPRESSION "RESULT section=reference,scene=ref_2d_r0.005,.*ns_median=[0-9]")
 endif()
+
+add_executable(sph_load_bench load_bench.cc)
+sph_target_defaults(sph_load_bench)
+target_link_libraries(sph_load_bench PRIVATE sph_client_core sph_service sph_scenes)
+target_compile_definitions(sph_load_bench PRIVATE SPHD_BINARY="$<TARGET_FILE:sphd>")
+add_dependencies(sph_load_bench sphd)
+if(SPH_BUILD_TESTS)
+  # Load and faults for 8 s: fails on an unintended error, a hang, growing RSS or a bad exit.
+  add_test(NAME load_quick COMMAND $<TARGET_FILE:sph_load_bench> --quick)
+  set_tests_properties(load_quick PROPERTIES LABELS integration TIMEOUT 180
+                       PASS_REGULAR_EXPRESSION "load: PASS")
+endif()
