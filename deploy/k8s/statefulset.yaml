@@ -1,0 +1,121 @@
+# Scale-out: several sphd replicas, each with its own stable address, and every session pinned
+# to the replica that created it.
+#
+#   (the two Secrets as in deployment.yaml; the certificate also names
+#    *.sphd-replicas.<namespace>.svc.cluster.local)
+#   kubectl apply -f deploy/k8s/statefulset.yaml
+#
+# A session lives in one replica's memory; there is no shared store and no forwarding. The
+# headless Service gives each pod a DNS name of its own,
+#   sphd-0.sphd-replicas.<namespace>.svc.cluster.local:50051, sphd-1..., sphd-2...
+# A client creates a session on a replica it picks and keeps the pair (replica address,
+# session name), e.g. "sphd-1.sphd-replicas.sim.svc.cluster.local:50051 sessions/0123abcdef01",
+# as its handle; every later call goes to that address. When a replica goes away its sessions
+# are gone: calls fail UNAVAILABLE while it is down and NOT_FOUND once it is back (empty, under
+# the same name); the client creates the session again from its scene (README, Scaling out).
+# The pod template is the same as deployment.yaml's (tests/deploy/check_deploy_yaml.py
+# checks that, and checks both against sphd's real flags).
+apiVersion: v1
+kind: Service
+metadata:
+  name: sphd-replicas
+  labels: {app.kubernetes.io/name: sphd, app.kubernetes.io/instance: sphd-replicas}
+spec:
+  clusterIP: None  # headless: one DNS record per pod, no load balancing
+  publishNotReadyAddresses: false
+  selector: {app.kubernetes.io/name: sphd, app.kubernetes.io/instance: sphd-replicas}
+  ports:
+    - {name: grpc, port: 50051, targetPort: grpc, protocol: TCP, appProtocol: grpc}
+---
+apiVersion: apps/v1
+kind: StatefulSet
+metadata:
+  name: sphd
+  labels: {app.kubernetes.io/name: sphd, app.kubernetes.io/instance: sphd-replicas}
+spec:
+  serviceName: sphd-replicas
+  replicas: 3
+  # Replicas share nothing: start and stop them all at once, not one by one.
+  podManagementPolicy: Parallel
+  updateStrategy:
+    type: RollingUpdate
+  selector:
+    matchLabels: {app.kubernetes.io/name: sphd, app.kubernetes.io/instance: sphd-replicas}
+  template:
+    metadata:
+      labels: {app.kubernetes.io/name: sphd, app.kubernetes.io/instance: sphd-replicas}
+    spec:
+      # Longer than --shutdown_grace below, so that SIGTERM, not SIGKILL, ends sphd.
+      terminationGracePeriodSeconds: 30
+      automountServiceAccountToken: false
+      enableServiceLinks: false
+      securityContext:
+        runAsNonRoot: true
+        runAsUser: 10001
+        runAsGroup: 10001
+        fsGroup: 10001
+        seccompProfile: {type: RuntimeDefault}
+      # One replica per node: a node that goes away takes one replica's sessions, not several.
+      affinity:
+        podAntiAffinity:
+          preferredDuringSchedulingIgnoredDuringExecution:
+            - weight: 100
+              podAffinityTerm:
+                topologyKey: kubernetes.io/hostname
+                labelSelector:
+                  matchLabels: {app.kubernetes.io/name: sphd, app.kubernetes.io/instance: sphd-replicas}
+      containers:
+        - name: sphd
+          image: sphd:0.1.0  # deploy/Dockerfile, pushed to your registry
+          imagePullPolicy: IfNotPresent
+          # Appended to the image's entrypoint: sphd --listen=0.0.0.0:50051
+          args:
+            - --core_budget=4  # = the CPU limit: sphd cannot see the cgroup's quota
+            - --threads_per_session=2
+            - --max_total_particles=8000000
+            - --auth_token_file=/etc/sphd/auth/token
+            - --tls_cert_file=/etc/sphd/tls/tls.crt
+            - --tls_key_file=/etc/sphd/tls/tls.key
+            - --shutdown_grace=10
+          ports:
+            - {name: grpc, containerPort: 50051, protocol: TCP}
+          resources:
+            requests: {cpu: "4", memory: 6Gi}
+            limits: {cpu: "4", memory: 6Gi}
+          securityContext:
+            allowPrivilegeEscalation: false
+            readOnlyRootFilesystem: true
+            capabilities: {drop: [ALL]}
+          readinessProbe:
+            exec:
+              command: [/usr/local/bin/sphctl, --server, "localhost:50051", --tls-ca,
+                        /etc/sphd/tls/ca.crt, --timeout, "2", health]
+            periodSeconds: 5
+            timeoutSeconds: 3
+            failureThreshold: 2
+          livenessProbe:
+            exec:
+              command: [/usr/local/bin/sphctl, --server, "localhost:50051", --tls-ca,
+                        /etc/sphd/tls/ca.crt, --timeout, "2", health]
+            initialDelaySeconds: 5
+            periodSeconds: 10
+            timeoutSeconds: 3
+            failureThreshold: 3
+          volumeMounts:
+            - {name: auth, mountPath: /etc/sphd/auth, readOnly: true}
+            - {name: tls, mountPath: /etc/sphd/tls, readOnly: true}
+      volumes:
+        - name: auth
+          secret: {secretName: sphd-auth, defaultMode: 0440}
+        - name: tls
+          secret: {secretName: sphd-tls, defaultMode: 0440}
+---
+# Voluntary disruptions (node drains, cluster upgrades) take one replica's sessions at a time.
+apiVersion: policy/v1
+kind: PodDisruptionBudget
+metadata:
+  name: sphd-replicas
+spec:
+  maxUnavailable: 1
+  selector:
+    matchLabels: {app.kubernetes.io/name: sphd, app.kubernetes.io/instance: sphd-replicas}
