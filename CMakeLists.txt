@@ -11,6 +11,17 @@ endif()
 option(SPH_BUILD_TESTS "Build the GoogleTest suites (run with ctest)" ON)
 option(SPH_BUILD_BENCHMARKS "Build the benchmark programs" ON)
 option(SPH_NATIVE "Optimise for the building machine's CPU (-march=native)" OFF)
+# Hardening builds (README "Hardening"): sanitizers for every project target, e.g.
+# -DSPH_SANITIZE=address,undefined or -DSPH_SANITIZE=thread, and the libFuzzer targets in fuzz/
+# (clang only; the project's code then also gets coverage instrumentation).
+set(SPH_SANITIZE "" CACHE STRING "Sanitizers for the project's targets (-fsanitize=...), empty = none")
+option(SPH_FUZZ "Build the libFuzzer targets in fuzz/ (clang)" OFF)
+if(SPH_FUZZ AND NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  message(FATAL_ERROR "SPH_FUZZ needs clang (libFuzzer): -DCMAKE_CXX_COMPILER=clang++")
+endif()
+if(SPH_FUZZ AND NOT SPH_SANITIZE)
+  message(FATAL_ERROR "SPH_FUZZ needs a sanitizer runtime: -DSPH_SANITIZE=address,undefined")
+endif()
 
 # Both programs land in build/bin/.
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
@@ -34,4 +45,7 @@ if(SPH_BUILD_TESTS)
 endif()
 if(SPH_BUILD_BENCHMARKS)
   add_subdirectory(bench)
+endif()
+if(SPH_FUZZ)
+  add_subdirectory(fuzz)
 endif()

@@ -7,6 +7,17 @@ function(sph_target_defaults target)
     target_compile_options(${target} PRIVATE -march=native)
   endif()
   target_include_directories(${target} PUBLIC ${PROJECT_SOURCE_DIR})
+  # Sanitizers: compiled into every project target, linked into whatever uses them. UB aborts
+  # instead of printing and going on, so a test or fuzzer fails on it.
+  if(SPH_SANITIZE)
+    target_compile_options(${target} PRIVATE -fsanitize=${SPH_SANITIZE} -fno-sanitize-recover=all
+                                             -fno-omit-frame-pointer -g)
+    target_link_options(${target} PUBLIC -fsanitize=${SPH_SANITIZE})
+  endif()
+  # Coverage feedback for libFuzzer in the code under test; fuzz/ links the fuzzer runtime.
+  if(SPH_FUZZ)
+    target_compile_options(${target} PRIVATE -fsanitize=fuzzer-no-link)
+  endif()
 endfunction()
 
 # sph_add_test(NAME SOURCES... [LIBS ...] [LABELS ...] [TIMEOUT s])

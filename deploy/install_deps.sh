@@ -2,12 +2,14 @@
 # Installs what sphd needs from Debian bookworm's archive. The one dependency script: CI, the
 # README's commands and the container image all use it.
 #
-#   deploy/install_deps.sh [build|runtime|test]   (default: test = build + test tools)
+#   deploy/install_deps.sh [build|runtime|test|hardening]   (default: test = build + test tools)
 #
 #   build    compilers, CMake and the -dev packages (Eigen, gRPC, Protobuf, abseil, spdlog,
 #            GoogleTest, Google Benchmark)
 #   runtime  only the shared libraries the two programs load
 #   test     build, plus the Python packages the tests use as real readers and clients
+#   hardening  clang with its sanitizer and libFuzzer runtimes, its OpenMP runtime and the
+#            symbolizer, for .ci/hardening.sh (on top of test)
 set -euo pipefail
 
 mode=${1:-test}
@@ -18,12 +20,14 @@ build_pkgs=(
 )
 runtime_pkgs=(libgrpc++1.51 libgrpc29 libprotobuf32 libspdlog1.10 libgomp1 zlib1g)
 test_pkgs=(openssl python3 python3-numpy python3-matplotlib python3-vtk9 python3-grpcio python3-yaml)
+hardening_pkgs=(clang-14 libclang-rt-14-dev libomp-14-dev llvm-14)
 
 case "$mode" in
   build) pkgs=("${build_pkgs[@]}") ;;
   runtime) pkgs=("${runtime_pkgs[@]}") ;;
   test) pkgs=("${build_pkgs[@]}" "${test_pkgs[@]}") ;;
-  *) echo "usage: $0 [build|runtime|test]" >&2; exit 2 ;;
+  hardening) pkgs=("${build_pkgs[@]}" "${test_pkgs[@]}" "${hardening_pkgs[@]}") ;;
+  *) echo "usage: $0 [build|runtime|test|hardening]" >&2; exit 2 ;;
 esac
 
 as_root=()
