@@ -1,5 +1,5 @@
 # Client-side code: depends on the protos only, never on the server.
-add_library(sph_client_core frame_decoder.cc)
+add_library(sph_client_core frame_decoder.cc probe_samples.cc)
 sph_target_defaults(sph_client_core)
 target_link_libraries(sph_client_core PUBLIC sph_proto absl::status absl::statusor absl::strings)
 

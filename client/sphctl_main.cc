@@ -27,6 +27,7 @@
 #include "client/frame_decoder.h"
 #include "client/output/frame_writers.h"
 #include "client/output/png_render.h"
+#include "client/probe_samples.h"
 #include "google/protobuf/util/json_util.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 
@@ -551,6 +552,10 @@ absl::StatusOr<v1::ProbeSamples> fetch_probes(Context& c, const std::string& nam
     all.mutable_values()->MergeFrom(p.values());
     if (resp.next_sample() <= since || p.steps_size() == 0) break;
     since = resp.next_sample();
+  }
+  // The table and CSV writers index times and values by sample and probe.
+  if (absl::Status st = client::check_probe_samples(all); !st.ok()) {
+    return absl::DataLossError("bad probe samples from the server: " + std::string(st.message()));
   }
   return all;
 }
