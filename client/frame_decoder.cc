@@ -118,15 +118,19 @@ void decode_floats(const v1::FieldBlock& b, Dtype dtype, int64_t count, const ch
       for (int64_t i = 0; i < count; ++i) dst[i] = half_to_float(load_le16(p + 2 * i));
       return;
     case Dtype::kU16: {
+      // x = (1 - t) lo + t hi, t = q / 65535: exactly lo and hi at the ends, and finite for any
+      // finite lo and hi (lo + q (hi - lo) / 65535 overflowed to inf once hi - lo came near
+      // double's range; found by fuzzing).
       const int comps = b.components();
-      double lo[3], step[3];
+      double lo[3], hi[3];
       for (int a = 0; a < comps; ++a) {
         lo[a] = b.quantization_lo(a);
-        step[a] = (b.quantization_hi(a) - lo[a]) / 65535.0;
+        hi[a] = b.quantization_hi(a);
       }
       int axis = 0;
       for (int64_t i = 0; i < count; ++i) {
-        dst[i] = static_cast<float>(lo[axis] + load_le16(p + 2 * i) * step[axis]);
+        const double t = load_le16(p + 2 * i) / 65535.0;
+        dst[i] = static_cast<float>((1 - t) * lo[axis] + t * hi[axis]);
         if (++axis == comps) axis = 0;
       }
       return;

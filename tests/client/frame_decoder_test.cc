@@ -230,6 +230,22 @@ TEST(FrameAssembler, EmptyFrame) {
   EXPECT_TRUE(f.kind.empty());
 }
 
+// Regression (frame_encode_fuzzer): a quantisation box as wide as double's range decoded
+// positions as lo + q * (hi - lo) / 65535, which overflowed to inf near hi.
+TEST(FrameAssembler, QuantisedPositionsStayFiniteForAHugeBox) {
+  FrameData d = random_frame(2, 4, 1);
+  d.domain_lo = {-std::numeric_limits<double>::max(), -1.0, 0.0};
+  d.domain_hi = {0.0, 1.0, 0.0};
+  d.position = {-100.0, 0.5, 0.0, -1.0, -1e30, 0.25, 7.0, 1.0};
+  FrameAssembler a;
+  const DecodedFrame f =
+      assemble(a, encode(d, options_for({v1::FIELD_POSITION}, v1::ENCODING_QUANTIZED16), 1024));
+  ASSERT_EQ(f.position.size(), d.position.size());
+  expect_floats(f.position, d.position, Precision::kQuantised, 2, d, "position");
+  // Along x every one is within half a step (2.7e303) of hi = 0, and decodes to it exactly.
+  for (int i = 0; i < 4; ++i) EXPECT_EQ(f.position[2 * i], 0.0f) << i;
+}
+
 TEST(FrameAssembler, LargeFrameInMebibyteChunks) {
   const int64_t n = 200000;
   const FrameData d = random_frame(3, n, 5);
