@@ -6,6 +6,8 @@ sph_add_test(compile_scene_test SOURCES compile_scene_test.cc LIBS sph_engine LA
 sph_add_test(momentum_test SOURCES momentum_test.cc LIBS sph_engine LABELS physics)
 sph_add_test(dam_break_test SOURCES dam_break_test.cc LIBS sph_engine sph_scenes LABELS physics)
 sph_add_test(determinism_test SOURCES determinism_test.cc LIBS sph_engine sph_scenes LABELS physics)
+sph_add_test(engine_concurrency_test SOURCES concurrency_test.cc LIBS sph_engine sph_scenes
+             LABELS physics)
 sph_add_test(monitor_test SOURCES monitor_test.cc LIBS sph_engine sph_scenes LABELS physics)
 sph_add_test(taylor_green_test SOURCES taylor_green_test.cc LIBS sph_engine LABELS physics)
 sph_add_test(density_methods_test SOURCES density_methods_test.cc LIBS sph_engine sph_scenes LABELS physics)
