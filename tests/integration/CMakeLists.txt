@@ -18,3 +18,9 @@ add_test(NAME sphctl_test
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/sphctl_test.py
                  $<TARGET_FILE:sphd> $<TARGET_FILE:sphctl> ${PROJECT_SOURCE_DIR}/client/scenes)
 set_tests_properties(sphctl_test PROPERTIES LABELS integration TIMEOUT 600)
+
+# sphctl against a server whose replies contradict themselves: refused, never a crash.
+add_test(NAME hostile_server_test
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/hostile_server_test.py
+                 $<TARGET_FILE:sphctl> ${PROJECT_SOURCE_DIR}/proto)
+set_tests_properties(hostile_server_test PROPERTIES LABELS integration TIMEOUT 300)
