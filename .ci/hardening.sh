@@ -8,8 +8,10 @@
 #         validation or benchmark programs: label selection).
 #   tsan  build-tsan: clang, SPH_SANITIZE=thread, OpenMP through LLVM's libomp with its Archer
 #         tool (which tells ThreadSanitizer about OpenMP's own synchronisation); runs the
-#         concurrency tests (suites *Concurrency and Determinism). Debian's gRPC is not instrumented: those tests call the service
-#         classes in-process, never through a socket.
+#         concurrency tests (suites *Concurrency and Determinism). Debian's libraries (gRPC,
+#         protobuf, spdlog, libomp's runtime) are not instrumented and are left out of the
+#         checks (ignore_noninstrumented_modules): the tests call the service classes
+#         in-process, never through a socket.
 #   fuzz  every fuzzer of build-asan for $SPH_FUZZ_SECONDS seconds (default 45), two at a time,
 #         from its seeds (fuzz_seeds, client/scenes) and its regression inputs; any crash, leak,
 #         timeout (25 s per input) or RSS over 2 GiB fails the stage. Corpora and crashers go to
@@ -56,7 +58,7 @@ run_tsan() {
   log "tsan: built in $(elapsed "$t") s"
   t=$(date +%s)
   OMP_TOOL_LIBRARIES=/usr/lib/llvm-14/lib/libarcher.so \
-    TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1" \
+    TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 ignore_noninstrumented_modules=1" \
     ctest --test-dir build-tsan --output-on-failure -R 'Concurrency\.|^Determinism\.'
   log "tsan: tests passed in $(elapsed "$t") s"
 }

@@ -4,12 +4,14 @@
 
 #include <gtest/gtest.h>
 
+#include "absl/strings/str_cat.h"
+
 namespace sph::client {
 namespace {
 
 v1::ProbeSamples samples(int probes, int steps) {
   v1::ProbeSamples p;
-  for (int j = 0; j < probes; ++j) p.add_names("p" + std::to_string(j));
+  for (int j = 0; j < probes; ++j) p.add_names(absl::StrCat("p", j));
   for (int i = 0; i < steps; ++i) {
     p.add_steps(i);
     p.add_times(0.1 * i);

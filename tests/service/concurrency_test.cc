@@ -93,7 +93,9 @@ TEST(SessionManagerConcurrency, CreateGetListRemoveFromManyThreadsKeepsTheTotals
       (void)manager.total_particles();
       (void)(*s)->describe(k % 2 == 0);
       manager.expire_idle();  // nothing is idle for an hour
-      if (k % 2 == 0) EXPECT_TRUE(manager.remove(name).ok());
+      if (k % 2 == 0) {
+        EXPECT_TRUE(manager.remove(name).ok());
+      }
     }
   });
   EXPECT_EQ(created.load(), 32);
@@ -270,8 +272,8 @@ TEST(ShutdownConcurrency, CloseAndDeleteWhileSessionsStepAndStream) {
     }
     std::this_thread::sleep_for(milliseconds(50));
     const auto sessions = manager.list();
-    manager.remove(sessions[0]->name());  // deleted under its driver
-    manager.close_all();                  // SIGTERM
+    EXPECT_TRUE(manager.remove(sessions[0]->name()).ok());  // deleted under its driver
+    manager.close_all();                                    // SIGTERM
     for (auto& w : writers) w.join();
     for (auto& d : drivers)
       EXPECT_EQ(d.wait_for(std::chrono::seconds(30)), std::future_status::ready);
@@ -307,6 +309,23 @@ TEST(ServiceConcurrency, UnaryCallsFromManyThreadsThenShutdownDuringAStep) {
   SessionManager manager(limits, 1);
   StepPool pool(2);
   SimulationServiceImpl service(&manager, &pool, ServiceOptions{});
+  // The first call logs, and so sets up spdlog's default logger, on this thread, as sphd's main()
+  // does before serving (its lazy set-up inside the uninstrumented libspdlog is invisible to
+  // ThreadSanitizer).
+  {
+    grpc::ServerContext ctx;
+    v1::DeleteSessionRequest del;
+    del.set_name("sessions/none");
+    v1::DeleteSessionResponse deleted;
+    EXPECT_EQ(service.DeleteSession(&ctx, &del, &deleted).error_code(),
+              grpc::StatusCode::NOT_FOUND);
+    v1::CreateSessionRequest create;
+    *create.mutable_scene() = tiny_proto();
+    v1::CreateSessionResponse created;
+    ASSERT_TRUE(service.CreateSession(&ctx, &create, &created).ok());
+    del.set_name(created.session().name());
+    ASSERT_TRUE(service.DeleteSession(&ctx, &del, &deleted).ok());
+  }
   on_threads(4, [&](int t) {
     for (int k = 0; k < 4; ++k) {
       grpc::ServerContext ctx;
