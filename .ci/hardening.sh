@@ -5,7 +5,7 @@
 #
 #   asan  build-asan: clang, SPH_SANITIZE=address,undefined (UB aborts, LeakSanitizer on) and
 #         SPH_FUZZ; runs the unit, integration and fuzz-regression tests (not the physics,
-#         validation or benchmark programs: label selection).
+#         validation or benchmark programs: label selection; nor SceneFiles.EverySceneFile).
 #   tsan  build-tsan: clang, SPH_SANITIZE=thread, OpenMP through LLVM's libomp with its Archer
 #         tool (which tells ThreadSanitizer about OpenMP's own synchronisation); runs the
 #         concurrency tests (suites *Concurrency and Determinism). Debian's libraries (gRPC,
@@ -46,7 +46,9 @@ run_asan() {
   cmake --build build-asan -j"$jobs"
   log "asan: built in $(elapsed "$t") s"
   t=$(date +%s)
-  ctest --test-dir build-asan --output-on-failure -L 'unit|integration|fuzz'
+  # SceneFiles.EverySceneFile steps the full-size example scenes (minutes each under ASan); the
+  # scene fuzzers run the same files, coarsened, in this build.
+  ctest --test-dir build-asan --output-on-failure -L 'unit|integration|fuzz' -E 'EverySceneFile'
   log "asan: tests passed in $(elapsed "$t") s"
 }
 
