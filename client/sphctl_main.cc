@@ -794,8 +794,10 @@ int main(int argc, char** argv) {
   }
   g.tls_ca = ga.get("--tls-ca");
   if (ga.has("--timeout")) {
+    // A named string: `end` points into it (into a temporary, read after its end, before).
+    const std::string timeout = ga.get("--timeout");
     char* end = nullptr;
-    g.timeout = std::strtod(ga.get("--timeout").c_str(), &end);
+    g.timeout = std::strtod(timeout.c_str(), &end);
     if (!end || *end || !(g.timeout > 0)) return fail(g, kUsage, "--timeout: must be seconds > 0");
   }
   const std::string command = all[k];
