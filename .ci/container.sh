@@ -37,7 +37,7 @@ as_root=()
 [ "$(id -u)" = 0 ] || as_root=(sudo)
 missing=()
 for p in podman runc debootstrap openssl python3-yaml; do
-  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+  [ "$(dpkg-query -W -f='${Status}' "$p" 2>/dev/null)" = "install ok installed" ] || missing+=("$p")
 done
 if [ ${#missing[@]} -gt 0 ]; then
   log "installing ${missing[*]}"
@@ -72,7 +72,7 @@ for section, keys in want.items():
 os.makedirs(os.path.dirname(path), exist_ok=True)
 open(path, "w").write("\n".join(lines).strip() + "\n")
 EOF
-podman info --format '{{.Host.OCIRuntime.Name}}' | grep -qx runc || die "podman does not use runc"
+[ "$(podman info --format '{{.Host.OCIRuntime.Name}}')" = runc ] || die "podman does not use runc"
 
 # ---- 2. the base image ----
 # The Debian archive and the bookworm suites the machine's apt sources name (deb822 or one-line).
@@ -149,22 +149,23 @@ sum=$(sha256sum "$tarball" | cut -c1-64)
 have=$(podman image inspect --format '{{index .Labels "org.sphd.rootfs-sha256"}}' "$base" 2>/dev/null || true)
 if [ "$have" != "$sum" ]; then
   log "importing the rootfs as $base"
-  old_base=$(podman image inspect --format '{{.Id}}' "$base" 2>/dev/null || true)
   podman import -q --change "LABEL org.sphd.rootfs-sha256=$sum" --change 'CMD ["bash"]' \
     "$tarball" "$base" > /dev/null
-  # The base this script imported before (and only that) is now untagged: remove it.
-  [ -z "$have" ] || podman rmi "$old_base" > /dev/null 2>&1 || true
 fi
 
 # ---- 3. the image ----
-old=$(podman image inspect --format '{{.Id}}' "$image" 2>/dev/null || true)
 log "podman build deploy/Dockerfile (compiles sphd and sphctl, -j2)"
 t0=$(date +%s)
 podman build --pull=never --format docker --layers=false -f deploy/Dockerfile -t "$image" . \
   > "$work/build.log" 2>&1 || { tail -40 "$work/build.log"; die "podman build failed"; }
 build_s=$(( $(date +%s) - t0 ))
-new=$(podman image inspect --format '{{.Id}}' "$image")
-[ -z "$old" ] || [ "$old" = "$new" ] || podman rmi "$old" > /dev/null 2>&1 || true
+# Earlier bases and images of this script, now untagged, carry its label: remove them (images
+# before the bases they were built on, hence the passes). Nothing tagged, nothing unlabelled.
+for _ in 1 2 3; do
+  stale=$(podman images --filter dangling=true --filter label=org.sphd.rootfs-sha256 --format '{{.ID}}')
+  [ -n "$stale" ] || break
+  for id in $stale; do podman rmi "$id" > /dev/null 2>&1 || true; done
+done
 size_mb=$(( $(podman image inspect --format '{{.Size}}' "$image") / 1000000 ))
 log "image $image: $size_mb MB, built in $build_s s"
 
@@ -205,23 +206,25 @@ run_container() {
 
 # stop_container NAME: podman stop must end sphd by SIGTERM (exit 0, its log says so) well inside the timeout.
 stop_container() {
-  local name=$1 t0 ms rc
+  local name=$1 t0 ms rc logs own
   t0=$(now_ms)
   no_timer_noise podman stop -t "$stop_timeout" "$name" > /dev/null
   ms=$(( $(now_ms) - t0 ))
   rc=$(podman inspect --format '{{.State.ExitCode}}' "$name")
-  podman logs "$name" 2>&1 | grep -q "SIGTERM received" || { podman logs "$name" | tail; die "$name: no SIGTERM in its log"; }
+  # (Logs read whole first: with pipefail, `podman logs | grep -q` fails when grep quits early.)
+  logs=$(podman logs "$name" 2>&1)
+  grep -q "SIGTERM received" <<< "$logs" || { tail <<< "$logs"; die "$name: no SIGTERM in its log"; }
   [ "$rc" = 0 ] || die "$name: exit $rc after podman stop (137 = SIGKILL)"
   [ "$ms" -lt $(( stop_timeout * 1000 / 2 )) ] || die "$name: podman stop took $ms ms (timeout $stop_timeout s)"
   # sphd's own part, from its log's time stamps: "SIGTERM received" to "sphd stopped".
-  own=$(podman logs "$name" 2>&1 | /usr/bin/python3 -c '
+  own=$(/usr/bin/python3 -c '
 import datetime, re, sys
 t = {}
 for line in sys.stdin:
     m = re.match(r"\[(\S+ \S+)\] \[\w+\] (SIGTERM received|sphd stopped)", line)
     if m:
         t[m.group(2)] = datetime.datetime.strptime(m.group(1), "%Y-%m-%d %H:%M:%S.%f")
-print(round((t["sphd stopped"] - t["SIGTERM received"]).total_seconds() * 1000) if len(t) == 2 else "?")')
+print(round((t["sphd stopped"] - t["SIGTERM received"]).total_seconds() * 1000) if len(t) == 2 else "?")' <<< "$logs")
   log "$name: podman stop -> SIGTERM, exit $rc in $ms ms (timeout $stop_timeout s; sphd's own shutdown $own ms)"
   summary+=("$name: healthy $healthy_ms ms after podman run; podman stop $ms ms (sphd $own ms), exit $rc")
 }
@@ -259,7 +262,8 @@ for target in compose k8s:deployment.yaml; do
     unset -n argv
   done
   c=("${ctl[@]/PORT/$port}")
-  "${c[@]}" --token-file "$secrets/sphd_token" info | grep -q "auth required" || die "$name: auth is off"
+  info=$("${c[@]}" --token-file "$secrets/sphd_token" info)
+  grep -q "auth required" <<< "$info" || die "$name: auth is off ($info)"
   rc=0; "${c[@]}" list > /dev/null 2>&1 || rc=$?
   [ "$rc" = 7 ] || die "$name: a call without the token gave exit $rc, want 7"
   out=build/ci-container-frames-${name#sphd-ci-}
