@@ -248,7 +248,7 @@ int solid_layers(const Scene& s, Real h) {
 
 }  // namespace
 
-absl::Status validate_scene(const Scene& s, const CompileOptions& options) {
+absl::Status validate_scene(const Scene& s, const CompileOptions& options, SceneSize* size) {
   if (s.dimension != 2 && s.dimension != 3) {
     return absl::InvalidArgumentError(
         absl::StrFormat("dimension: must be 2 or 3, got %d", s.dimension));
@@ -500,6 +500,7 @@ absl::Status validate_scene(const Scene& s, const CompileOptions& options) {
     for (int d = 0; d < dim; ++d) vol *= (ob.box.hi[d] - ob.box.lo[d]) / s.particle_spacing + 1;
     solids += vol;
   }
+  if (size) *size = SceneSize{fluid, solids, cells};
   if (cells > static_cast<double>(options.max_grid_cells)) {
     return absl::ResourceExhaustedError(absl::StrFormat(
         "domain: needs %.3g grid cells at support radius %g m, over the limit max_grid_cells "

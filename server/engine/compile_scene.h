@@ -37,10 +37,21 @@ using ModelPtr = std::shared_ptr<const Model<Dim>>;
 // A compiled model of either dimension.
 using AnyModel = std::variant<ModelPtr<2>, ModelPtr<3>>;
 
+// A scene's size, estimated from its blocks, obstacles, spacing and domain before any particle
+// is sampled: what the limits are judged by. Real counts (the sampling) differ by the rounding
+// at block edges. Doubles: a hostile scene's estimate may pass any integer type.
+struct SceneSize {
+  double fluid = 0;       // fluid particles
+  double solid = 0;       // solid boundary particles
+  double grid_cells = 0;  // cells of the background grid
+};
+
 // Checks every field of `scene`. Returns INVALID_ARGUMENT whose message starts with the field
 // path (for example "fluid_blocks[1].spacing: must be > 0 and finite, got -0.01"), or
-// RESOURCE_EXHAUSTED naming the limit, or OK.
-absl::Status validate_scene(const Scene& scene, const CompileOptions& options = {});
+// RESOURCE_EXHAUSTED naming the limit, or OK. When `size` is given and the scene's fields are
+// valid (also when the estimate passes a limit), *size is the estimate.
+absl::Status validate_scene(const Scene& scene, const CompileOptions& options = {},
+                            SceneSize* size = nullptr);
 
 // Validates the scene, then samples its fluid and solid particles and fixes its terms.
 absl::StatusOr<AnyModel> compile_scene(const Scene& scene, const CompileOptions& options = {});

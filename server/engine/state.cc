@@ -3,6 +3,9 @@
 #include <algorithm>
 #include <cmath>
 
+#include "absl/strings/str_format.h"
+#include "server/engine/pressure.h"
+
 namespace sph {
 
 template <int Dim>
@@ -26,7 +29,66 @@ State<Dim> make_initial_state(const Model<Dim>& model) {
   return s;
 }
 
+template <int Dim>
+absl::Status complete_restored_state(const Model<Dim>& model, bool has_pressure, State<Dim>* s) {
+  const size_t n = model.num_fluid();
+  const auto bad = [](const char* what, const std::string& why) {
+    return absl::InvalidArgumentError(absl::StrFormat("%s: %s", what, why));
+  };
+  if (s->x.size() != n) {
+    return bad("position", absl::StrFormat("%d particles, the model has %d", s->x.size(), n));
+  }
+  if (s->v.size() != n) {
+    return bad("velocity", absl::StrFormat("%d particles, the model has %d", s->v.size(), n));
+  }
+  if (s->id.size() != n) {
+    return bad("id", absl::StrFormat("%d particles, the model has %d", s->id.size(), n));
+  }
+  const bool has_rho = !s->rho.empty();
+  if (has_rho && s->rho.size() != n) {
+    return bad("density", absl::StrFormat("%d particles, the model has %d", s->rho.size(), n));
+  }
+  if (!has_rho && (model.terms.continuity || has_pressure)) {
+    return bad("density", model.terms.continuity ? "missing (continuity density integrates it)"
+                                                 : "missing (the pressures need it)");
+  }
+  if (s->step < 0) return bad("step", absl::StrFormat("must be >= 0, got %d", s->step));
+  if (!std::isfinite(s->time) || s->time < 0) {
+    return bad("time", absl::StrFormat("must be finite and >= 0, got %g", s->time));
+  }
+  if (!std::isfinite(s->rho_dt) || s->rho_dt < 0) {
+    return bad("rho_dt", absl::StrFormat("must be finite and >= 0, got %g", s->rho_dt));
+  }
+  std::vector<bool> seen(n, false);
+  for (size_t k = 0; k < n; ++k) {
+    const uint32_t i = s->id[k];
+    if (i >= n || seen[i]) {
+      return bad("id", absl::StrFormat("not a permutation of 0..%d: entry %d is %d%s", n - 1, k, i,
+                                       i < n ? " again" : ""));
+    }
+    seen[i] = true;
+  }
+  for (size_t k = 0; k < n; ++k) {
+    if (!s->x[k].allFinite()) return bad("position", absl::StrFormat("entry %d is not finite", k));
+    if (!s->v[k].allFinite()) return bad("velocity", absl::StrFormat("entry %d is not finite", k));
+    if (has_rho && !(s->rho[k] > 0 && std::isfinite(s->rho[k]))) {
+      return bad("density", absl::StrFormat("entry %d is %g, not finite and > 0", k, s->rho[k]));
+    }
+  }
+  s->m.resize(n);
+  for (size_t k = 0; k < n; ++k) s->m[k] = model.m0[s->id[k]];
+  if (has_pressure) {
+    compute_pressure(model, Parallel{}, s);
+  } else {
+    s->p.clear();
+    s->p_over_rho2.clear();
+  }
+  return absl::OkStatus();
+}
+
 template State<2> make_initial_state<2>(const Model<2>&);
 template State<3> make_initial_state<3>(const Model<3>&);
+template absl::Status complete_restored_state<2>(const Model<2>&, bool, State<2>*);
+template absl::Status complete_restored_state<3>(const Model<3>&, bool, State<3>*);
 
 }  // namespace sph

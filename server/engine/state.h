@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "absl/status/status.h"
 #include "server/engine/diagnostics.h"
 #include "server/engine/model.h"
 #include "server/engine/neighbor_grid.h"
@@ -19,7 +20,7 @@ enum class RunStatus { kRunning, kDiverged };
 
 template <int Dim>
 struct State {
-  // --- The state proper (what a checkpoint must keep). ---
+  // --- The state proper: what a checkpoint keeps (but m, which the model gives by id). ---
   int64_t step = 0;          // steps done
   Real time = 0;             // simulated time, s
   VecArray<Dim> x;           // positions, m
@@ -35,8 +36,8 @@ struct State {
   Diagnostics last;     // diagnostics of the last successful step
 
   // --- Derived each step from the above. ---
-  RealArray p;       // pressure, Pa
-  RealArray drho;    // continuity density: d rho/dt, kg/(m^d s)
+  RealArray p;     // pressure, Pa
+  RealArray drho;  // continuity density: d rho/dt, kg/(m^d s)
   // Particle shifting: sum_j V_j (1 + 0.2 (W_ij/W(dx))^4) grad W_ij, 1/m; zero at free surfaces.
   VecArray<Dim> shift;
   VecArray<Dim> a;   // acceleration, m/s^2
@@ -56,5 +57,16 @@ struct State {
 // A state at t = 0 with the model's initial particles.
 template <int Dim>
 State<Dim> make_initial_state(const Model<Dim>& model);
+
+// Completes a state whose state proper was read back from a checkpoint: step, time, x, v, id,
+// rho (empty if the run had no densities yet), rho_dt, status, diagnosis and last are set.
+// Fills the masses from the model by id (they never change), and, when `has_pressure`, the
+// pressures from rho as the pressure stage makes them, so the state reads as it did when the
+// checkpoint was taken; everything else is rebuilt by the next step, which then gives the same
+// bits as the uninterrupted run. Returns INVALID_ARGUMENT naming the array for a state that does
+// not fit the model: a size other than the model's fluid count, ids that are not a permutation
+// of the model's particles, a non-finite value, a non-positive density.
+template <int Dim>
+absl::Status complete_restored_state(const Model<Dim>& model, bool has_pressure, State<Dim>* state);
 
 }  // namespace sph
