@@ -1,6 +1,6 @@
 # sph.v1: the API contract. Generated C++ (messages and gRPC stubs) is its own library target,
 # sph_proto, linked by the service adapters and by sphctl.
-set(SPH_PROTOS sph/v1/scene.proto sph/v1/simulation_service.proto)
+set(SPH_PROTOS sph/v1/scene.proto sph/v1/simulation_service.proto sph/v1/checkpoint.proto)
 # The standard health API, for clients only (the server uses gRPC's built-in health service).
 set(SPH_HEALTH_PROTOS grpc/health/v1/health.proto)
 set(SPH_PROTO_OUT ${CMAKE_CURRENT_BINARY_DIR}/gen)

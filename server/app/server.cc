@@ -99,11 +99,12 @@ absl::Status run_server(const ServerOptions& o) {
       o.listen, port, pool.workers(), o.threads_per_session, cores,
       o.auth_token.empty() ? "off" : "on", o.tls_cert_file.empty() ? "off" : "on");
   spdlog::info(
-      "limits: {} sessions, {} particles per session, {} in total, {} steps per call, "
-      "idle timeout {} s, frame chunks of {} bytes, {} probe samples kept per session",
+      "limits: {} sessions, {} particles per session, {} in total, {} bytes per session, {} in "
+      "total, {} steps per call, idle timeout {} s, frame chunks of {} bytes, {} probe samples "
+      "kept per session",
       o.limits.max_sessions, o.limits.max_particles_per_session, o.limits.max_total_particles,
-      o.limits.max_steps_per_call, o.limits.idle_timeout_seconds, o.frame_chunk_bytes,
-      o.limits.max_probe_samples);
+      o.limits.max_session_bytes, o.limits.max_total_bytes, o.limits.max_steps_per_call,
+      o.limits.idle_timeout_seconds, o.frame_chunk_bytes, o.limits.max_probe_samples);
 
   // Expire idle sessions once a second until shutdown.
   std::mutex m;

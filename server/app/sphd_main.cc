@@ -3,7 +3,9 @@
 //   sphd [--listen HOST:PORT] [--port_file F] [--core_budget N] [--threads_per_session N] ...
 //   sphd --example NAME [--until S] [--every S] [--out DIR]   (offline: no server, CSV frames)
 #include <malloc.h>
+#include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -33,6 +35,12 @@ ABSL_FLAG(int64_t, max_particles_per_session, 2'000'000,
           "fluid + solid particles of one session at most");
 ABSL_FLAG(int64_t, max_total_particles, 8'000'000, "particles of all open sessions at most");
 ABSL_FLAG(int64_t, max_steps_per_call, 1'000'000, "steps one StepSession call may take");
+ABSL_FLAG(int64_t, max_session_bytes, int64_t{2} << 30,
+          "estimated memory one session may take, bytes (judged from the scene before it is "
+          "built: state, model, grid, probe log, two frames); default 2 GiB");
+ABSL_FLAG(int64_t, max_total_bytes, 0,
+          "estimated memory of all open sessions together, bytes (0 = half the machine's "
+          "memory, or of the cgroup's limit when lower)");
 ABSL_FLAG(int64_t, max_probe_samples, 200'000,
           "newest probe samples kept per session (older ones are dropped and counted)");
 ABSL_FLAG(double, idle_timeout, 3600,
@@ -53,6 +61,16 @@ ABSL_FLAG(std::string, out, "frames", "offline: folder for the CSV frames");
 ABSL_FLAG(int, threads, 0, "offline: OpenMP threads (0 = all cores)");
 
 namespace {
+
+// Half of the memory this process may use: the machine's, or its cgroup's (v2) limit if lower.
+int64_t default_total_bytes() {
+  const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGE_SIZE);
+  int64_t mem = pages > 0 && page > 0 ? static_cast<int64_t>(pages) * page : int64_t{8} << 30;
+  std::ifstream cg("/sys/fs/cgroup/memory.max");
+  int64_t limit = 0;
+  if (cg >> limit && limit > 0) mem = std::min(mem, limit);
+  return mem / 2;
+}
 
 int run_example(const std::string& example) {
   absl::StatusOr<sph::Scene> scene = sph::scenes::by_name(example);
@@ -107,6 +125,9 @@ int main(int argc, char** argv) {
   o.limits.max_total_particles = absl::GetFlag(FLAGS_max_total_particles);
   o.limits.max_steps_per_call = absl::GetFlag(FLAGS_max_steps_per_call);
   o.limits.max_probe_samples = absl::GetFlag(FLAGS_max_probe_samples);
+  o.limits.max_session_bytes = absl::GetFlag(FLAGS_max_session_bytes);
+  o.limits.max_total_bytes = absl::GetFlag(FLAGS_max_total_bytes);
+  if (o.limits.max_total_bytes == 0) o.limits.max_total_bytes = default_total_bytes();
   o.limits.idle_timeout_seconds = absl::GetFlag(FLAGS_idle_timeout);
   o.frame_chunk_bytes = absl::GetFlag(FLAGS_frame_chunk_bytes);
   o.max_receive_message_bytes = absl::GetFlag(FLAGS_max_receive_message_bytes);
@@ -131,8 +152,9 @@ int main(int argc, char** argv) {
   }
   if (o.limits.max_sessions < 1 || o.limits.max_particles_per_session < 1 ||
       o.limits.max_total_particles < 1 || o.limits.max_steps_per_call < 1 ||
-      o.limits.max_probe_samples < 1 || o.limits.idle_timeout_seconds < 0) {
-    spdlog::error("limits must be positive (idle_timeout >= 0)");
+      o.limits.max_probe_samples < 1 || o.limits.idle_timeout_seconds < 0 ||
+      o.limits.max_session_bytes < 1 || o.limits.max_total_bytes < 1) {
+    spdlog::error("limits must be positive (idle_timeout >= 0, max_total_bytes >= 0)");
     return 2;
   }
   const absl::Status st = sph::run_server(o);

@@ -1,7 +1,11 @@
 # The service layer: sessions, workers, frame fan-out and encoding, and the gRPC adapter.
+find_package(ZLIB REQUIRED)
+
 add_library(sph_service
+  checkpoint.cc
   frame_encoder.cc
   frame_hub.cc
+  memory_estimate.cc
   probe_log.cc
   scene_convert.cc
   session.cc
@@ -10,4 +14,4 @@ add_library(sph_service
   step_pool.cc
 )
 sph_target_defaults(sph_service)
-target_link_libraries(sph_service PUBLIC sph_engine sph_proto gRPC::grpc++ PRIVATE spdlog::spdlog)
+target_link_libraries(sph_service PUBLIC sph_engine sph_proto gRPC::grpc++ PRIVATE spdlog::spdlog ZLIB::ZLIB)

@@ -20,6 +20,7 @@ class ProbeLog {
   ProbeLog(std::vector<std::string> names, int64_t capacity);
 
   size_t num_probes() const { return names_.size(); }
+  const std::vector<std::string>& names() const { return names_; }
   int64_t capacity() const { return capacity_; }
   // Samples taken since t = 0; the next sample's index.
   int64_t total() const { return total_; }
@@ -39,13 +40,28 @@ class ProbeLog {
   // Bytes the log can grow to (its ring at capacity).
   static int64_t bytes_at_capacity(size_t num_probes, int64_t capacity);
 
+  // The kept samples in order, oldest first, and the count since t = 0 (for a checkpoint).
+  struct Samples {
+    int64_t total = 0;           // samples taken since t = 0
+    std::vector<int64_t> steps;  // the kept ones, oldest first
+    std::vector<double> times;   // s
+    std::vector<double> values;  // num_probes() per sample
+  };
+  Samples kept_samples() const;
+  // Replaces the log by `samples` (a restore): keeps the newest capacity() of them, the older
+  // ones count as dropped. Expects steps.size() == times.size() <= total and values.size() ==
+  // steps.size() * num_probes() (checked; a violation aborts).
+  void restore(const Samples& samples);
+
  private:
   int64_t kept() const { return static_cast<int64_t>(steps_.size()); }
+  size_t slot(int64_t i) const { return static_cast<size_t>((i - base_) % capacity_); }
 
   const std::vector<std::string> names_;
   const int64_t capacity_;
   int64_t total_ = 0;
-  // Ring, grown up to capacity: sample i lives in slot i % capacity.
+  int64_t base_ = 0;  // the first sample index stored since the last clear() or restore()
+  // Ring, grown up to capacity: sample i lives in slot (i - base_) % capacity.
   std::vector<int64_t> steps_;
   std::vector<double> times_;   // s
   std::vector<double> values_;  // slot-major, num_probes() per slot

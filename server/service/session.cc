@@ -5,6 +5,7 @@
 
 #include "google/protobuf/util/time_util.h"
 #include "server/engine/step.h"
+#include "server/service/memory_estimate.h"
 
 namespace sph::service {
 namespace {
@@ -52,19 +53,8 @@ v1::CompiledFacts facts_of(const Model<Dim>& m, int64_t max_probe_samples) {
   if (m.terms.density_diffusion) f.add_active_terms("density:diffusion");
   if (m.terms.shifting) f.add_active_terms("shifting");
   if (m.terms.probes) f.add_active_terms("probes");
-  // State: x, v, x_next, v_next, a (vectors); m, rho, p, p/rho^2 (scalars); id, order, cell
-  // scratch (uint32); plus the model's copies of the initial state, the solids and the grids.
-  const int64_t n = static_cast<int64_t>(m.num_fluid());
-  const int64_t vec = sizeof(Vec<Dim>);
-  const int64_t per_fluid =
-      5 * vec + 4 * sizeof(Real) + 3 * sizeof(uint32_t) + 2 * vec + sizeof(Real);
-  const int64_t per_solid = vec + sizeof(Real);
-  // Probes: the sample log at its capacity.
-  const int64_t probe_bytes =
-      m.probes.empty() ? 0 : ProbeLog::bytes_at_capacity(m.probes.size(), max_probe_samples);
-  f.set_estimated_bytes(n * per_fluid + static_cast<int64_t>(m.num_solid()) * per_solid +
-                        2 * m.grid.num_cells() * static_cast<int64_t>(sizeof(uint32_t)) +
-                        probe_bytes);
+  f.set_estimated_bytes(
+      static_cast<int64_t>(estimate_session_bytes(session_size(m), max_probe_samples)));
   return f;
 }
 
@@ -112,6 +102,18 @@ FieldMask FieldMask::of(const v1::FrameRequestOptions& options) {
   return m;
 }
 
+template <int Dim>
+void Session::init(const ModelPtr<Dim>& m, int64_t max_probe_samples) {
+  facts_ = facts_of(*m, max_probe_samples);
+  if (!m->probes.empty()) {
+    probe_log_ = std::make_unique<ProbeLog>(m->probes.names, max_probe_samples);
+  }
+  num_particles_ = static_cast<int64_t>(m->num_fluid() + m->num_solid());
+  estimated_bytes_ = facts_.estimated_bytes();
+  last_use_ = std::chrono::steady_clock::now();
+  last_use_wall_ = created_;
+}
+
 Session::Session(std::string name, v1::Scene scene, AnyModel model, int threads,
                  int64_t max_probe_samples)
     : name_(std::move(name)),
@@ -124,19 +126,62 @@ Session::Session(std::string name, v1::Scene scene, AnyModel model, int threads,
         constexpr int D = std::decay_t<decltype(m->domain_lo)>::RowsAtCompileTime;
         static_assert(std::is_same_v<M, Model<D>>);
         run_ = Run<D>{m, make_initial_state(*m), {}, {}};
-        facts_ = facts_of(*m, max_probe_samples);
-        if (!m->probes.empty()) {
-          probe_log_ = std::make_unique<ProbeLog>(m->probes.names, max_probe_samples);
-        }
-        num_particles_ = static_cast<int64_t>(m->num_fluid() + m->num_solid());
+        init(m, max_probe_samples);
       },
       model);
-  estimated_bytes_ = facts_.estimated_bytes();
-  last_use_ = std::chrono::steady_clock::now();
-  last_use_wall_ = created_;
   std::lock_guard lock(run_mutex_);
   if (probe_log_) std::visit([&](auto& run) { take_probe_sample(&run); }, run_);
   refresh_summary_locked();
+}
+
+Session::Session(std::string name, v1::Scene scene, AnyContinuation start, int threads,
+                 int64_t max_probe_samples)
+    : name_(std::move(name)),
+      scene_(std::move(scene)),
+      threads_(threads),
+      created_(std::chrono::system_clock::now()) {
+  std::visit(
+      [&](auto& c) {
+        constexpr int D = std::decay_t<decltype(c.model->domain_lo)>::RowsAtCompileTime;
+        init(c.model, max_probe_samples);
+        parent_ = std::move(c.run.parent);
+        parent_step_ = c.run.parent_step;
+        total_wall_ = c.run.total_wall_seconds;
+        if (probe_log_) {
+          probe_log_->restore(c.run.probes);
+          // A cursor older than the samples kept here starts at the oldest kept (as GetProbes).
+          frame_probe_cursor_ = std::max(c.run.probe_frame_cursor, probe_log_->first_kept());
+        }
+        run_ = Run<D>{std::move(c.model), std::move(c.run.state), {}, {}};
+      },
+      start);
+  std::lock_guard lock(run_mutex_);
+  refresh_summary_locked();
+}
+
+std::string Session::checkpoint(const std::string& server_version) {
+  std::lock_guard lock(run_mutex_);
+  std::lock_guard probe_lock(probe_mutex_);
+  double wall;
+  {
+    std::lock_guard summary(summary_mutex_);
+    wall = total_wall_;
+  }
+  return std::visit(
+      [&](const auto& run) {
+        constexpr int D = std::decay_t<decltype(run.model->domain_lo)>::RowsAtCompileTime;
+        CheckpointSource<D> src;
+        src.scene = &scene_;
+        src.model = run.model.get();
+        src.state = &run.state;
+        src.probes = probe_log_.get();
+        src.probe_frame_cursor = frame_probe_cursor_;
+        src.total_wall_seconds = wall;
+        src.server_version = server_version;
+        src.session = name_;
+        return write_checkpoint(src);
+      },
+      run_);
 }
 
 template <int Dim>
@@ -232,6 +277,32 @@ void Session::reset() {
       },
       run_);
   refresh_summary_locked();
+}
+
+AnyContinuation Session::continuation() {
+  std::lock_guard lock(run_mutex_);
+  return std::visit(
+      [&](const auto& run) -> AnyContinuation {
+        constexpr int D = std::decay_t<decltype(run.model->domain_lo)>::RowsAtCompileTime;
+        Continuation<D> c;
+        c.model = run.model;
+        c.run.state = run.state;
+        {
+          std::lock_guard probe_lock(probe_mutex_);
+          if (probe_log_) {
+            c.run.probes = probe_log_->kept_samples();
+            c.run.probe_frame_cursor = frame_probe_cursor_;
+          }
+        }
+        {
+          std::lock_guard summary(summary_mutex_);
+          c.run.total_wall_seconds = total_wall_;
+        }
+        c.run.parent = name_;
+        c.run.parent_step = run.state.step;
+        return c;
+      },
+      run_);
 }
 
 std::shared_ptr<const FrameData> Session::snapshot(const FieldMask& mask, SnapshotProbes probes) {
@@ -387,6 +458,8 @@ v1::Session Session::describe(bool with_scene) const {
   if (diverged_) *out.mutable_diagnosis() = diagnosis_;
   *out.mutable_last_use_time() = to_timestamp(last_use_wall_);
   out.set_total_wall_seconds(total_wall_);
+  out.set_parent(parent_);
+  out.set_parent_step(parent_step_);
   return out;
 }
 

@@ -19,6 +19,7 @@
 #include "server/engine/compile_scene.h"
 #include "server/engine/probes.h"
 #include "server/engine/state.h"
+#include "server/service/checkpoint.h"
 #include "server/service/frame_data.h"
 #include "server/service/frame_hub.h"
 #include "server/service/probe_log.h"
@@ -34,6 +35,14 @@ struct Run {
   std::vector<Real> probe_values;   // one per probe: the sample being taken
 };
 using AnyRun = std::variant<Run<2>, Run<3>>;
+
+// What a restored or forked session starts from: a run to continue and its compiled model.
+template <int Dim>
+struct Continuation {
+  ModelPtr<Dim> model;
+  RestoredRun<Dim> run;
+};
+using AnyContinuation = std::variant<Continuation<2>, Continuation<3>>;
 
 // Which fields a snapshot must hold.
 struct FieldMask {
@@ -64,8 +73,14 @@ class Session {
   // Keeps the newest `max_probe_samples` (>= 1) probe samples when the scene has probes.
   Session(std::string name, v1::Scene scene, AnyModel model, int threads,
           int64_t max_probe_samples);
+  // A session that continues `start` (a restored checkpoint or a fork) instead of starting at
+  // t = 0: no step-0 probe sample is taken; the probe samples and the stream's probe cursor are
+  // start's (the newest max_probe_samples of them).
+  Session(std::string name, v1::Scene scene, AnyContinuation start, int threads,
+          int64_t max_probe_samples);
 
   const std::string& name() const { return name_; }
+  const v1::Scene& scene() const { return scene_; }
   int64_t num_particles() const { return num_particles_; }
   int64_t estimated_bytes() const { return estimated_bytes_; }
   const v1::CompiledFacts& facts() const { return facts_; }
@@ -83,6 +98,15 @@ class Session {
   // Back to t = 0 (clears a divergence and the probe samples, then takes the step-0 sample).
   // Takes the run lock.
   void reset();
+
+  // The session's complete state as a checkpoint file (checkpoint.h), written by sphd
+  // `server_version`. Takes the run lock (waits for a step in progress).
+  std::string checkpoint(const std::string& server_version);
+
+  // A copy of this session's complete state, probe samples and stream cursor, with its compiled
+  // model (shared): a session started from it (a fork) steps on bit for bit as this one would.
+  // Takes the run lock.
+  AnyContinuation continuation();
 
   // A snapshot of the fields in `mask`, in particle id order, with the probe samples `probes`
   // asks for. Takes the run lock.
@@ -130,6 +154,8 @@ class Session {
   };
 
  private:
+  template <int Dim>
+  void init(const ModelPtr<Dim>& model, int64_t max_probe_samples);
   void refresh_summary_locked();  // run_mutex_ held
   template <bool kProbes, int Dim>
   void advance_run(Run<Dim>* run, int64_t max_steps, double until_time,
@@ -144,6 +170,8 @@ class Session {
   int64_t num_particles_ = 0;
   int64_t estimated_bytes_ = 0;
   const std::chrono::system_clock::time_point created_;
+  std::string parent_;  // restored or forked: the session it continues, at parent_step_
+  int64_t parent_step_ = 0;
 
   std::mutex run_mutex_;
   AnyRun run_;

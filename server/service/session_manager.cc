@@ -3,58 +3,253 @@
 #include "absl/strings/match.h"
 #include "absl/strings/str_format.h"
 #include "server/engine/compile_scene.h"
+#include "server/service/checkpoint.h"
+#include "server/service/memory_estimate.h"
 #include "server/service/scene_convert.h"
 
 namespace sph::service {
+namespace {
+
+constexpr std::string_view kPrefix = "sessions/";
+constexpr size_t kMaxNameLength = 64;
+
+absl::Status check_session_id(const std::string& id) {
+  const size_t max = kMaxNameLength - kPrefix.size();
+  bool ok = !id.empty() && id.size() <= max;
+  for (char c : id) {
+    ok &= (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '.' ||
+          c == '_' || c == '-';
+  }
+  if (!ok || id == "." || id == "..") {
+    return absl::InvalidArgumentError(
+        absl::StrFormat("session_id: must be 1-%d characters of [A-Za-z0-9._-], got \"%s\"", max,
+                        id.substr(0, 80)));
+  }
+  return absl::OkStatus();
+}
+
+// The engine names its own option when a scene is too large; say which server limit it is.
+absl::Status name_server_limit(const absl::Status& st, int64_t max_particles) {
+  if (st.code() != absl::StatusCode::kResourceExhausted) return st;
+  return absl::ResourceExhaustedError(
+      absl::StrCat(std::string(st.message()),
+                   absl::StrFormat(" (max_particles_per_session = %d)", max_particles)));
+}
+
+}  // namespace
+
+// Counts a session being built against the limits until it ends.
+class SessionManager::Reservation {
+ public:
+  Reservation(SessionManager* m, double bytes) : m_(m), bytes_(bytes) {}
+  ~Reservation() {
+    std::lock_guard lock(m_->mutex_);
+    m_->pending_bytes_ -= bytes_;
+    --m_->pending_sessions_;
+  }
+  Reservation(const Reservation&) = delete;
+  Reservation& operator=(const Reservation&) = delete;
+
+ private:
+  SessionManager* m_;
+  double bytes_;
+};
 
 SessionManager::SessionManager(Limits limits, int threads_per_session)
     : limits_(limits), threads_per_session_(threads_per_session), rng_(std::random_device{}()) {}
 
-absl::StatusOr<std::shared_ptr<Session>> SessionManager::create(const v1::Scene& proto) {
-  {
-    std::lock_guard lock(mutex_);
-    if (static_cast<int>(sessions_.size()) >= limits_.max_sessions) {
-      return absl::ResourceExhaustedError(absl::StrFormat(
-          "max_sessions: the server holds %d sessions, its limit", limits_.max_sessions));
-    }
-  }
+absl::StatusOr<double> SessionManager::check_scene(const v1::Scene& proto) const {
   absl::StatusOr<Scene> scene = scene_from_proto(proto);
   if (!scene.ok()) return scene.status();
   CompileOptions options;
   options.max_particles = limits_.max_particles_per_session;
-  absl::StatusOr<AnyModel> model = compile_scene(*scene, options);
-  if (!model.ok()) {
-    if (model.status().code() == absl::StatusCode::kResourceExhausted) {
-      // The engine names its own option; say which server limit it is.
-      return absl::ResourceExhaustedError(absl::StrCat(
-          std::string(model.status().message()),
-          absl::StrFormat(" (max_particles_per_session = %d)", limits_.max_particles_per_session)));
-    }
-    return model.status();
+  SceneSize size;
+  if (absl::Status st = validate_scene(*scene, options, &size); !st.ok()) {
+    return name_server_limit(st, limits_.max_particles_per_session);
   }
+  const double bytes =
+      estimate_session_bytes(session_size(*scene, size), limits_.max_probe_samples);
+  if (bytes > static_cast<double>(limits_.max_session_bytes)) {
+    return absl::ResourceExhaustedError(absl::StrFormat(
+        "max_session_bytes: the scene needs an estimated %s (%.3g fluid + %.3g solid particles, "
+        "%.3g grid cells%s), over the limit of %s (%d bytes) per session",
+        human_bytes(bytes), size.fluid, size.solid, size.grid_cells,
+        scene->probes.empty() ? "" : ", the probe log", human_bytes(limits_.max_session_bytes),
+        limits_.max_session_bytes));
+  }
+  return bytes;
+}
+
+absl::Status SessionManager::check_counts_locked(double bytes) const {
+  const int sessions = static_cast<int>(sessions_.size()) + pending_sessions_;
+  if (sessions >= limits_.max_sessions) {
+    return absl::ResourceExhaustedError(absl::StrFormat(
+        "max_sessions: the server holds %d sessions, its limit", limits_.max_sessions));
+  }
+  const double held = static_cast<double>(total_bytes_) + pending_bytes_;
+  if (held + bytes > static_cast<double>(limits_.max_total_bytes)) {
+    return absl::ResourceExhaustedError(absl::StrFormat(
+        "max_total_bytes: open sessions hold an estimated %s; this one's %s would pass the "
+        "server's limit of %s (%d bytes)",
+        human_bytes(held), human_bytes(bytes), human_bytes(limits_.max_total_bytes),
+        limits_.max_total_bytes));
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<std::unique_ptr<SessionManager::Reservation>> SessionManager::reserve(
+    double bytes, const std::string& session_id) {
   std::lock_guard lock(mutex_);
+  if (absl::Status st = check_counts_locked(bytes); !st.ok()) return st;
+  if (!session_id.empty()) {
+    if (absl::Status st = check_session_id(session_id); !st.ok()) return st;
+    const std::string name = std::string(kPrefix) + session_id;
+    if (sessions_.count(name)) return absl::AlreadyExistsError("session " + name + " exists");
+  }
+  pending_bytes_ += bytes;
+  ++pending_sessions_;
+  return std::make_unique<Reservation>(this, bytes);
+}
+
+absl::StatusOr<std::string> SessionManager::name_for_locked(const std::string& session_id) {
+  if (session_id.empty()) return new_name();
+  if (absl::Status st = check_session_id(session_id); !st.ok()) return st;
+  std::string name = std::string(kPrefix) + session_id;
+  if (sessions_.count(name)) return absl::AlreadyExistsError("session " + name + " exists");
+  return name;
+}
+
+absl::StatusOr<std::shared_ptr<Session>> SessionManager::add_locked(
+    std::shared_ptr<Session> session) {
+  // The reservation of this session still counts in pending_*; compare without it.
   if (static_cast<int>(sessions_.size()) >= limits_.max_sessions) {
     return absl::ResourceExhaustedError(absl::StrFormat(
         "max_sessions: the server holds %d sessions, its limit", limits_.max_sessions));
   }
-  std::string name = new_name();
-  auto session = std::make_shared<Session>(name, proto, *std::move(model), threads_per_session_,
-                                           limits_.max_probe_samples);
   if (total_particles_ + session->num_particles() > limits_.max_total_particles) {
     return absl::ResourceExhaustedError(absl::StrFormat(
         "max_total_particles: %d particles in open sessions plus %d would pass the limit %d",
         total_particles_, session->num_particles(), limits_.max_total_particles));
   }
+  if (session->estimated_bytes() > limits_.max_session_bytes) {
+    return absl::ResourceExhaustedError(absl::StrFormat(
+        "max_session_bytes: the session needs an estimated %s, over the limit of %s (%d bytes) "
+        "per session",
+        human_bytes(session->estimated_bytes()), human_bytes(limits_.max_session_bytes),
+        limits_.max_session_bytes));
+  }
+  if (total_bytes_ + session->estimated_bytes() > limits_.max_total_bytes) {
+    return absl::ResourceExhaustedError(absl::StrFormat(
+        "max_total_bytes: open sessions hold an estimated %s; this one's %s would pass the "
+        "server's limit of %s (%d bytes)",
+        human_bytes(total_bytes_), human_bytes(session->estimated_bytes()),
+        human_bytes(limits_.max_total_bytes), limits_.max_total_bytes));
+  }
   total_particles_ += session->num_particles();
-  sessions_[name] = session;
+  total_bytes_ += session->estimated_bytes();
+  sessions_[session->name()] = session;
   return session;
 }
 
+absl::StatusOr<std::shared_ptr<Session>> SessionManager::create(const v1::Scene& proto,
+                                                                const std::string& session_id) {
+  absl::StatusOr<double> bytes = check_scene(proto);
+  if (!bytes.ok()) return bytes.status();
+  auto reservation = reserve(*bytes, session_id);
+  if (!reservation.ok()) return reservation.status();
+  absl::StatusOr<Scene> scene = scene_from_proto(proto);
+  if (!scene.ok()) return scene.status();
+  CompileOptions options;
+  options.max_particles = limits_.max_particles_per_session;
+  absl::StatusOr<AnyModel> model = compile_scene(*scene, options);
+  if (!model.ok()) return name_server_limit(model.status(), limits_.max_particles_per_session);
+  std::lock_guard lock(mutex_);
+  absl::StatusOr<std::string> name = name_for_locked(session_id);
+  if (!name.ok()) return name.status();
+  return add_locked(std::make_shared<Session>(*name, proto, *std::move(model), threads_per_session_,
+                                              limits_.max_probe_samples));
+}
+
+absl::StatusOr<double> SessionManager::check_checkpoint(const v1::CheckpointHeader& header,
+                                                        uint64_t file_bytes) const {
+  if (!header.has_scene()) return absl::InvalidArgumentError("checkpoint: the header has no scene");
+  absl::StatusOr<double> bytes = check_scene(header.scene());
+  if (!bytes.ok() && bytes.status().code() == absl::StatusCode::kInvalidArgument) {
+    return absl::InvalidArgumentError(absl::StrCat("checkpoint: scene.", bytes.status().message()));
+  }
+  if (!bytes.ok()) return bytes.status();
+  if (file_bytes > static_cast<uint64_t>(limits_.max_session_bytes)) {
+    return absl::ResourceExhaustedError(absl::StrFormat(
+        "max_session_bytes: the checkpoint is %s, over the limit of %s (%d bytes) per session",
+        human_bytes(static_cast<double>(file_bytes)), human_bytes(limits_.max_session_bytes),
+        limits_.max_session_bytes));
+  }
+  return bytes;
+}
+
+absl::Status SessionManager::check_restore(const v1::CheckpointHeader& header, uint64_t file_bytes,
+                                           const std::string& session_id) const {
+  absl::StatusOr<double> bytes = check_checkpoint(header, file_bytes);
+  if (!bytes.ok()) return bytes.status();
+  std::lock_guard lock(mutex_);
+  if (absl::Status st = check_counts_locked(*bytes); !st.ok()) return st;
+  if (!session_id.empty()) {
+    if (absl::Status st = check_session_id(session_id); !st.ok()) return st;
+    const std::string name = std::string(kPrefix) + session_id;
+    if (sessions_.count(name)) return absl::AlreadyExistsError("session " + name + " exists");
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<std::shared_ptr<Session>> SessionManager::restore(std::string_view bytes,
+                                                                 const std::string& session_id) {
+  absl::StatusOr<CheckpointFile> file = read_checkpoint_file(bytes);
+  if (!file.ok()) return file.status();
+  const v1::CheckpointHeader& header = file->header;
+  absl::StatusOr<double> estimate = check_checkpoint(header, bytes.size());
+  if (!estimate.ok()) return estimate.status();
+  auto reservation = reserve(*estimate, session_id);
+  if (!reservation.ok()) return reservation.status();
+  absl::StatusOr<Scene> scene = scene_from_proto(header.scene());
+  if (!scene.ok()) return scene.status();
+  CompileOptions options;
+  options.max_particles = limits_.max_particles_per_session;
+  absl::StatusOr<AnyModel> model = compile_scene(*scene, options);
+  if (!model.ok()) return name_server_limit(model.status(), limits_.max_particles_per_session);
+  absl::StatusOr<AnyContinuation> start = std::visit(
+      [&](const auto& m) -> absl::StatusOr<AnyContinuation> {
+        constexpr int D = std::decay_t<decltype(m->domain_lo)>::RowsAtCompileTime;
+        auto run = restore_run<D>(*m, *file);
+        if (!run.ok()) return run.status();
+        return AnyContinuation(Continuation<D>{m, *std::move(run)});
+      },
+      *model);
+  if (!start.ok()) return start.status();
+  std::lock_guard lock(mutex_);
+  absl::StatusOr<std::string> name = name_for_locked(session_id);
+  if (!name.ok()) return name.status();
+  return add_locked(std::make_shared<Session>(*name, header.scene(), *std::move(start),
+                                              threads_per_session_, limits_.max_probe_samples));
+}
+
+absl::StatusOr<std::shared_ptr<Session>> SessionManager::fork(const std::string& source,
+                                                              const std::string& session_id) {
+  absl::StatusOr<std::shared_ptr<Session>> from = get(source);
+  if (!from.ok()) return from.status();
+  auto reservation = reserve(static_cast<double>((*from)->estimated_bytes()), session_id);
+  if (!reservation.ok()) return reservation.status();
+  AnyContinuation start = (*from)->continuation();
+  std::lock_guard lock(mutex_);
+  absl::StatusOr<std::string> name = name_for_locked(session_id);
+  if (!name.ok()) return name.status();
+  return add_locked(std::make_shared<Session>(*name, (*from)->scene(), std::move(start),
+                                              threads_per_session_, limits_.max_probe_samples));
+}
+
 absl::Status SessionManager::check_name(const std::string& name) const {
-  constexpr std::string_view kPrefix = "sessions/";
   if (name.empty()) return absl::InvalidArgumentError("name: required, e.g. sessions/0123abcd");
   if (!absl::StartsWith(name, std::string(kPrefix)) || name.size() == kPrefix.size() ||
-      name.size() > 64) {
+      name.size() > kMaxNameLength) {
     return absl::InvalidArgumentError(
         absl::StrFormat("name: must look like sessions/{id}, got \"%s\"", name.substr(0, 80)));
   }
@@ -92,6 +287,7 @@ absl::Status SessionManager::remove(const std::string& name) {
     if (it == sessions_.end()) return absl::NotFoundError("session " + name + " not found");
     s = it->second;
     total_particles_ -= s->num_particles();
+    total_bytes_ -= s->estimated_bytes();
     sessions_.erase(it);
   }
   s->hub().close_all();  // its viewers end; a stream driving it stops at its next frame
@@ -109,6 +305,7 @@ std::vector<std::string> SessionManager::expire_idle() {
       if (!s->busy() && s->idle_seconds() > limits_.idle_timeout_seconds) {
         gone.push_back(it->first);
         total_particles_ -= s->num_particles();
+        total_bytes_ -= s->estimated_bytes();
         closing.push_back(s);
         it = sessions_.erase(it);
       } else {
@@ -132,6 +329,11 @@ int SessionManager::size() const {
 int64_t SessionManager::total_particles() const {
   std::lock_guard lock(mutex_);
   return total_particles_;
+}
+
+int64_t SessionManager::total_bytes() const {
+  std::lock_guard lock(mutex_);
+  return total_bytes_;
 }
 
 }  // namespace sph::service

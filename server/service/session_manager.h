@@ -1,4 +1,5 @@
-// The server's sessions: creation against the limits, look-up by name, expiry.
+// The server's sessions: creation (from a scene, a checkpoint or another session) against the
+// limits, look-up by name, expiry.
 #pragma once
 
 #include <cstdint>
@@ -7,10 +8,12 @@
 #include <mutex>
 #include <random>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "absl/status/statusor.h"
 #include "server/service/session.h"
+#include "sph/v1/checkpoint.pb.h"
 #include "sph/v1/simulation_service.pb.h"
 
 namespace sph::service {
@@ -22,16 +25,37 @@ struct Limits {
   int64_t max_steps_per_call = 1'000'000;
   double idle_timeout_seconds = 3600;   // 0 = never expire
   int64_t max_probe_samples = 200'000;  // newest probe samples kept per session, >= 1
+  // Estimated memory (memory_estimate.h) of one session, and of all open sessions, bytes.
+  int64_t max_session_bytes = int64_t{2} << 30;
+  int64_t max_total_bytes = int64_t{8} << 30;
 };
 
 class SessionManager {
  public:
   SessionManager(Limits limits, int threads_per_session);
 
-  // Converts and compiles the scene, then registers the session. INVALID_ARGUMENT (field path
-  // in the message) for a bad scene; RESOURCE_EXHAUSTED naming max_sessions,
-  // max_particles_per_session or max_total_particles.
-  absl::StatusOr<std::shared_ptr<Session>> create(const v1::Scene& scene);
+  // Converts and compiles the scene, then registers the session, named "sessions/{session_id}"
+  // (empty: a fresh id). INVALID_ARGUMENT (field path in the message) for a bad scene or
+  // session_id; ALREADY_EXISTS for a name in use; RESOURCE_EXHAUSTED naming max_sessions,
+  // max_particles_per_session, max_total_particles, max_session_bytes or max_total_bytes. The
+  // memory limits are judged from the scene's estimate before anything is built.
+  absl::StatusOr<std::shared_ptr<Session>> create(const v1::Scene& scene,
+                                                  const std::string& session_id = "");
+  // Creates a session that continues the checkpoint file `checkpoint` (checkpoint.h), within
+  // the same limits. INVALID_ARGUMENT "checkpoint: ..." naming what is wrong with the file, or
+  // the field path of a bad scene in it.
+  absl::StatusOr<std::shared_ptr<Session>> restore(std::string_view checkpoint,
+                                                   const std::string& session_id = "");
+  // Whether a session could be made from the checkpoint whose header this is (before the rest
+  // of the file arrives): its scene valid, within the limits, the file's length (at most
+  // max_session_bytes, the checkpoint being a part of the session it restores), and
+  // session_id free. The errors of restore().
+  absl::Status check_restore(const v1::CheckpointHeader& header, uint64_t file_bytes,
+                             const std::string& session_id) const;
+  // A new session with a copy of the complete state of session `name` (Session::continuation),
+  // within the same limits. NOT_FOUND for an unknown session.
+  absl::StatusOr<std::shared_ptr<Session>> fork(const std::string& name,
+                                                const std::string& session_id = "");
   // INVALID_ARGUMENT for a malformed name, NOT_FOUND for an unknown one.
   absl::StatusOr<std::shared_ptr<Session>> get(const std::string& name) const;
   std::vector<std::shared_ptr<Session>> list() const;
@@ -43,9 +67,25 @@ class SessionManager {
 
   int size() const;
   int64_t total_particles() const;
+  int64_t total_bytes() const;  // estimated memory of the open sessions
   const Limits& limits() const { return limits_; }
 
  private:
+  // A scene's estimated bytes, checked against max_session_bytes (and the scene validated).
+  absl::StatusOr<double> check_scene(const v1::Scene& scene) const;
+  // The same for a checkpoint's scene, and the file's length against max_session_bytes.
+  absl::StatusOr<double> check_checkpoint(const v1::CheckpointHeader& header,
+                                          uint64_t file_bytes) const;
+  // Checks max_sessions, max_total_bytes (with the sessions being built) and the name, then
+  // counts `bytes` as being built until the returned reservation ends.
+  class Reservation;
+  absl::StatusOr<std::unique_ptr<Reservation>> reserve(double bytes, const std::string& session_id);
+  // Registers a built session (under mutex_): the limits once more, with its real counts.
+  absl::StatusOr<std::shared_ptr<Session>> add_locked(std::shared_ptr<Session> session);
+  // The name for `session_id` (empty: a fresh one); INVALID_ARGUMENT, ALREADY_EXISTS (mutex_
+  // held).
+  absl::StatusOr<std::string> name_for_locked(const std::string& session_id);
+  absl::Status check_counts_locked(double bytes) const;
   absl::Status check_name(const std::string& name) const;
   std::string new_name();
 
@@ -54,6 +94,9 @@ class SessionManager {
   mutable std::mutex mutex_;
   std::map<std::string, std::shared_ptr<Session>> sessions_;
   int64_t total_particles_ = 0;
+  int64_t total_bytes_ = 0;   // estimated bytes of the registered sessions
+  double pending_bytes_ = 0;  // estimated bytes of the sessions being built
+  int pending_sessions_ = 0;
   std::mt19937_64 rng_;
 };
 

@@ -6,6 +6,7 @@
 #include <memory>
 
 #include "absl/strings/str_format.h"
+#include "server/service/checkpoint.h"
 #include "server/service/frame_encoder.h"
 #include "spdlog/spdlog.h"
 
@@ -86,16 +87,32 @@ grpc::Status SimulationServiceImpl::CreateSession(grpc::ServerContext* ctx,
                                                   v1::CreateSessionResponse* resp) {
   CallScope scope(this);
   if (grpc::Status st = check_call(ctx); !st.ok()) return st;
-  if (!req->has_scene()) return {grpc::StatusCode::INVALID_ARGUMENT, "scene: required"};
-  absl::StatusOr<std::shared_ptr<Session>> s = sessions_->create(req->scene());
+  absl::StatusOr<std::shared_ptr<Session>> s;
+  switch (req->source_case()) {
+    case v1::CreateSessionRequest::kScene:
+      s = sessions_->create(req->scene(), req->session_id());
+      break;
+    case v1::CreateSessionRequest::kCheckpoint:
+      s = sessions_->restore(req->checkpoint(), req->session_id());
+      break;
+    default:
+      return {grpc::StatusCode::INVALID_ARGUMENT, "scene: required (or a checkpoint)"};
+  }
   if (!s.ok()) {
     spdlog::debug("create refused: {}", s.status().ToString());
     return to_grpc(s.status());
   }
   const v1::CompiledFacts& f = (*s)->facts();
-  spdlog::info("{} created: {}D, {} fluid + {} solid particles, h = {} m, dt = {:.3g} s",
-               (*s)->name(), f.dimension(), f.num_fluid(), f.num_solid(), f.support_radius(),
-               f.initial_dt());
+  if (req->has_scene()) {
+    spdlog::info("{} created: {}D, {} fluid + {} solid particles, h = {} m, dt = {:.3g} s",
+                 (*s)->name(), f.dimension(), f.num_fluid(), f.num_solid(), f.support_radius(),
+                 f.initial_dt());
+  } else {
+    const v1::Session d = (*s)->describe(false);
+    spdlog::info("{} restored: {} at step {}, {} fluid + {} solid particles ({} bytes)",
+                 (*s)->name(), d.parent(), d.parent_step(), f.num_fluid(), f.num_solid(),
+                 req->checkpoint().size());
+  }
   *resp->mutable_session() = (*s)->describe(true);
   return grpc::Status::OK;
 }
@@ -387,6 +404,104 @@ grpc::Status SimulationServiceImpl::GetProbes(grpc::ServerContext* ctx,
   return grpc::Status::OK;
 }
 
+grpc::Status SimulationServiceImpl::CheckpointSession(
+    grpc::ServerContext* ctx, const v1::CheckpointSessionRequest* req,
+    grpc::ServerWriter<v1::CheckpointSessionResponse>* writer) {
+  CallScope scope(this);
+  if (grpc::Status st = check_call(ctx); !st.ok()) return st;
+  auto found = sessions_->get(req->name());
+  if (!found.ok()) return to_grpc(found.status());
+  std::shared_ptr<Session> s = *found;
+  Session::Use use(s.get());
+  const std::string file = s->checkpoint(options_.version);
+  auto header = read_checkpoint_header(file);
+  if (!header.ok() || !*header) {
+    return {grpc::StatusCode::INTERNAL, "checkpoint: the server wrote a file it cannot read"};
+  }
+  const int64_t total = static_cast<int64_t>(file.size());
+  spdlog::info("{} checkpointed: step {}, {} bytes", s->name(), (*header)->header.step(), total);
+  v1::CheckpointSessionResponse msg;
+  for (int64_t offset = 0; offset < total; offset += options_.frame_chunk_bytes) {
+    msg.Clear();
+    if (offset == 0) {
+      msg.set_step((*header)->header.step());
+      msg.set_time((*header)->header.time());
+      msg.set_format_version(static_cast<int32_t>(kCheckpointFormatVersion));
+    }
+    msg.set_offset(offset);
+    msg.set_total_bytes(total);
+    msg.set_data(
+        file.substr(static_cast<size_t>(offset), static_cast<size_t>(options_.frame_chunk_bytes)));
+    if (!writer->Write(msg)) return {grpc::StatusCode::CANCELLED, "client went away"};
+  }
+  return grpc::Status::OK;
+}
+
+grpc::Status SimulationServiceImpl::RestoreSession(
+    grpc::ServerContext* ctx, grpc::ServerReader<v1::RestoreSessionRequest>* reader,
+    v1::RestoreSessionResponse* resp) {
+  CallScope scope(this);
+  if (grpc::Status st = check_call(ctx); !st.ok()) return st;
+  std::string file, session_id;
+  std::optional<uint64_t> expected;  // the file's length, once its header is in
+  v1::RestoreSessionRequest msg;
+  for (bool first = true; reader->Read(&msg); first = false) {
+    if (first) {
+      session_id = msg.session_id();
+    } else if (!msg.session_id().empty() && msg.session_id() != session_id) {
+      return {grpc::StatusCode::INVALID_ARGUMENT, "session_id: give it in the first message only"};
+    }
+    file += msg.data();
+    if (!expected) {
+      auto header = read_checkpoint_header(file);
+      if (!header.ok()) return to_grpc(header.status());
+      if (*header) {
+        expected = (*header)->file_bytes;
+        if (absl::Status st = sessions_->check_restore((*header)->header, *expected, session_id);
+            !st.ok()) {
+          spdlog::debug("restore refused: {}", st.ToString());
+          return to_grpc(st);
+        }
+        file.reserve(*expected);
+      }
+    }
+    if (expected && file.size() > *expected) {
+      return {grpc::StatusCode::INVALID_ARGUMENT,
+              absl::StrFormat("checkpoint: bytes past the end its header announces (%d bytes)",
+                              *expected)};
+    }
+    if (ctx->IsCancelled()) return {grpc::StatusCode::CANCELLED, "call cancelled"};
+    if (shutting_down_) return {grpc::StatusCode::UNAVAILABLE, "server shutting down"};
+  }
+  absl::StatusOr<std::shared_ptr<Session>> s = sessions_->restore(file, session_id);
+  if (!s.ok()) {
+    spdlog::debug("restore refused: {}", s.status().ToString());
+    return to_grpc(s.status());
+  }
+  const v1::Session d = (*s)->describe(true);
+  spdlog::info("{} restored: {} at step {}, {} fluid + {} solid particles ({} bytes)", (*s)->name(),
+               d.parent(), d.parent_step(), d.facts().num_fluid(), d.facts().num_solid(),
+               file.size());
+  *resp->mutable_session() = d;
+  return grpc::Status::OK;
+}
+
+grpc::Status SimulationServiceImpl::ForkSession(grpc::ServerContext* ctx,
+                                                const v1::ForkSessionRequest* req,
+                                                v1::ForkSessionResponse* resp) {
+  CallScope scope(this);
+  if (grpc::Status st = check_call(ctx); !st.ok()) return st;
+  absl::StatusOr<std::shared_ptr<Session>> s = sessions_->fork(req->name(), req->session_id());
+  if (!s.ok()) {
+    spdlog::debug("fork refused: {}", s.status().ToString());
+    return to_grpc(s.status());
+  }
+  const v1::Session d = (*s)->describe(true);
+  spdlog::info("{} forked: {} at step {}", d.name(), d.parent(), d.parent_step());
+  *resp->mutable_session() = d;
+  return grpc::Status::OK;
+}
+
 grpc::Status SimulationServiceImpl::GetServerInfo(grpc::ServerContext* ctx,
                                                   const v1::GetServerInfoRequest*,
                                                   v1::GetServerInfoResponse* resp) {
@@ -422,9 +537,13 @@ grpc::Status SimulationServiceImpl::GetServerInfo(grpc::ServerContext* ctx,
   lim->set_core_budget(options_.core_budget);
   lim->set_threads_per_session(options_.threads_per_session);
   lim->set_max_probe_samples(l.max_probe_samples);
+  lim->set_max_session_bytes(l.max_session_bytes);
+  lim->set_max_total_bytes(l.max_total_bytes);
   resp->set_sessions(sessions_->size());
   resp->set_total_particles(sessions_->total_particles());
+  resp->set_total_bytes(sessions_->total_bytes());
   resp->set_auth_required(!options_.auth_token.empty());
+  resp->set_checkpoint_format_version(static_cast<int32_t>(kCheckpointFormatVersion));
   return grpc::Status::OK;
 }
 

@@ -59,6 +59,17 @@ class SimulationServiceImpl final : public v1::SimulationService::Service {
                          v1::GetProbesResponse* resp) override;
   grpc::Status GetServerInfo(grpc::ServerContext* ctx, const v1::GetServerInfoRequest* req,
                              v1::GetServerInfoResponse* resp) override;
+  // The checkpoint file in pieces of at most frame_chunk_bytes. NOT_FOUND for an unknown session.
+  grpc::Status CheckpointSession(
+      grpc::ServerContext* ctx, const v1::CheckpointSessionRequest* req,
+      grpc::ServerWriter<v1::CheckpointSessionResponse>* writer) override;
+  // Collects the file's pieces; judges the limits from its header as soon as that has arrived,
+  // so an oversized checkpoint is refused before the rest of it is sent.
+  grpc::Status RestoreSession(grpc::ServerContext* ctx,
+                              grpc::ServerReader<v1::RestoreSessionRequest>* reader,
+                              v1::RestoreSessionResponse* resp) override;
+  grpc::Status ForkSession(grpc::ServerContext* ctx, const v1::ForkSessionRequest* req,
+                           v1::ForkSessionResponse* resp) override;
 
  private:
   grpc::Status check_call(grpc::ServerContext* ctx) const;
