@@ -56,6 +56,12 @@ commands:
                               a table, or as CSV (columns step,time,<probe names>) in FILE
   reset NAME                  back to t = 0
   delete NAME                 delete a session
+  checkpoint NAME FILE        save the session's complete state to FILE (- = stdout)
+  restore FILE [NEWNAME]      create a session that continues the checkpoint FILE (- = stdin),
+                              named NEWNAME (sessions/ID or ID; default: the server picks);
+                              prints its name
+  fork NAME [NEWNAME]         create a session with a copy of NAME's complete state (a branch
+                              of the run); prints its name
   run SCENE.json --until S --every S [frame flags] [--probes FILE]
                               create, stream to files, delete: a scene file to a folder of
                               frames; --probes writes every probe sample to FILE as CSV
@@ -317,13 +323,17 @@ int cmd_info(Context& c, const Args&) {
   v1::GetServerInfoResponse resp;
   grpc::Status st = c.client->stub()->GetServerInfo(ctx.get(), v1::GetServerInfoRequest(), &resp);
   if (!st.ok()) return grpc_fail(c, st);
-  print_line(c, resp,
-             absl::StrFormat(
-                 "sphd %s: %d sessions, %d particles; limits: %d sessions, %d "
-                 "particles per session, %d steps per call; auth %s",
-                 resp.version(), resp.sessions(), resp.total_particles(),
-                 resp.limits().max_sessions(), resp.limits().max_particles_per_session(),
-                 resp.limits().max_steps_per_call(), resp.auth_required() ? "required" : "off"));
+  print_line(
+      c, resp,
+      absl::StrFormat(
+          "sphd %s: %d sessions, %d particles, %.4g MiB; limits: %d sessions, %d "
+          "particles and %.4g MiB per session, %.4g MiB in total, %d steps per call; "
+          "auth %s",
+          resp.version(), resp.sessions(), resp.total_particles(), resp.total_bytes() / 1048576.0,
+          resp.limits().max_sessions(), resp.limits().max_particles_per_session(),
+          resp.limits().max_session_bytes() / 1048576.0,
+          resp.limits().max_total_bytes() / 1048576.0, resp.limits().max_steps_per_call(),
+          resp.auth_required() ? "required" : "off"));
   return kOk;
 }
 
@@ -695,6 +705,169 @@ int cmd_run(Context& c, const Args& a) {
   return rc;
 }
 
+// "sessions/ID" or "ID" -> "ID".
+std::string session_id_of(const std::string& name) {
+  constexpr std::string_view kPrefix = "sessions/";
+  return name.rfind(kPrefix, 0) == 0 ? name.substr(kPrefix.size()) : name;
+}
+
+int cmd_checkpoint(Context& c, const Args& a) {
+  if (a.positional.size() != 2) return fail(c.g, kUsage, "usage: sphctl checkpoint NAME FILE");
+  const std::string& name = a.positional[0];
+  const std::string& path = a.positional[1];
+  const bool to_stdout = path == "-";
+  // Written beside FILE and renamed over it once complete, so FILE is never a partial file.
+  const std::string tmp = path + ".part";
+  std::ofstream out;
+  if (!to_stdout) {
+    out.open(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) return fail(c.g, kError, path + ": cannot write");
+  }
+  const auto abandon = [&] {
+    if (!to_stdout) {
+      out.close();
+      std::remove(tmp.c_str());
+    }
+  };
+  auto ctx = c.client->context();
+  v1::CheckpointSessionRequest req;
+  req.set_name(name);
+  auto reader = c.client->stub()->CheckpointSession(ctx.get(), req);
+  v1::CheckpointSessionResponse msg;
+  int64_t got = 0, total = -1, step = 0;
+  double time = 0;
+  while (reader->Read(&msg)) {
+    if (msg.offset() != got || (total >= 0 && msg.total_bytes() != total)) {
+      ctx->TryCancel();
+      reader->Finish();
+      abandon();
+      return fail(c.g, kError,
+                  absl::StrFormat("bad checkpoint from the server: a piece at byte %d of %d, "
+                                  "expected byte %d",
+                                  msg.offset(), msg.total_bytes(), got));
+    }
+    if (total < 0) {
+      total = msg.total_bytes();
+      step = msg.step();
+      time = msg.time();
+    }
+    if (to_stdout) {
+      std::cout.write(msg.data().data(), static_cast<std::streamsize>(msg.data().size()));
+    } else {
+      out.write(msg.data().data(), static_cast<std::streamsize>(msg.data().size()));
+    }
+    got += static_cast<int64_t>(msg.data().size());
+  }
+  grpc::Status st = reader->Finish();
+  if (!st.ok()) {
+    abandon();
+    return grpc_fail(c, st);
+  }
+  if (got != total) {
+    abandon();
+    return fail(c.g, kError,
+                absl::StrFormat("bad checkpoint from the server: %d of %d bytes", got, total));
+  }
+  if (to_stdout) {
+    std::cout.flush();
+    if (!std::cout) return fail(c.g, kError, "stdout: write failed");
+    return kOk;
+  }
+  out.close();
+  if (!out) {
+    std::remove(tmp.c_str());
+    return fail(c.g, kError, path + ": write failed");
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) {
+    std::remove(tmp.c_str());
+    return fail(c.g, kError, path + ": cannot write: " + ec.message());
+  }
+  if (c.g.json) {
+    std::printf(
+        "{\"file\":\"%s\",\"session\":\"%s\",\"bytes\":%ld,\"step\":%ld,"
+        "\"time\":%.17g}\n",
+        path.c_str(), name.c_str(), static_cast<long>(total), static_cast<long>(step), time);
+  } else if (!c.g.quiet) {
+    std::printf("%s\n", path.c_str());
+    if (interactive(c.g)) {
+      std::fprintf(stderr, "%s at step %ld, t = %.6g s: %ld bytes\n", name.c_str(),
+                   static_cast<long>(step), time, static_cast<long>(total));
+    }
+  }
+  return kOk;
+}
+
+int cmd_restore(Context& c, const Args& a) {
+  if (a.positional.empty() || a.positional.size() > 2) {
+    return fail(c.g, kUsage, "usage: sphctl restore FILE [NEWNAME]");
+  }
+  const std::string& path = a.positional[0];
+  std::ifstream file;
+  std::istream* in = &std::cin;
+  if (path != "-") {
+    file.open(path, std::ios::binary);
+    if (!file) return fail(c.g, kNotFound, path + ": cannot read the checkpoint file");
+    in = &file;
+  }
+  auto ctx = c.client->context();
+  v1::RestoreSessionResponse resp;
+  auto writer = c.client->stub()->RestoreSession(ctx.get(), &resp);
+  v1::RestoreSessionRequest msg;
+  if (a.positional.size() == 2) msg.set_session_id(session_id_of(a.positional[1]));
+  // Pieces of 1 MiB, within any server's receive limit; a refusal (the server judges the
+  // header as soon as it has it) ends the upload early.
+  constexpr size_t kPiece = 1 << 20;
+  std::string piece(kPiece, '\0');
+  bool first = true;
+  while (true) {
+    in->read(piece.data(), static_cast<std::streamsize>(kPiece));
+    const std::streamsize n = in->gcount();
+    if (n <= 0 && !first) break;
+    msg.set_data(piece.data(), static_cast<size_t>(std::max<std::streamsize>(n, 0)));
+    if (!writer->Write(msg)) break;
+    msg.clear_session_id();
+    first = false;
+    if (n < static_cast<std::streamsize>(kPiece)) break;
+  }
+  const bool read_error = in->bad();
+  writer->WritesDone();
+  grpc::Status st = writer->Finish();
+  if (read_error && st.ok()) return fail(c.g, kError, path + ": read failed");
+  if (!st.ok()) {
+    const std::string prefix =
+        st.error_code() == grpc::StatusCode::INVALID_ARGUMENT ? path + ": " : "";
+    return grpc_fail(c, st, prefix);
+  }
+  v1::Session out = resp.session();
+  out.clear_scene();
+  print_line(c, out, out.name());
+  if (interactive(c.g) && !c.g.json) {
+    std::fprintf(stderr, "%s continues %s from step %ld (t = %.6g s)\n", out.name().c_str(),
+                 out.parent().c_str(), static_cast<long>(out.parent_step()),
+                 out.diagnostics().time());
+  }
+  return kOk;
+}
+
+int cmd_fork(Context& c, const Args& a) {
+  if (a.positional.empty() || a.positional.size() > 2) {
+    return fail(c.g, kUsage, "usage: sphctl fork NAME [NEWNAME]");
+  }
+  auto ctx = c.client->context();
+  v1::ForkSessionRequest req;
+  req.set_name(a.positional[0]);
+  if (a.positional.size() == 2) req.set_session_id(session_id_of(a.positional[1]));
+  v1::ForkSessionResponse resp;
+  grpc::Status st = c.client->stub()->ForkSession(ctx.get(), req, &resp);
+  if (!st.ok()) return grpc_fail(c, st);
+  v1::Session out = resp.session();
+  out.clear_scene();
+  print_line(c, out, out.name());
+  return kOk;
+}
+
 int cmd_snapshot(Context& c, const Args& a) {
   if (a.positional.size() != 1)
     return fail(c.g, kUsage, "usage: sphctl snapshot NAME [--out FILE]");
@@ -811,8 +984,9 @@ int main(int argc, char** argv) {
     std::printf("%s", kUsageText);
     return kOk;
   }
-  const std::vector<std::string> known = {"health", "info",     "create", "list",  "get",    "step",
-                                          "stream", "snapshot", "probes", "reset", "delete", "run"};
+  const std::vector<std::string> known = {"health", "info",       "create",   "list",   "get",
+                                          "step",   "stream",     "snapshot", "probes", "reset",
+                                          "delete", "checkpoint", "restore",  "fork",   "run"};
   if (std::find(known.begin(), known.end(), command) == known.end()) {
     return fail(g, kUsage, "unknown command '" + command + "' (see sphctl --help)");
   }
@@ -829,5 +1003,8 @@ int main(int argc, char** argv) {
   if (command == "snapshot") return cmd_snapshot(c, a);
   if (command == "probes") return cmd_probes(c, a);
   if (command == "reset" || command == "delete") return cmd_simple(c, a, command);
+  if (command == "checkpoint") return cmd_checkpoint(c, a);
+  if (command == "restore") return cmd_restore(c, a);
+  if (command == "fork") return cmd_fork(c, a);
   return cmd_run(c, a);
 }
