@@ -1,6 +1,6 @@
 # Integration tests: the real sphd binary on a loopback port, driven over gRPC.
 include(GoogleTest)
-foreach(t service_test streaming_test probe_service_test)
+foreach(t service_test streaming_test probe_service_test checkpoint_service_test)
   sph_add_test(${t} SOURCES ${t}.cc LIBS sph_client_core sph_service sph_scenes LABELS integration
                TIMEOUT 300)
   target_compile_definitions(${t} PRIVATE SPHD_BINARY="$<TARGET_FILE:sphd>")
@@ -18,3 +18,11 @@ add_test(NAME sphctl_test
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/sphctl_test.py
                  $<TARGET_FILE:sphd> $<TARGET_FILE:sphctl> ${PROJECT_SOURCE_DIR}/client/scenes)
 set_tests_properties(sphctl_test PROPERTIES LABELS integration TIMEOUT 600)
+
+# sphctl checkpoint, restore and fork against the real sphd (a restart in the middle of a run),
+# the checkpoint file read back from its documented format.
+add_test(NAME sphctl_checkpoint_test
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/sphctl_checkpoint_test.py
+                 $<TARGET_FILE:sphd> $<TARGET_FILE:sphctl> ${PROJECT_SOURCE_DIR}/client/scenes
+                 ${PROJECT_SOURCE_DIR}/proto)
+set_tests_properties(sphctl_checkpoint_test PROPERTIES LABELS integration TIMEOUT 300)
