@@ -30,6 +30,24 @@ State<Dim> make_initial_state(const Model<Dim>& model) {
 }
 
 template <int Dim>
+State<Dim> copy_state_proper(const State<Dim>& s) {
+  State<Dim> c;
+  c.step = s.step;
+  c.time = s.time;
+  c.x = s.x;
+  c.v = s.v;
+  c.m = s.m;
+  c.id = s.id;
+  c.rho = s.rho;
+  c.rho_dt = s.rho_dt;
+  c.status = s.status;
+  c.diagnosis = s.diagnosis;
+  c.last = s.last;
+  c.p = s.p;
+  return c;
+}
+
+template <int Dim>
 absl::Status complete_restored_state(const Model<Dim>& model, bool has_pressure, State<Dim>* s) {
   const size_t n = model.num_fluid();
   const auto bad = [](const char* what, const std::string& why) {
@@ -88,6 +106,8 @@ absl::Status complete_restored_state(const Model<Dim>& model, bool has_pressure,
 
 template State<2> make_initial_state<2>(const Model<2>&);
 template State<3> make_initial_state<3>(const Model<3>&);
+template State<2> copy_state_proper<2>(const State<2>&);
+template State<3> copy_state_proper<3>(const State<3>&);
 template absl::Status complete_restored_state<2>(const Model<2>&, bool, State<2>*);
 template absl::Status complete_restored_state<3>(const Model<3>&, bool, State<3>*);
 

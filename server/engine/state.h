@@ -58,6 +58,12 @@ struct State {
 template <int Dim>
 State<Dim> make_initial_state(const Model<Dim>& model);
 
+// The state proper and the last step's pressures (what a frame reads), without the derived and
+// scratch arrays the next step rebuilds: a run that continues from the copy (a fork) gives the
+// same bits as the original.
+template <int Dim>
+State<Dim> copy_state_proper(const State<Dim>& state);
+
 // Completes a state whose state proper was read back from a checkpoint: step, time, x, v, id,
 // rho (empty if the run had no densities yet), rho_dt, status, diagnosis and last are set.
 // Fills the masses from the model by id (they never change), and, when `has_pressure`, the

@@ -286,7 +286,7 @@ AnyContinuation Session::continuation() {
         constexpr int D = std::decay_t<decltype(run.model->domain_lo)>::RowsAtCompileTime;
         Continuation<D> c;
         c.model = run.model;
-        c.run.state = run.state;
+        c.run.state = copy_state_proper(run.state);
         {
           std::lock_guard probe_lock(probe_mutex_);
           if (probe_log_) {
