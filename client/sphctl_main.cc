@@ -326,8 +326,8 @@ int cmd_info(Context& c, const Args&) {
   print_line(
       c, resp,
       absl::StrFormat(
-          "sphd %s: %d sessions, %d particles, %.4g MiB; limits: %d sessions, %d "
-          "particles and %.4g MiB per session, %.4g MiB in total, %d steps per call; "
+          "sphd %s: %d sessions, %d particles, %.1f MiB; limits: %d sessions, %d "
+          "particles and %.1f MiB per session, %.1f MiB in total, %d steps per call; "
           "auth %s",
           resp.version(), resp.sessions(), resp.total_particles(), resp.total_bytes() / 1048576.0,
           resp.limits().max_sessions(), resp.limits().max_particles_per_session(),

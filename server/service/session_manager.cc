@@ -74,8 +74,10 @@ absl::StatusOr<double> SessionManager::check_scene(const v1::Scene& proto) const
         "max_session_bytes: the scene needs an estimated %s (%.3g fluid + %.3g solid particles, "
         "%.3g grid cells%s), over the limit of %s (%d bytes) per session",
         human_bytes(bytes), size.fluid, size.solid, size.grid_cells,
-        scene->probes.empty() ? "" : ", the probe log", human_bytes(limits_.max_session_bytes),
-        limits_.max_session_bytes));
+        scene->probes.empty() ? ""
+                              : absl::StrFormat(", %d probes x %d samples", scene->probes.size(),
+                                                limits_.max_probe_samples),
+        human_bytes(limits_.max_session_bytes), limits_.max_session_bytes));
   }
   return bytes;
 }

@@ -38,6 +38,10 @@ grpc::Status diverged_status(const Session& s) {
           "session diverged: " + s.diagnosis().message() + " (ResetSession starts it over)"};
 }
 
+double ms_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
 bool constant_time_equal(const std::string& a, const std::string& b) {
   if (a.size() != b.size()) return false;
   unsigned char diff = 0;
@@ -88,6 +92,7 @@ grpc::Status SimulationServiceImpl::CreateSession(grpc::ServerContext* ctx,
   CallScope scope(this);
   if (grpc::Status st = check_call(ctx); !st.ok()) return st;
   absl::StatusOr<std::shared_ptr<Session>> s;
+  const auto t0 = std::chrono::steady_clock::now();
   switch (req->source_case()) {
     case v1::CreateSessionRequest::kScene:
       s = sessions_->create(req->scene(), req->session_id());
@@ -104,14 +109,15 @@ grpc::Status SimulationServiceImpl::CreateSession(grpc::ServerContext* ctx,
   }
   const v1::CompiledFacts& f = (*s)->facts();
   if (req->has_scene()) {
-    spdlog::info("{} created: {}D, {} fluid + {} solid particles, h = {} m, dt = {:.3g} s",
-                 (*s)->name(), f.dimension(), f.num_fluid(), f.num_solid(), f.support_radius(),
-                 f.initial_dt());
+    spdlog::info(
+        "{} created: {}D, {} fluid + {} solid particles, h = {} m, dt = {:.3g} s ({:.1f} ms)",
+        (*s)->name(), f.dimension(), f.num_fluid(), f.num_solid(), f.support_radius(),
+        f.initial_dt(), ms_since(t0));
   } else {
     const v1::Session d = (*s)->describe(false);
-    spdlog::info("{} restored: {} at step {}, {} fluid + {} solid particles ({} bytes)",
+    spdlog::info("{} restored: {} at step {}, {} fluid + {} solid particles ({} bytes, {:.1f} ms)",
                  (*s)->name(), d.parent(), d.parent_step(), f.num_fluid(), f.num_solid(),
-                 req->checkpoint().size());
+                 req->checkpoint().size(), ms_since(t0));
   }
   *resp->mutable_session() = (*s)->describe(true);
   return grpc::Status::OK;
@@ -413,13 +419,16 @@ grpc::Status SimulationServiceImpl::CheckpointSession(
   if (!found.ok()) return to_grpc(found.status());
   std::shared_ptr<Session> s = *found;
   Session::Use use(s.get());
+  const auto t0 = std::chrono::steady_clock::now();
   const std::string file = s->checkpoint(options_.version);
+  const double written_ms = ms_since(t0);
   auto header = read_checkpoint_header(file);
   if (!header.ok() || !*header) {
     return {grpc::StatusCode::INTERNAL, "checkpoint: the server wrote a file it cannot read"};
   }
   const int64_t total = static_cast<int64_t>(file.size());
-  spdlog::info("{} checkpointed: step {}, {} bytes", s->name(), (*header)->header.step(), total);
+  spdlog::info("{} checkpointed: step {}, {} bytes written in {:.1f} ms", s->name(),
+               (*header)->header.step(), total, written_ms);
   v1::CheckpointSessionResponse msg;
   for (int64_t offset = 0; offset < total; offset += options_.frame_chunk_bytes) {
     msg.Clear();
@@ -430,8 +439,8 @@ grpc::Status SimulationServiceImpl::CheckpointSession(
     }
     msg.set_offset(offset);
     msg.set_total_bytes(total);
-    msg.set_data(
-        file.substr(static_cast<size_t>(offset), static_cast<size_t>(options_.frame_chunk_bytes)));
+    msg.set_data(file.data() + offset,
+                 static_cast<size_t>(std::min(options_.frame_chunk_bytes, total - offset)));
     if (!writer->Write(msg)) return {grpc::StatusCode::CANCELLED, "client went away"};
   }
   return grpc::Status::OK;
@@ -473,15 +482,16 @@ grpc::Status SimulationServiceImpl::RestoreSession(
     if (ctx->IsCancelled()) return {grpc::StatusCode::CANCELLED, "call cancelled"};
     if (shutting_down_) return {grpc::StatusCode::UNAVAILABLE, "server shutting down"};
   }
+  const auto t0 = std::chrono::steady_clock::now();
   absl::StatusOr<std::shared_ptr<Session>> s = sessions_->restore(file, session_id);
   if (!s.ok()) {
     spdlog::debug("restore refused: {}", s.status().ToString());
     return to_grpc(s.status());
   }
   const v1::Session d = (*s)->describe(true);
-  spdlog::info("{} restored: {} at step {}, {} fluid + {} solid particles ({} bytes)", (*s)->name(),
-               d.parent(), d.parent_step(), d.facts().num_fluid(), d.facts().num_solid(),
-               file.size());
+  spdlog::info("{} restored: {} at step {}, {} fluid + {} solid particles ({} bytes, {:.1f} ms)",
+               (*s)->name(), d.parent(), d.parent_step(), d.facts().num_fluid(),
+               d.facts().num_solid(), file.size(), ms_since(t0));
   *resp->mutable_session() = d;
   return grpc::Status::OK;
 }
@@ -491,13 +501,15 @@ grpc::Status SimulationServiceImpl::ForkSession(grpc::ServerContext* ctx,
                                                 v1::ForkSessionResponse* resp) {
   CallScope scope(this);
   if (grpc::Status st = check_call(ctx); !st.ok()) return st;
+  const auto t0 = std::chrono::steady_clock::now();
   absl::StatusOr<std::shared_ptr<Session>> s = sessions_->fork(req->name(), req->session_id());
   if (!s.ok()) {
     spdlog::debug("fork refused: {}", s.status().ToString());
     return to_grpc(s.status());
   }
   const v1::Session d = (*s)->describe(true);
-  spdlog::info("{} forked: {} at step {}", d.name(), d.parent(), d.parent_step());
+  spdlog::info("{} forked: {} at step {} ({:.1f} ms)", d.name(), d.parent(), d.parent_step(),
+               ms_since(t0));
   *resp->mutable_session() = d;
   return grpc::Status::OK;
 }
