@@ -38,22 +38,11 @@ absl::Status name_server_limit(const absl::Status& st, int64_t max_particles) {
 
 }  // namespace
 
-// Counts a session being built against the limits until it ends.
-class SessionManager::Reservation {
- public:
-  Reservation(SessionManager* m, double bytes) : m_(m), bytes_(bytes) {}
-  ~Reservation() {
-    std::lock_guard lock(m_->mutex_);
-    m_->pending_bytes_ -= bytes_;
-    --m_->pending_sessions_;
-  }
-  Reservation(const Reservation&) = delete;
-  Reservation& operator=(const Reservation&) = delete;
-
- private:
-  SessionManager* m_;
-  double bytes_;
-};
+SessionManager::Reservation::~Reservation() {
+  std::lock_guard lock(manager_->mutex_);
+  manager_->pending_bytes_ -= bytes_;
+  --manager_->pending_sessions_;
+}
 
 SessionManager::SessionManager(Limits limits, int threads_per_session)
     : limits_(limits), threads_per_session_(threads_per_session), rng_(std::random_device{}()) {}
@@ -189,29 +178,25 @@ absl::StatusOr<double> SessionManager::check_checkpoint(const v1::CheckpointHead
   return bytes;
 }
 
-absl::Status SessionManager::check_restore(const v1::CheckpointHeader& header, uint64_t file_bytes,
-                                           const std::string& session_id) const {
+absl::StatusOr<std::unique_ptr<SessionManager::Reservation>> SessionManager::reserve_restore(
+    const v1::CheckpointHeader& header, uint64_t file_bytes, const std::string& session_id) {
   absl::StatusOr<double> bytes = check_checkpoint(header, file_bytes);
   if (!bytes.ok()) return bytes.status();
-  std::lock_guard lock(mutex_);
-  if (absl::Status st = check_counts_locked(*bytes); !st.ok()) return st;
-  if (!session_id.empty()) {
-    if (absl::Status st = check_session_id(session_id); !st.ok()) return st;
-    const std::string name = std::string(kPrefix) + session_id;
-    if (sessions_.count(name)) return absl::AlreadyExistsError("session " + name + " exists");
-  }
-  return absl::OkStatus();
+  return reserve(*bytes, session_id);
 }
 
-absl::StatusOr<std::shared_ptr<Session>> SessionManager::restore(std::string_view bytes,
-                                                                 const std::string& session_id) {
+absl::StatusOr<std::shared_ptr<Session>> SessionManager::restore(
+    std::string_view bytes, const std::string& session_id, std::unique_ptr<Reservation> reserved) {
   absl::StatusOr<CheckpointFile> file = read_checkpoint_file(bytes);
   if (!file.ok()) return file.status();
   const v1::CheckpointHeader& header = file->header;
   absl::StatusOr<double> estimate = check_checkpoint(header, bytes.size());
   if (!estimate.ok()) return estimate.status();
-  auto reservation = reserve(*estimate, session_id);
-  if (!reservation.ok()) return reservation.status();
+  if (!reserved) {
+    auto reservation = reserve(*estimate, session_id);
+    if (!reservation.ok()) return reservation.status();
+    reserved = *std::move(reservation);
+  }
   absl::StatusOr<Scene> scene = scene_from_proto(header.scene());
   if (!scene.ok()) return scene.status();
   CompileOptions options;

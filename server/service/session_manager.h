@@ -34,6 +34,20 @@ class SessionManager {
  public:
   SessionManager(Limits limits, int threads_per_session);
 
+  // A session being built (or uploaded), counted against max_sessions and max_total_bytes with
+  // its estimated bytes until it is registered or given up (the reservation ends).
+  class Reservation {
+   public:
+    Reservation(SessionManager* manager, double bytes) : manager_(manager), bytes_(bytes) {}
+    ~Reservation();
+    Reservation(const Reservation&) = delete;
+    Reservation& operator=(const Reservation&) = delete;
+
+   private:
+    SessionManager* manager_;
+    double bytes_;
+  };
+
   // Converts and compiles the scene, then registers the session, named "sessions/{session_id}"
   // (empty: a fresh id). INVALID_ARGUMENT (field path in the message) for a bad scene or
   // session_id; ALREADY_EXISTS for a name in use; RESOURCE_EXHAUSTED naming max_sessions,
@@ -43,15 +57,19 @@ class SessionManager {
                                                   const std::string& session_id = "");
   // Creates a session that continues the checkpoint file `checkpoint` (checkpoint.h), within
   // the same limits. INVALID_ARGUMENT "checkpoint: ..." naming what is wrong with the file, or
-  // the field path of a bad scene in it.
+  // the field path of a bad scene in it. `reserved`: the reservation reserve_restore() made
+  // for it, if any.
   absl::StatusOr<std::shared_ptr<Session>> restore(std::string_view checkpoint,
-                                                   const std::string& session_id = "");
-  // Whether a session could be made from the checkpoint whose header this is (before the rest
-  // of the file arrives): its scene valid, within the limits, the file's length (at most
-  // max_session_bytes, the checkpoint being a part of the session it restores), and
-  // session_id free. The errors of restore().
-  absl::Status check_restore(const v1::CheckpointHeader& header, uint64_t file_bytes,
-                             const std::string& session_id) const;
+                                                   const std::string& session_id = "",
+                                                   std::unique_ptr<Reservation> reserved = nullptr);
+  // For a checkpoint being uploaded, as soon as its header is in: whether a session could be
+  // made from it (its scene valid, within the limits, the file's length at most
+  // max_session_bytes, the checkpoint being a part of the session it restores, session_id
+  // free), with the errors of restore(); if so, a reservation that counts the session (and so
+  // the upload) against the limits until restore() takes it over.
+  absl::StatusOr<std::unique_ptr<Reservation>> reserve_restore(const v1::CheckpointHeader& header,
+                                                               uint64_t file_bytes,
+                                                               const std::string& session_id);
   // A new session with a copy of the complete state of session `name` (Session::continuation),
   // within the same limits. NOT_FOUND for an unknown session.
   absl::StatusOr<std::shared_ptr<Session>> fork(const std::string& name,
@@ -78,7 +96,6 @@ class SessionManager {
                                           uint64_t file_bytes) const;
   // Checks max_sessions, max_total_bytes (with the sessions being built) and the name, then
   // counts `bytes` as being built until the returned reservation ends.
-  class Reservation;
   absl::StatusOr<std::unique_ptr<Reservation>> reserve(double bytes, const std::string& session_id);
   // Registers a built session (under mutex_): the limits once more, with its real counts.
   absl::StatusOr<std::shared_ptr<Session>> add_locked(std::shared_ptr<Session> session);

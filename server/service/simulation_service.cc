@@ -453,6 +453,8 @@ grpc::Status SimulationServiceImpl::RestoreSession(
   if (grpc::Status st = check_call(ctx); !st.ok()) return st;
   std::string file, session_id;
   std::optional<uint64_t> expected;  // the file's length, once its header is in
+  // Counts the session (and its upload) against the limits from the header on.
+  std::unique_ptr<SessionManager::Reservation> reserved;
   v1::RestoreSessionRequest msg;
   for (bool first = true; reader->Read(&msg); first = false) {
     if (first) {
@@ -466,11 +468,12 @@ grpc::Status SimulationServiceImpl::RestoreSession(
       if (!header.ok()) return to_grpc(header.status());
       if (*header) {
         expected = (*header)->file_bytes;
-        if (absl::Status st = sessions_->check_restore((*header)->header, *expected, session_id);
-            !st.ok()) {
-          spdlog::debug("restore refused: {}", st.ToString());
-          return to_grpc(st);
+        auto reservation = sessions_->reserve_restore((*header)->header, *expected, session_id);
+        if (!reservation.ok()) {
+          spdlog::debug("restore refused: {}", reservation.status().ToString());
+          return to_grpc(reservation.status());
         }
+        reserved = *std::move(reservation);
         file.reserve(*expected);
       }
     }
@@ -483,7 +486,8 @@ grpc::Status SimulationServiceImpl::RestoreSession(
     if (shutting_down_) return {grpc::StatusCode::UNAVAILABLE, "server shutting down"};
   }
   const auto t0 = std::chrono::steady_clock::now();
-  absl::StatusOr<std::shared_ptr<Session>> s = sessions_->restore(file, session_id);
+  absl::StatusOr<std::shared_ptr<Session>> s =
+      sessions_->restore(file, session_id, std::move(reserved));
   if (!s.ok()) {
     spdlog::debug("restore refused: {}", s.status().ToString());
     return to_grpc(s.status());

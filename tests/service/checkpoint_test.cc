@@ -559,6 +559,40 @@ TEST(CheckpointLimits, RestoreAndForkCountAgainstMaxSessions) {
   EXPECT_EQ(m.size(), 2);
 }
 
+TEST(CheckpointLimits, AnUploadCountsFromItsHeaderOn) {
+  // RestoreSession reserves the session as soon as the header is in, so concurrent uploads
+  // count against max_sessions and max_total_bytes before their data has arrived.
+  Limits l = roomy_limits();
+  l.max_sessions = 1;
+  SessionManager m(l, 1);
+  std::string file;
+  {
+    SessionManager other(roomy_limits(), 1);
+    file = create_or_die(&other, dam_break(0.1))->checkpoint("test");
+  }
+  auto header = read_checkpoint_header(file);
+  ASSERT_TRUE(header.ok() && *header);
+  auto reserved = m.reserve_restore((*header)->header, (*header)->file_bytes, "");
+  ASSERT_TRUE(reserved.ok()) << reserved.status();
+  const absl::Status busy = m.create(scene_to_proto(dam_break(0.1))).status();
+  EXPECT_EQ(busy.code(), absl::StatusCode::kResourceExhausted) << busy;
+  EXPECT_TRUE(absl::StrContains(busy.message(), "max_sessions")) << busy;
+  EXPECT_EQ(m.reserve_restore((*header)->header, (*header)->file_bytes, "").status().code(),
+            absl::StatusCode::kResourceExhausted);
+  // The upload completes with its own reservation.
+  auto s = m.restore(file, "", *std::move(reserved));
+  ASSERT_TRUE(s.ok()) << s.status();
+  EXPECT_EQ(m.size(), 1);
+  // A header announcing a file over max_session_bytes is refused before the data.
+  Limits small = roomy_limits();
+  small.max_session_bytes = 1 << 20;
+  SessionManager tight(small, 1);
+  const absl::Status big = tight.reserve_restore((*header)->header, uint64_t{3} << 20, "").status();
+  EXPECT_EQ(big.code(), absl::StatusCode::kResourceExhausted) << big;
+  EXPECT_TRUE(absl::StrContains(big.message(), "max_session_bytes: the checkpoint is 3 MiB"))
+      << big;
+}
+
 TEST(CheckpointLimits, SessionIdsAreCheckedAndUnique) {
   SessionManager m(roomy_limits(), 1);
   auto a = m.create(scene_to_proto(dam_break(0.1)), "run-1.a_b");
