@@ -39,9 +39,9 @@ double estimate_session_bytes(const SessionSize& s, int64_t max_probe_samples) {
   double per_fluid = (s.shifting ? 6 : 5) * vec + (s.continuity ? 6 : 5) * real + 4 * index;
   per_fluid += 2 * vec + real + (s.continuity ? real : 0);
   const double per_solid = vec + real;
-  // Two frame snapshots of every field of every particle (fluid and solid).
+  // Three frame snapshots of every field of every particle (fluid and solid).
   const double per_frame_particle = 2 * vec + 2 * real + 1 + index;
-  const double frames = 2 * per_frame_particle * (s.fluid + s.solid);
+  const double frames = 3 * per_frame_particle * (s.fluid + s.solid);
   const double grid = 2 * index * (s.grid_cells + 1);
   const double probes =
       s.probes == 0 ? 0

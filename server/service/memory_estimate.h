@@ -8,9 +8,11 @@
 // model's initial positions, velocities and masses (2 vectors and a double, and the initial
 // densities with continuity density). Per solid particle: its position and weight. Per grid
 // cell: the fluid's and the solids' cell offsets (2 x 4 bytes). The probe log at its capacity.
-// Frames: two snapshots holding every field of every particle (one being sent while the next is
-// taken): position and velocity (d doubles each), density and pressure, kind (1 byte) and id
-// (4 bytes). Transients (compiling the scene, a checkpoint in transfer) are not counted.
+// Frames: three snapshots holding every field of every particle (position and velocity, d
+// doubles each, density and pressure, kind 1 byte, id 4 bytes): one being sent while the next is
+// taken, and one for the freed frame memory malloc keeps in the arena of another gRPC thread
+// (measured: each full frame served by a new thread raised the peak RSS by about one snapshot).
+// Transients (compiling the scene, a checkpoint in transfer) are not counted.
 #pragma once
 
 #include <cstdint>
