@@ -37,7 +37,7 @@ ABSL_FLAG(int64_t, max_total_particles, 8'000'000, "particles of all open sessio
 ABSL_FLAG(int64_t, max_steps_per_call, 1'000'000, "steps one StepSession call may take");
 ABSL_FLAG(int64_t, max_session_bytes, int64_t{2} << 30,
           "estimated memory one session may take, bytes (judged from the scene before it is "
-          "built: state, model, grid, probe log, three frames); default 2 GiB");
+          "built: state, model, grid, probe log, three frames)");
 ABSL_FLAG(int64_t, max_total_bytes, 0,
           "estimated memory of all open sessions together, bytes (0 = half the machine's "
           "memory, or of the cgroup's limit when lower)");
