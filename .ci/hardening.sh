@@ -12,7 +12,7 @@
 #         protobuf, spdlog, libomp's runtime) are not instrumented and are left out of the
 #         checks (ignore_noninstrumented_modules): the tests call the service classes
 #         in-process, never through a socket.
-#   fuzz  every fuzzer of build-asan for $SPH_FUZZ_SECONDS seconds (default 45), two at a time,
+#   fuzz  every fuzzer of build-asan for $SPH_FUZZ_SECONDS seconds (default 60), two at a time,
 #         from its seeds (fuzz_seeds, client/scenes) and its regression inputs; any crash, leak,
 #         timeout (25 s per input) or RSS over 2 GiB fails the stage. Corpora and crashers go to
 #         build-asan/fuzz-out/<fuzzer>/.
@@ -22,7 +22,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 stage_start=$(date +%s)
 jobs=${SPH_JOBS:-2}
-fuzz_seconds=${SPH_FUZZ_SECONDS:-45}
+fuzz_seconds=${SPH_FUZZ_SECONDS:-60}
 fuzz_parallel=${SPH_FUZZ_PARALLEL:-2}
 phases=("$@")
 [ ${#phases[@]} -gt 0 ] || phases=(asan tsan fuzz)

@@ -6,6 +6,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <fstream>
 #include <thread>
 
@@ -44,6 +45,30 @@ int64_t session_step(v1::SimulationService::Stub* stub, const std::string& name)
   EXPECT_TRUE(stub->GetSession(&ctx, req, &resp).ok());
   return resp.session().diagnostics().step();
 }
+
+// Under AddressSanitizer (.ci/hardening.sh) freed memory sits in a quarantine (256 MiB by
+// default) before it is reused, so a server that frees every dropped frame grows by whatever the
+// quarantine holds. The RSS test gives its server a small quarantine and allows for it.
+#if defined(__SANITIZE_ADDRESS__)
+#define SPH_TEST_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define SPH_TEST_ASAN 1
+#endif
+#endif
+#ifdef SPH_TEST_ASAN
+constexpr long kQuarantineKiB = 4 * 1024;
+void bound_asan_quarantine() {
+  const char* old = std::getenv("ASAN_OPTIONS");
+  std::string opts = old ? old : "";
+  if (!opts.empty()) opts += ':';
+  opts += "quarantine_size_mb=" + std::to_string(kQuarantineKiB / 1024);
+  ::setenv("ASAN_OPTIONS", opts.c_str(), 1);  // the sphd started next inherits it
+}
+#else
+constexpr long kQuarantineKiB = 0;
+void bound_asan_quarantine() {}
+#endif
 
 long rss_kib(pid_t pid) {
   std::ifstream f("/proc/" + std::to_string(pid) + "/status");
@@ -126,6 +151,7 @@ TEST(Streaming, FrameOf200kParticlesUnderDefaultMessageLimits) {
 }
 
 TEST(Streaming, LosslessGetsEveryFrameLatestOnlyDropsForAStalledViewer) {
+  bound_asan_quarantine();
   SphdProcess sphd({"--core_budget", "2", "--threads_per_session", "1"});
   ASSERT_TRUE(sphd.started()) << sphd.log();
   auto stub = sphd.stub();
@@ -189,7 +215,7 @@ TEST(Streaming, LosslessGetsEveryFrameLatestOnlyDropsForAStalledViewer) {
         "latest-only stall: %ld steps in 1.5 s while stalled vs %ld solo; RSS %ld -> %ld KiB\n",
         static_cast<long>(steps_during_stall), static_cast<long>(solo_steps), rss_start, rss_end);
     EXPECT_GT(steps_during_stall, solo_steps / 2) << "a stalled latest-only viewer slowed the run";
-    EXPECT_LT(rss_end - rss_start, 20 * 1024) << "server memory grew while the viewer stalled";
+    EXPECT_LT(rss_end - rss_start, 20 * 1024 + kQuarantineKiB) << "server memory grew while the viewer stalled";
   }
 }
 
