@@ -7,6 +7,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <thread>
 
 #include "client/frame_decoder.h"
@@ -449,7 +450,7 @@ TEST(Service, DeadlineAndCancellationStopStepping) {
       << "the cancelled job released the session";
 }
 
-TEST(Service, BearerTokenRequiredOnEveryRpcButHealth) {
+TEST(Service, BearerTokenRequiredAndTheRightOneAccepted) {
   SphdProcess sphd({}, {"SPHD_AUTH_TOKEN=s3cret"});
   ASSERT_TRUE(sphd.started()) << sphd.log();
   auto stub = sphd.stub();
@@ -472,6 +473,167 @@ TEST(Service, BearerTokenRequiredOnEveryRpcButHealth) {
   ok.AddMetadata("authorization", "Bearer s3cret");
   v1::ListSessionsResponse resp;
   EXPECT_TRUE(stub->ListSessions(&ok, v1::ListSessionsRequest(), &resp).ok());
+}
+
+// Every RPC of sph.v1.SimulationService, with no token, a wrong one, the right one without
+// "Bearer " and a longer one: UNAUTHENTICATED, and the session they name is left as it was.
+TEST(Service, EveryRpcRefusesMissingAndWrongTokensAndTouchesNothing) {
+  SphdProcess sphd({}, {"SPHD_AUTH_TOKEN=s3cret"});
+  ASSERT_TRUE(sphd.started()) << sphd.log();
+  auto stub = sphd.stub();
+  auto authed = [](grpc::ClientContext* ctx) { ctx->AddMetadata("authorization", "Bearer s3cret"); };
+  std::string name;
+  {
+    grpc::ClientContext ctx;
+    authed(&ctx);
+    v1::CreateSessionRequest req;
+    *req.mutable_scene() = small_dam_break(0.1);
+    v1::CreateSessionResponse resp;
+    ASSERT_TRUE(stub->CreateSession(&ctx, req, &resp).ok());
+    name = resp.session().name();
+  }
+  using Call = std::function<grpc::Status(grpc::ClientContext*)>;
+  const std::vector<std::pair<const char*, Call>> calls = {
+      {"CreateSession",
+       [&](grpc::ClientContext* ctx) {
+         v1::CreateSessionRequest req;
+         *req.mutable_scene() = small_dam_break(0.1);
+         v1::CreateSessionResponse resp;
+         return stub->CreateSession(ctx, req, &resp);
+       }},
+      {"GetSession",
+       [&](grpc::ClientContext* ctx) {
+         v1::GetSessionRequest req;
+         req.set_name(name);
+         v1::GetSessionResponse resp;
+         return stub->GetSession(ctx, req, &resp);
+       }},
+      {"ListSessions",
+       [&](grpc::ClientContext* ctx) {
+         v1::ListSessionsResponse resp;
+         return stub->ListSessions(ctx, v1::ListSessionsRequest(), &resp);
+       }},
+      {"DeleteSession",
+       [&](grpc::ClientContext* ctx) {
+         v1::DeleteSessionRequest req;
+         req.set_name(name);
+         v1::DeleteSessionResponse resp;
+         return stub->DeleteSession(ctx, req, &resp);
+       }},
+      {"ResetSession",
+       [&](grpc::ClientContext* ctx) {
+         v1::ResetSessionRequest req;
+         req.set_name(name);
+         v1::ResetSessionResponse resp;
+         return stub->ResetSession(ctx, req, &resp);
+       }},
+      {"StepSession",
+       [&](grpc::ClientContext* ctx) {
+         v1::StepSessionRequest req;
+         req.set_name(name);
+         req.set_steps(3);
+         v1::StepSessionResponse resp;
+         return stub->StepSession(ctx, req, &resp);
+       }},
+      {"StreamFrames",
+       [&](grpc::ClientContext* ctx) {
+         v1::StreamFramesRequest req;
+         req.set_name(name);
+         req.set_every_steps(1);
+         req.set_max_frames(2);
+         req.mutable_frame()->add_fields(v1::FIELD_POSITION);
+         auto reader = stub->StreamFrames(ctx, req);
+         v1::StreamFramesResponse resp;
+         int got = 0;
+         while (reader->Read(&resp)) ++got;
+         EXPECT_EQ(got, 0) << "StreamFrames sent data without a valid token";
+         return reader->Finish();
+       }},
+      {"GetFrame",
+       [&](grpc::ClientContext* ctx) {
+         v1::GetFrameRequest req;
+         req.set_name(name);
+         req.mutable_frame()->add_fields(v1::FIELD_POSITION);
+         auto reader = stub->GetFrame(ctx, req);
+         v1::GetFrameResponse resp;
+         int got = 0;
+         while (reader->Read(&resp)) ++got;
+         EXPECT_EQ(got, 0) << "GetFrame sent data without a valid token";
+         return reader->Finish();
+       }},
+      {"GetProbes",
+       [&](grpc::ClientContext* ctx) {
+         v1::GetProbesRequest req;
+         req.set_name(name);
+         v1::GetProbesResponse resp;
+         return stub->GetProbes(ctx, req, &resp);
+       }},
+      {"GetServerInfo",
+       [&](grpc::ClientContext* ctx) {
+         v1::GetServerInfoResponse resp;
+         return stub->GetServerInfo(ctx, v1::GetServerInfoRequest(), &resp);
+       }},
+      {"CheckpointSession",
+       [&](grpc::ClientContext* ctx) {
+         v1::CheckpointSessionRequest req;
+         req.set_name(name);
+         auto reader = stub->CheckpointSession(ctx, req);
+         v1::CheckpointSessionResponse resp;
+         int got = 0;
+         while (reader->Read(&resp)) ++got;
+         EXPECT_EQ(got, 0) << "CheckpointSession sent data without a valid token";
+         return reader->Finish();
+       }},
+      {"RestoreSession",
+       [&](grpc::ClientContext* ctx) {
+         v1::RestoreSessionResponse resp;
+         auto writer = stub->RestoreSession(ctx, &resp);
+         v1::RestoreSessionRequest req;
+         req.set_data(std::string(64, 'x'));
+         writer->Write(req);
+         writer->WritesDone();
+         return writer->Finish();
+       }},
+      {"ForkSession",
+       [&](grpc::ClientContext* ctx) {
+         v1::ForkSessionRequest req;
+         req.set_name(name);
+         v1::ForkSessionResponse resp;
+         return stub->ForkSession(ctx, req, &resp);
+       }},
+  };
+  // Every method of the service is in the list above.
+  const google::protobuf::ServiceDescriptor* service =
+      google::protobuf::DescriptorPool::generated_pool()->FindServiceByName(
+          v1::SimulationService::service_full_name());
+  ASSERT_NE(service, nullptr);
+  EXPECT_EQ(static_cast<size_t>(service->method_count()), calls.size());
+  for (const char* token : {"", "Bearer wrong", "s3cret", "Bearer s3cretX", "bearer s3cret"}) {
+    for (const auto& [method, call] : calls) {
+      grpc::ClientContext ctx;
+      if (*token) ctx.AddMetadata("authorization", token);
+      ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
+      const grpc::Status st = call(&ctx);
+      EXPECT_EQ(st.error_code(), grpc::StatusCode::UNAUTHENTICATED)
+          << method << " with token '" << token << "': " << st.error_message();
+    }
+  }
+  // Nothing happened: one session, still at step 0, and the right token works on it.
+  grpc::ClientContext lctx;
+  authed(&lctx);
+  v1::ListSessionsResponse list;
+  ASSERT_TRUE(stub->ListSessions(&lctx, v1::ListSessionsRequest(), &list).ok());
+  ASSERT_EQ(list.sessions_size(), 1);
+  EXPECT_EQ(list.sessions(0).name(), name);
+  EXPECT_EQ(list.sessions(0).diagnostics().step(), 0);
+  grpc::ClientContext sctx;
+  authed(&sctx);
+  v1::StepSessionRequest sreq;
+  sreq.set_name(name);
+  sreq.set_steps(3);
+  v1::StepSessionResponse sresp;
+  ASSERT_TRUE(stub->StepSession(&sctx, sreq, &sresp).ok());
+  EXPECT_EQ(sresp.steps_taken(), 3);
 }
 
 TEST(Service, SigtermDuringAStreamEndsItCleanlyAndExitsZero) {
