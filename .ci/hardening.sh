@@ -105,6 +105,7 @@ run_fuzz() {
     "raw_stream_fuzzer 16384 $s/raw_stream"
     "frame_writers_fuzzer 4096"
     "probe_samples_fuzzer 4096 $s/probe_samples"
+    "checkpoint_fuzzer 32768 $s/checkpoint"
   )
   local failed=0 running=0
   for spec in "${specs[@]}"; do

@@ -27,6 +27,7 @@ sph_add_fuzzer(frame_encode_fuzzer sph_service sph_client_core)
 sph_add_fuzzer(raw_stream_fuzzer sph_client_output)
 sph_add_fuzzer(frame_writers_fuzzer sph_client_output)
 sph_add_fuzzer(probe_samples_fuzzer sph_client_core)
+sph_add_fuzzer(checkpoint_fuzzer sph_service)
 
 add_executable(fuzz_seeds make_seeds.cc)
 sph_target_defaults(fuzz_seeds)

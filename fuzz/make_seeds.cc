@@ -6,6 +6,7 @@
 //                            encoding, chunks of 1 KiB
 //   raw_stream               the same frames as raw frame streams
 //   probe_samples            the 2D session's probe samples
+//   checkpoint               checkpoints of both sessions at step 0 and after 5 steps
 // Deterministic: the same sources give the same files.
 #include <google/protobuf/util/json_util.h>
 
@@ -141,7 +142,12 @@ int main(int argc, char** argv) {
     write_file(out / "scene_proto" / absl::StrCat("small_", dim, "d.bin"),
                proto.SerializeAsString());
     service::Session session("sessions/seed", proto, *std::move(model), 1, 100);
+    write_file(out / "checkpoint" / absl::StrCat("small_", dim, "d_step0.ckpt"),
+               session.checkpoint("fuzz_seeds"));
     session.advance(5, INFINITY, nullptr);
+    write_file(out / "checkpoint" / absl::StrCat("small_", dim, "d_step5.ckpt"),
+               session.checkpoint("fuzz_seeds"));
+    written += 2;
     service::FieldMask all;
     all.position = all.velocity = all.density = all.pressure = all.kind = all.id = true;
     const auto frame = session.snapshot(all, service::SnapshotProbes::kSinceLastFrame);
