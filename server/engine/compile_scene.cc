@@ -266,7 +266,9 @@ absl::Status validate_scene(const Scene& s, const CompileOptions& options, Scene
 
   // Fluid parameters.
   const FluidParams& f = s.fluid;
-  c.positive("fluid.rest_density", f.rest_density);
+  // SI units (kg/m^3, in 2D kg/m^2): gases about 1, water 1000, mercury 13 534. The bound keeps
+  // rho^2, m rho and the pressures finite (a rest density of 1e245 made rho0^2 overflow).
+  c.in_range("fluid.rest_density", f.rest_density, kMinRestDensity, kMaxRestDensity);
   if (f.eos == EosKind::kTait) {
     c.in_range("fluid.gamma", f.gamma, 1, 10);
     c.non_negative("fluid.tait_stiffness", f.tait_stiffness);
@@ -617,6 +619,17 @@ absl::StatusOr<ModelPtr<Dim>> compile_scene_as(const Scene& s, const CompileOpti
       return absl::InvalidArgumentError(absl::StrFormat(
           "fluid_blocks[%d]: holds no particle at spacing %g (too small, or inside obstacles)", i,
           dx));
+    }
+  }
+  // What the checks above cannot bound on their own (spacing, density and the block's initial
+  // pressure together): every mass and initial density must be finite and > 0.
+  for (size_t k = 0; k < m.x0.size(); ++k) {
+    const Real rho = m.rho_init.empty() ? m.rho0 : m.rho_init[k];
+    if (!(m.m0[k] > 0 && std::isfinite(m.m0[k]) && rho > 0 && std::isfinite(rho))) {
+      return absl::InvalidArgumentError(absl::StrFormat(
+          "fluid.rest_density: %g with particle_spacing %g gives particle %d a mass of %g kg and "
+          "an initial density of %g; both must be finite and > 0",
+          m.rho0, s.particle_spacing, k, m.m0[k], rho));
     }
   }
   m.mass_min = *std::min_element(m.m0.begin(), m.m0.end());

@@ -27,6 +27,10 @@ inline constexpr size_t kMaxObstacles = 256;
 // stiffness, the pressures and the forces overflow double precision long before the step,
 // c0 / h, becomes useful, and at 1e150 m/s the step no longer advances the clock at all.
 inline constexpr double kMaxSoundSpeed = 1e6;
+// The range of fluid.rest_density, kg/m^3 (kg/m^2 in 2D): SI fluids lie well inside it, and
+// beyond it products such as rho^2 in the pressure term leave double precision.
+inline constexpr double kMinRestDensity = 1e-3;
+inline constexpr double kMaxRestDensity = 1e6;
 // Most probes a scene may have, and the longest probe name.
 inline constexpr size_t kMaxProbes = 256;
 inline constexpr size_t kMaxProbeNameLength = 64;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <utility>
 #include <vector>
 
 namespace sph {
@@ -190,10 +191,13 @@ void continuity_loop(const Model<Dim>& model, const K& kernel, const Parallel& p
       }
     }
   }
-  // The pending update, applied only now so every pair above saw the same densities.
+  // The pending update, applied only now so every pair above saw the same densities. It is
+  // written over drho, which then trades places with rho: drho keeps the densities from before
+  // the update, for a step that fails to put back (undo_density_update).
   const Real dt = s->rho_dt;
 #pragma omp parallel for num_threads(par.threads) schedule(static)
-  for (int64_t i = 0; i < n; ++i) s->rho[i] += dt * s->drho[i];
+  for (int64_t i = 0; i < n; ++i) s->drho[i] = s->rho[i] + dt * s->drho[i];
+  std::swap(s->rho, s->drho);
 }
 
 template <int Dim, class K, bool kSolids>

@@ -6,6 +6,8 @@
 // equation, with the optional delta-SPH diffusion).
 #pragma once
 
+#include <utility>
+
 #include "server/engine/model.h"
 #include "server/engine/parallel.h"
 #include "server/engine/state.h"
@@ -14,11 +16,20 @@ namespace sph {
 
 // Summation density: fills state->rho. Continuity density (model.terms.continuity): state->rho
 // is state; this evaluates d rho/dt (density.cc) at the current positions and velocities into
-// state->drho and advances rho by the previous step's dt (state->rho_dt). Pairing the density
+// state->drho and advances rho by the previous step's dt (state->rho_dt); afterwards drho holds
+// the densities from before that update (undo_density_update puts them back). Pairing the density
 // with the velocities that moved the particles keeps the scheme symplectic; using the
 // velocities from before the kick (explicit Euler for the acoustic pair rho, v) grows every
 // sound wave. Needs state->cells from sort_particles_by_cell().
 template <int Dim>
 void compute_density(const Model<Dim>& model, const Parallel& par, State<Dim>* state);
+
+// For a step that fails after compute_density(): puts back the densities from before the
+// continuity update, so that the state is again exactly what the last successful step left
+// (summation densities need nothing: they follow from the unchanged positions).
+template <int Dim>
+void undo_density_update(const Model<Dim>& model, State<Dim>* state) {
+  if (model.terms.continuity) std::swap(state->rho, state->drho);
+}
 
 }  // namespace sph

@@ -38,7 +38,7 @@ struct State {
 
   // --- Derived each step from the above. ---
   RealArray p;     // pressure, Pa
-  RealArray drho;  // continuity density: d rho/dt, kg/(m^d s)
+  RealArray drho;  // continuity density: d rho/dt, kg/(m^d s); after the update, the old rho
   // Particle shifting: sum_j V_j (1 + 0.2 (W_ij/W(dx))^4) grad W_ij, 1/m; zero at free surfaces.
   VecArray<Dim> shift;
   VecArray<Dim> a;   // acceleration, m/s^2

@@ -59,8 +59,14 @@ void fill_diagnostics(const Model<Dim>& model, const Parallel& par, Real dt, DtR
       deterministic_sum(n, par, [&](int64_t i) { return 0.5 * s->m[i] * s->v[i].squaredNorm(); });
 }
 
+// Stops the run in a step that failed after its density stage: the state goes back to what the
+// last successful step left (positions and velocities were never replaced; the continuity
+// update is undone and the pressures follow), so a diverged session hands out no value the
+// failed step made, NaN included.
 template <int Dim>
-void diverge(State<Dim>* s, Diagnosis d) {
+void diverge(const Model<Dim>& model, const Parallel& par, State<Dim>* s, Diagnosis d) {
+  undo_density_update(model, s);
+  if (model.terms.continuity) compute_pressure(model, par, s);
   s->status = RunStatus::kDiverged;
   s->diagnosis = std::move(d);
 }
@@ -107,7 +113,7 @@ bool step(const Model<Dim>& model, State<Dim>* s, const StepOptions& options) {
         "%s",
         dt.dt, to_string(dt.reason), dt.max_speed, dt.max_accel, dt.max_sound_speed, model.dt_floor,
         s->step, s->time, who);
-    diverge(s, std::move(d));
+    diverge(model, par, s, std::move(d));
     return false;
   }
   // A step the clock cannot register (zero, negative, NaN, or below the resolution of t) would
@@ -121,7 +127,7 @@ bool step(const Model<Dim>& model, State<Dim>* s, const StepOptions& options) {
         "TIME_STEP_FLOOR: time step %g s (set by the %s criterion, |v|max = %g m/s, |a|max = %g "
         "m/s^2) does not advance the time t = %g s in step %d",
         dt.dt, to_string(dt.reason), dt.max_speed, dt.max_accel, s->time, s->step);
-    diverge(s, std::move(d));
+    diverge(model, par, s, std::move(d));
     return false;
   }
   integrate(model, par, dt.dt, dt.max_speed, s);
@@ -129,7 +135,7 @@ bool step(const Model<Dim>& model, State<Dim>* s, const StepOptions& options) {
   Diagnosis d = check_state(model, par, *s, dt.dt);
   t.monitor = lap.next();
   if (d.check != DivergenceCheck::kNone) {
-    diverge(s, std::move(d));
+    diverge(model, par, s, std::move(d));
     return false;
   }
   std::swap(s->x, s->x_next);

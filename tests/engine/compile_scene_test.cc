@@ -143,6 +143,13 @@ std::vector<BadCase> BadCases() {
        "fluid.rest_density", "got -1000"},
       {"rest_density_nan", [](Scene& s) { s.fluid.rest_density = kNaN; }, kInvalid,
        "fluid.rest_density", ""},
+      // Found by scene_proto_fuzzer: rho0^2 overflowed and a density of inf reached a frame.
+      {"rest_density_huge", [](Scene& s) { s.fluid.rest_density = 4.37e245; }, kInvalid,
+       "fluid.rest_density", "got 4.37e+245"},
+      {"rest_density_past_the_bound", [](Scene& s) { s.fluid.rest_density = 1.01e6; }, kInvalid,
+       "fluid.rest_density", "[0.001, 1e+06]"},
+      {"rest_density_tiny", [](Scene& s) { s.fluid.rest_density = 1e-4; }, kInvalid,
+       "fluid.rest_density", "got 0.0001"},
       {"gamma_low", [](Scene& s) { s.fluid.gamma = 0.5; }, kInvalid, "fluid.gamma", "got 0.5"},
       {"gamma_high", [](Scene& s) { s.fluid.gamma = 11; }, kInvalid, "fluid.gamma", "got 11"},
       {"sound_speed_and_stiffness", [](Scene& s) { s.fluid.tait_stiffness = 1e5; }, kInvalid,

@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <map>
+#include <tuple>
 
 #include "server/scenes/example_scenes.h"
 #include "tests/support/sph_test_util.h"
@@ -14,7 +16,17 @@ template <int Dim>
 void expect_finite(const State<Dim>& s) {
   for (size_t i = 0; i < s.num_fluid(); ++i) {
     ASSERT_TRUE(s.x[i].allFinite() && s.v[i].allFinite()) << "particle " << i;
+    ASSERT_TRUE(std::isfinite(s.rho[i]) && s.rho[i] > 0) << "particle " << i << " rho " << s.rho[i];
+    if (!s.p.empty()) ASSERT_TRUE(std::isfinite(s.p[i])) << "particle " << i << " p " << s.p[i];
   }
+}
+
+// Positions, velocities and densities by particle id (a failed step may have re-sorted them).
+template <int Dim>
+std::map<uint32_t, std::tuple<Vec<Dim>, Vec<Dim>, Real>> by_id(const State<Dim>& s) {
+  std::map<uint32_t, std::tuple<Vec<Dim>, Vec<Dim>, Real>> out;
+  for (size_t i = 0; i < s.num_fluid(); ++i) out[s.id[i]] = {s.x[i], s.v[i], s.rho[i]};
+  return out;
 }
 
 TEST(Monitor, FixedStepFarPastTheCflLimitDiverges) {
@@ -38,6 +50,48 @@ TEST(Monitor, FixedStepFarPastTheCflLimitDiverges) {
   const Vec<2> x0 = s.x[0];
   EXPECT_FALSE(step(*model, &s));
   EXPECT_EQ(s.x[0], x0);
+}
+
+// With continuity density the step that fails has already applied the previous step's density
+// update (and made NaN of it here); the diverged state must be the last good one, bit for bit.
+TEST(Monitor, AFailedContinuityStepLeavesTheLastGoodStateExactly) {
+  // A periodic box (no particle can leave) whose velocity alternates every two particles
+  // (v_x = 10 m/s sin(2 pi x / 4 dx)), stepped at 5 times the acoustic limit: the second step
+  // applies the first one's density update, which takes the expanding particles below zero.
+  Scene scene;
+  scene.dimension = 2;
+  scene.domain = {{0, 0, 0}, {1, 0.5, 0}};
+  scene.periodic = {true, true, false};
+  scene.particle_spacing = 0.05;
+  scene.gravity = {0, 0, 0};
+  scene.fluid.sound_speed = 20;
+  scene.fluid.density = DensityMethod::kContinuity;
+  scene.fluid.density_diffusion = 0.1;
+  FluidBlock b;
+  b.box = scene.domain;
+  scene.fluid_blocks = {b};
+  auto stable = testing::compile_or_die<2>(scene);
+  scene.time_step.mode = TimeStepMode::kFixed;
+  scene.time_step.dt = 5 * stable->dt_initial;
+  scene.monitor.max_compression = 100;
+  auto model = testing::compile_or_die<2>(scene);
+  State<2> s = make_initial_state(*model);
+  for (size_t i = 0; i < s.num_fluid(); ++i) {
+    s.v[i].x() = 10 * std::sin(2 * M_PI * s.x[i].x() / (4 * scene.particle_spacing));
+  }
+  State<2> good = copy_state_proper(s);
+  int64_t taken = 0;
+  while (taken < 5000 && step(*model, &s)) {
+    good = copy_state_proper(s);
+    ++taken;
+  }
+  ASSERT_TRUE(s.diverged()) << "a step 20x past the CFL limit should not survive";
+  EXPECT_NE(s.diagnosis.check, DivergenceCheck::kNone) << s.diagnosis.message;
+  ASSERT_GT(s.step, 0) << "the failed step must be one that applies a density update";
+  expect_finite(s);
+  EXPECT_EQ(s.step, good.step);
+  EXPECT_EQ(s.time, good.time);
+  EXPECT_TRUE(by_id(s) == by_id(good)) << "the diverged state differs from the last good one";
 }
 
 TEST(Monitor, SoftFluidCompressionIsDiagnosed) {
