@@ -87,8 +87,15 @@ Real max_fluid_spacing(const Scene& s) {
   return m;
 }
 
-// Whole grid cells of size >= h along a periodic extent L (rounded so that L = 3h gives 3).
-int periodic_cells(Real L, Real h) { return static_cast<int>(std::floor(L / h + 1e-9)); }
+// Whole grid cells of size >= h along a periodic extent L (rounded so that L = 3h gives 3),
+// saturated at INT_MAX (validation compares it before the grid-cell limit is checked; a
+// scene fuzzer's L / h = 4.6e304 made the conversion undefined).
+int periodic_cells(Real L, Real h) {
+  const Real cells = std::floor(L / h + 1e-9);
+  return cells < static_cast<Real>(std::numeric_limits<int>::max())
+             ? static_cast<int>(cells)
+             : std::numeric_limits<int>::max();
+}
 
 // "Up" for water-height probes: against gravity, or +y (2D) / +z (3D) without gravity.
 Vec3 up_direction(const Scene& s) {

@@ -88,6 +88,14 @@ absl::Status complete_restored_state(const Model<Dim>& model, bool has_pressure,
   }
   for (size_t k = 0; k < n; ++k) {
     if (!s->x[k].allFinite()) return bad("position", absl::StrFormat("entry %d is not finite", k));
+    // Where the stability monitor lets a committed particle be (monitor.cc).
+    for (int d = 0; d < Dim; ++d) {
+      const Real tol = model.periodic[d] ? 0 : model.domain_tolerance;
+      if (s->x[k][d] < model.domain_lo[d] - tol || s->x[k][d] > model.domain_hi[d] + tol) {
+        return bad("position", absl::StrFormat("entry %d is outside the domain along %c: %g", k,
+                                               "xyz"[d], s->x[k][d]));
+      }
+    }
     if (!s->v[k].allFinite()) return bad("velocity", absl::StrFormat("entry %d is not finite", k));
     if (has_rho && !(s->rho[k] > 0 && std::isfinite(s->rho[k]))) {
       return bad("density", absl::StrFormat("entry %d is %g, not finite and > 0", k, s->rho[k]));
@@ -95,9 +103,18 @@ absl::Status complete_restored_state(const Model<Dim>& model, bool has_pressure,
   }
   s->m.resize(n);
   for (size_t k = 0; k < n; ++k) s->m[k] = model.m0[s->id[k]];
-  if (has_pressure) {
+  // The densities must give finite pressures (the next step, or a failed one that puts them
+  // back, computes them), whether or not the checkpoint had pressures yet.
+  if (has_rho) {
     compute_pressure(model, Parallel{}, s);
-  } else {
+    for (size_t k = 0; k < n; ++k) {
+      if (!std::isfinite(s->p[k])) {
+        return bad("density", absl::StrFormat("entry %d, %g, gives the pressure %g", k, s->rho[k],
+                                              s->p[k]));
+      }
+    }
+  }
+  if (!has_pressure) {
     s->p.clear();
     s->p_over_rho2.clear();
   }

@@ -75,7 +75,8 @@ State<Dim> copy_state_proper(const State<Dim>& state);
 // checkpoint was taken; everything else is rebuilt by the next step, which then gives the same
 // bits as the uninterrupted run. Returns INVALID_ARGUMENT naming the array for a state that does
 // not fit the model: a size other than the model's fluid count, ids that are not a permutation
-// of the model's particles, a non-finite value, a non-positive density.
+// of the model's particles, a non-finite value, a position outside the domain (as the stability
+// monitor bounds it), a non-positive density or one whose pressure is not finite.
 template <int Dim>
 absl::Status complete_restored_state(const Model<Dim>& model, bool has_pressure, State<Dim>* state);
 

@@ -510,6 +510,17 @@ TEST_F(CheckpointFileTest, ForgedButIntactFilesAreRefusedNamingTheField) {
                             std::memcpy((*s)["density"].data(), &zero, 8);
                           })),
                           "density: entry 0 is 0"));
+  // Found by checkpoint_fuzzer: a finite density whose pressure is not (rho^7 overflows).
+  EXPECT_TRUE(RefusedWith(restore(forge([](auto*, auto* s) {
+                            double huge = 1e300;
+                            std::memcpy((*s)["density"].data(), &huge, 8);
+                          })),
+                          "density: entry 0, 1e+300, gives the pressure inf"));
+  EXPECT_TRUE(RefusedWith(restore(forge([](auto*, auto* s) {
+                            double far = 1e6;
+                            std::memcpy((*s)["position"].data(), &far, 8);
+                          })),
+                          "position: entry 0 is outside the domain along x: 1e+06"));
   EXPECT_TRUE(RefusedWith(restore(forge([](auto*, auto* s) { (*s)["position"].resize(32); })),
                           "section \"position\" is 2 x 2 f64, expected"));
   EXPECT_TRUE(RefusedWith(restore(forge([](auto*, auto* s) { s->erase("velocity"); })),
