@@ -1,6 +1,7 @@
 #!/usr/bin/python3
 """A Python client generated from the protos (Debian's python3-grpcio) runs a scene end to end
-against the real sphd: health check, create, step, stream and decode frames, delete.
+against the real sphd: health check, create, step, stream and decode frames, malformed
+messages on every method, delete.
 
 usage: python_client_test.py SPHD_BINARY PROTO_DIR
 """
@@ -109,6 +110,35 @@ def main():
             raise AssertionError("negative steps accepted")
         except grpc.RpcError as e:
             assert e.code() == grpc.StatusCode.INVALID_ARGUMENT and "steps" in e.details()
+
+        # Bytes that are no protobuf message, sent to every method of the service: each call is
+        # refused, and the server and its session carry on.
+        from google.protobuf import descriptor_pb2
+        fdp = descriptor_pb2.FileDescriptorProto.FromString(pb.DESCRIPTOR.serialized_pb)
+        methods = [m for svc in fdp.service if svc.name == "SimulationService" for m in svc.method]
+        assert len(methods) == 13, [m.name for m in methods]
+        raw = dict(request_serializer=lambda b: b, response_deserializer=lambda b: b)
+        refused = {}
+        for m in methods:
+            path = f"/sph.v1.SimulationService/{m.name}"
+            for junk in (b"\xff" * 16, b"\x0a\xff\x01", b"\x08" + b"\xff" * 11):
+                try:
+                    if m.client_streaming:
+                        channel.stream_unary(path, **raw)(iter([junk, junk]), timeout=10)
+                    elif m.server_streaming:
+                        list(channel.unary_stream(path, **raw)(junk, timeout=10))
+                    else:
+                        channel.unary_unary(path, **raw)(junk, timeout=10)
+                    raise AssertionError(f"{m.name} accepted {junk!r}")
+                except grpc.RpcError as e:
+                    assert e.code() in (grpc.StatusCode.INTERNAL, grpc.StatusCode.INVALID_ARGUMENT), \
+                        (m.name, junk, e.code(), e.details())
+                    refused[e.code().name] = refused.get(e.code().name, 0) + 1
+        print(f"malformed messages: {sum(refused.values())} calls refused {refused}")
+        listed = stub.ListSessions(pb.ListSessionsRequest()).sessions
+        assert [x.name for x in listed] == [session.name], listed
+        r2 = stub.StepSession(pb.StepSessionRequest(name=session.name, steps=3))
+        assert r2.steps_taken == 3
 
         stub.DeleteSession(pb.DeleteSessionRequest(name=session.name))
         assert len(stub.ListSessions(pb.ListSessionsRequest()).sessions) == 0
