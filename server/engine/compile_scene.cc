@@ -181,9 +181,14 @@ void validate_probes(const Scene& s, Checker* c) {
 }
 
 // Cell coordinate of x along axis d, without clamping to the grid.
+// Saturates far outside the grid (the callers clamp to it) and gives 0 for NaN, so that no
+// conversion is undefined.
 template <int Dim>
 int raw_cell(const GridGeometry<Dim>& g, Real x, int d) {
-  return static_cast<int>(std::floor((x - g.origin[d]) * g.inv_cell_size[d]));
+  const Real c = std::floor((x - g.origin[d]) * g.inv_cell_size[d]);
+  if (std::isnan(c)) return 0;
+  constexpr Real kFar = 1 << 30;
+  return static_cast<int>(std::clamp(c, -kFar, kFar));
 }
 
 // The compiled probes of a validated scene; needs the model's grid, domain and gravity.
@@ -268,6 +273,14 @@ absl::Status validate_scene(const Scene& s, const CompileOptions& options, Scene
   c.positive("particle_spacing", s.particle_spacing);
   c.in_range("support_factor", s.support_factor, 1.2, 4.0);
   c.vec("gravity", s.gravity);
+  // Bounded so that |g| (the water-height probes' "up", the force time-step criterion) is finite.
+  for (int d = 0; d < 3; ++d) {
+    const Real g = d == 0 ? s.gravity.x : (d == 1 ? s.gravity.y : s.gravity.z);
+    if (c.ok() && std::abs(g) > kMaxGravity) {
+      c.fail(absl::StrCat("gravity.", std::string(1, "xyz"[d])),
+             absl::StrFormat("must be within +-%g m/s^2, got %g", kMaxGravity, g));
+    }
+  }
   c.non_negative("gravity_ramp_time", s.gravity_ramp_time);
   if (dim == 2 && s.periodic[2]) c.fail("periodic[2]", "must be false in a 2D scene");
 

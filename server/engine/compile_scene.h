@@ -31,6 +31,8 @@ inline constexpr double kMaxSoundSpeed = 1e6;
 // beyond it products such as rho^2 in the pressure term leave double precision.
 inline constexpr double kMinRestDensity = 1e-3;
 inline constexpr double kMaxRestDensity = 1e6;
+// The largest gravity component, m/s^2 (about 100 000 g).
+inline constexpr double kMaxGravity = 1e6;
 // Most probes a scene may have, and the longest probe name.
 inline constexpr size_t kMaxProbes = 256;
 inline constexpr size_t kMaxProbeNameLength = 64;

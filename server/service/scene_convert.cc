@@ -4,6 +4,7 @@
 
 #include <cstddef>
 #include <string>
+#include <vector>
 
 #include "absl/status/status.h"
 #include "absl/strings/str_cat.h"
@@ -537,6 +538,34 @@ absl::StatusOr<sph::Scene> scene_from_json(const std::string& json) {
   return scene_from_proto(proto);
 }
 
+// Turns every -0.0 double of `m` (and its sub-messages) into +0.0. protobuf's JSON parser reads
+// "-0" as the integer 0, so a scene file written with "-0" read back as another scene
+// (scene_proto_fuzzer); the two zeros are the same value to every formula of a scene.
+void positive_zeros(google::protobuf::Message* m) {
+  const google::protobuf::Reflection* r = m->GetReflection();
+  std::vector<const google::protobuf::FieldDescriptor*> fields;
+  r->ListFields(*m, &fields);
+  for (const google::protobuf::FieldDescriptor* f : fields) {
+    if (f->cpp_type() == google::protobuf::FieldDescriptor::CPPTYPE_DOUBLE) {
+      if (f->is_repeated()) {
+        for (int i = 0; i < r->FieldSize(*m, f); ++i) {
+          if (r->GetRepeatedDouble(*m, f, i) == 0) r->SetRepeatedDouble(m, f, i, 0.0);
+        }
+      } else if (r->GetDouble(*m, f) == 0) {
+        r->SetDouble(m, f, 0.0);
+      }
+    } else if (f->cpp_type() == google::protobuf::FieldDescriptor::CPPTYPE_MESSAGE) {
+      if (f->is_repeated()) {
+        for (int i = 0; i < r->FieldSize(*m, f); ++i) {
+          positive_zeros(r->MutableRepeatedMessage(m, f, i));
+        }
+      } else {
+        positive_zeros(r->MutableMessage(m, f));
+      }
+    }
+  }
+}
+
 std::string scene_to_json(const sph::Scene& scene) {
   google::protobuf::util::JsonPrintOptions options;
   options.add_whitespace = false;  // indent_json() lays it out
@@ -544,7 +573,9 @@ std::string scene_to_json(const sph::Scene& scene) {
   options.preserve_proto_field_names = true;
   std::string out;
   // Printing a well-formed message cannot fail.
-  (void)google::protobuf::util::MessageToJsonString(scene_to_proto(scene), &out, options);
+  v1::Scene proto = scene_to_proto(scene);
+  positive_zeros(&proto);
+  (void)google::protobuf::util::MessageToJsonString(proto, &out, options);
   return indent_json(out);
 }
 

@@ -133,6 +133,9 @@ std::vector<BadCase> BadCases() {
        "got -9.81"},
       {"gravity_x_nan", [](Scene& s) { s.gravity.x = kNaN; }, kInvalid, "gravity.x", ""},
       {"gravity_y_inf", [](Scene& s) { s.gravity.y = -kInf; }, kInvalid, "gravity.y", ""},
+      // Found by checkpoint_fuzzer: |g| overflowed, "up" became 0 and a probe's cells NaN.
+      {"gravity_huge", [](Scene& s) { s.gravity.y = -1e300; }, kInvalid, "gravity.y",
+       "within +-1e+06"},
       {"gravity_ramp_negative", [](Scene& s) { s.gravity_ramp_time = -1; }, kInvalid,
        "gravity_ramp_time", "got -1"},
       {"periodic_z_in_2d", [](Scene& s) { s.periodic[2] = true; }, kInvalid, "periodic[2]", ""},

@@ -247,6 +247,21 @@ TEST(SceneConvertTest, JsonRoundTripKeepsEveryField) {
   }
 }
 
+// Found by scene_proto_fuzzer: protobuf's JSON parser reads "-0" as 0, so a file written with a
+// negative zero read back as another scene, and a second write differed from the first.
+TEST(SceneConvertTest, NegativeZerosSurviveTheJsonRoundTrip) {
+  Scene scene = scenes::dam_break_2d();
+  scene.fluid_blocks[0].velocity_gradient[8] = -0.0;
+  scene.fluid_blocks[0].velocity = {-0.0, 0, -0.0};
+  scene.domain.lo.x = -0.0;
+  const std::string json = scene_to_json(scene);
+  EXPECT_EQ(json.find("-0,"), std::string::npos) << json;
+  absl::StatusOr<Scene> back = scene_from_json(json);
+  ASSERT_TRUE(back.ok()) << back.status();
+  EXPECT_EQ(scene_to_json(*back), json);
+  ExpectSceneEq(*back, scene);  // -0 == 0
+}
+
 TEST(SceneConvertTest, ToProtoWritesEveryFieldExplicitly) {
   const Scene scene = scenes::dam_break_2d();
   const v1::Scene p = scene_to_proto(scene);
