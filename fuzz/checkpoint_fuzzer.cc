@@ -30,12 +30,6 @@ using namespace sph;
 
 constexpr int64_t kSteps = 3;
 
-int dtype_bytes(const std::string& dtype) {
-  if (dtype == "f64" || dtype == "i64") return 8;
-  if (dtype == "u32") return 4;
-  return 0;
-}
-
 // The input's header and sections re-assembled into an intact container, or nullopt when the
 // input has no header to parse. A section whose dtype is unknown is dropped; one the input does
 // not hold whole keeps the rows it holds.
@@ -54,7 +48,7 @@ std::optional<std::string> reseal(std::string_view bytes) {
       data_start <= bytes.size() ? bytes.substr(data_start) : std::string_view();
   std::vector<service::SectionBytes> sections;
   for (const v1::CheckpointSection& s : header.sections()) {
-    const int size = dtype_bytes(s.dtype());
+    const size_t size = service::section_dtype_bytes(s.dtype());
     if (size == 0 || s.components() < 1 || s.components() > 16 || s.rows() < 0) continue;
     const uint64_t row_bytes = static_cast<uint64_t>(s.components()) * size;
     const uint64_t offset = static_cast<uint64_t>(s.offset());

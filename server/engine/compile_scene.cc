@@ -275,10 +275,9 @@ absl::Status validate_scene(const Scene& s, const CompileOptions& options, Scene
   c.vec("gravity", s.gravity);
   // Bounded so that |g| (the water-height probes' "up", the force time-step criterion) is finite.
   for (int d = 0; d < 3; ++d) {
-    const Real g = d == 0 ? s.gravity.x : (d == 1 ? s.gravity.y : s.gravity.z);
-    if (c.ok() && std::abs(g) > kMaxGravity) {
+    if (c.ok() && std::abs(s.gravity[d]) > kMaxGravity) {
       c.fail(absl::StrCat("gravity.", std::string(1, "xyz"[d])),
-             absl::StrFormat("must be within +-%g m/s^2, got %g", kMaxGravity, g));
+             absl::StrFormat("must be within +-%g m/s^2, got %g", kMaxGravity, s.gravity[d]));
     }
   }
   c.non_negative("gravity_ramp_time", s.gravity_ramp_time);

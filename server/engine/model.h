@@ -136,6 +136,16 @@ struct Model {
 
   size_t num_fluid() const { return x0.size(); }
   size_t num_solid() const { return solids.size(); }
+  // The first axis along which `x` is outside where a fluid particle may be (the domain box,
+  // past a non-periodic face by at most domain_tolerance), or -1 when it is inside. The
+  // stability monitor and a checkpoint's restore both judge positions by it.
+  int axis_outside_domain(const Vec<Dim>& x) const {
+    for (int d = 0; d < Dim; ++d) {
+      const Real t = periodic[d] ? 0 : domain_tolerance;
+      if (x[d] < domain_lo[d] - t || x[d] > domain_hi[d] + t) return d;
+    }
+    return -1;
+  }
 };
 
 }  // namespace sph

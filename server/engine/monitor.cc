@@ -30,13 +30,7 @@ DivergenceCheck check_particle(const Model<Dim>& model, const State<Dim>& s, int
   }
   // Periodic axes wrap in integrate(), so every axis must be inside the box; across a solid
   // wall a particle may sink to its outermost layer of solid particles, no further.
-  const Real tol = model.domain_tolerance;
-  for (int d = 0; d < Dim; ++d) {
-    const Real t = model.periodic[d] ? 0 : tol;
-    if (s.x_next[i][d] < model.domain_lo[d] - t || s.x_next[i][d] > model.domain_hi[d] + t) {
-      return DivergenceCheck::kLeftDomain;
-    }
-  }
+  if (model.axis_outside_domain(s.x_next[i]) >= 0) return DivergenceCheck::kLeftDomain;
   if (s.rho[i] > model.rho0 * (1 + model.max_compression)) return DivergenceCheck::kCompression;
   return DivergenceCheck::kNone;
 }

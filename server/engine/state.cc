@@ -88,13 +88,10 @@ absl::Status complete_restored_state(const Model<Dim>& model, bool has_pressure,
   }
   for (size_t k = 0; k < n; ++k) {
     if (!s->x[k].allFinite()) return bad("position", absl::StrFormat("entry %d is not finite", k));
-    // Where the stability monitor lets a committed particle be (monitor.cc).
-    for (int d = 0; d < Dim; ++d) {
-      const Real tol = model.periodic[d] ? 0 : model.domain_tolerance;
-      if (s->x[k][d] < model.domain_lo[d] - tol || s->x[k][d] > model.domain_hi[d] + tol) {
-        return bad("position", absl::StrFormat("entry %d is outside the domain along %c: %g", k,
-                                               "xyz"[d], s->x[k][d]));
-      }
+    // Where the stability monitor lets a committed particle be.
+    if (const int d = model.axis_outside_domain(s->x[k]); d >= 0) {
+      return bad("position", absl::StrFormat("entry %d is outside the domain along %c: %g", k,
+                                             "xyz"[d], s->x[k][d]));
     }
     if (!s->v[k].allFinite()) return bad("velocity", absl::StrFormat("entry %d is not finite", k));
     if (has_rho && !(s->rho[k] > 0 && std::isfinite(s->rho[k]))) {

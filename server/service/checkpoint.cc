@@ -32,11 +32,6 @@ uint32_t crc32_of(std::string_view b) {
 
 uint64_t align8(uint64_t n) { return (n + 7) & ~uint64_t{7}; }
 
-size_t dtype_size(const std::string& dtype) {
-  if (dtype == "f64" || dtype == "i64") return 8;
-  if (dtype == "u32") return 4;
-  return 0;
-}
 
 template <class T>
 std::string_view bytes_of(const std::vector<T>& v) {
@@ -98,13 +93,20 @@ absl::StatusOr<DivergenceCheck> check_from_proto(v1::DivergenceCheck c) {
 
 }  // namespace
 
+size_t section_dtype_bytes(const std::string& dtype) {
+  if (dtype == "f64" || dtype == "i64") return 8;
+  if (dtype == "u32") return 4;
+  return 0;
+}
+
 std::string assemble_checkpoint(v1::CheckpointHeader header,
                                 const std::vector<SectionBytes>& sections) {
   header.clear_sections();
   uint64_t offset = 0, end = 0;
   for (const SectionBytes& s : sections) {
-    const uint64_t length = static_cast<uint64_t>(s.rows) * s.components * dtype_size(s.dtype);
-    if (dtype_size(s.dtype) == 0 || s.bytes.size() != length) {
+    const size_t value_bytes = section_dtype_bytes(s.dtype);
+    const uint64_t length = static_cast<uint64_t>(s.rows) * s.components * value_bytes;
+    if (value_bytes == 0 || s.bytes.size() != length) {
       std::fprintf(stderr, "assemble_checkpoint: section %s: %zu bytes for %ld x %d %s\n",
                    s.name.c_str(), s.bytes.size(), static_cast<long>(s.rows), s.components,
                    s.dtype.c_str());
@@ -219,7 +221,7 @@ absl::StatusOr<CheckpointFile> read_checkpoint_file(std::string_view b) {
     const std::string what = absl::StrFormat("section %d (\"%s\")", i, s.name());
     if (s.name().empty()) return bad(absl::StrFormat("section %d: no name", i));
     if (f.sections.count(s.name())) return bad(what + ": given twice");
-    const size_t size = dtype_size(s.dtype());
+    const size_t size = section_dtype_bytes(s.dtype());
     if (size == 0) {
       return bad(absl::StrFormat("%s: unknown dtype \"%s\" (f64, i64, u32)", what, s.dtype()));
     }

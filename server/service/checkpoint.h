@@ -96,6 +96,9 @@ absl::StatusOr<RestoredRun<Dim>> restore_run(const Model<Dim>& model, const Chec
 template <int Dim>
 uint32_t model_crc32(const Model<Dim>& model);
 
+// Bytes per value of a section's dtype ("f64", "i64": 8, "u32": 4), 0 for any other.
+size_t section_dtype_bytes(const std::string& dtype);
+
 // One array for assemble_checkpoint().
 struct SectionBytes {
   std::string name;

@@ -17,7 +17,9 @@ void expect_finite(const State<Dim>& s) {
   for (size_t i = 0; i < s.num_fluid(); ++i) {
     ASSERT_TRUE(s.x[i].allFinite() && s.v[i].allFinite()) << "particle " << i;
     ASSERT_TRUE(std::isfinite(s.rho[i]) && s.rho[i] > 0) << "particle " << i << " rho " << s.rho[i];
-    if (!s.p.empty()) ASSERT_TRUE(std::isfinite(s.p[i])) << "particle " << i << " p " << s.p[i];
+    if (!s.p.empty()) {
+      ASSERT_TRUE(std::isfinite(s.p[i])) << "particle " << i << " p " << s.p[i];
+    }
   }
 }
 
