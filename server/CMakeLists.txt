@@ -1,4 +1,5 @@
 add_subdirectory(engine)
+add_subdirectory(convert)
 add_subdirectory(scenes)
 add_subdirectory(service)
 add_subdirectory(app)

@@ -1,7 +1,5 @@
 #include "server/engine/compile_scene.h"
 
-#include "server/engine/candidate_test.h"
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -11,71 +9,12 @@
 #include "absl/strings/escaping.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "server/engine/candidate_test.h"
 #include "server/engine/sampling.h"
+#include "server/engine/validate.h"
 
 namespace sph {
 namespace {
-
-bool finite(Real x) { return std::isfinite(x); }
-
-// Collects the first error; later checks are skipped once one failed.
-class Checker {
- public:
-  explicit Checker(int dim) : dim_(dim) {}
-
-  bool ok() const { return status_.ok(); }
-  absl::Status status() const { return status_; }
-
-  void fail(const std::string& field, const std::string& what) {
-    if (status_.ok()) status_ = absl::InvalidArgumentError(absl::StrCat(field, ": ", what));
-  }
-  void finite_value(const std::string& field, Real x) {
-    if (!finite(x)) fail(field, absl::StrFormat("must be finite, got %g", x));
-  }
-  void positive(const std::string& field, Real x) {
-    if (!(x > 0) || !finite(x)) fail(field, absl::StrFormat("must be > 0 and finite, got %g", x));
-  }
-  void non_negative(const std::string& field, Real x) {
-    if (!(x >= 0) || !finite(x)) {
-      fail(field, absl::StrFormat("must be >= 0 and finite, got %g", x));
-    }
-  }
-  void in_range(const std::string& field, Real x, Real lo, Real hi) {
-    if (!(x >= lo && x <= hi)) {
-      fail(field, absl::StrFormat("must be in [%g, %g], got %g", lo, hi, x));
-    }
-  }
-  void vec(const std::string& field, const Vec3& v) {
-    for (int d = 0; d < 3; ++d)
-      finite_value(absl::StrCat(field, ".", std::string(1, "xyz"[d])), v[d]);
-    if (dim_ == 2 && v.z != 0) {
-      fail(absl::StrCat(field, ".z"), absl::StrFormat("must be 0 in a 2D scene, got %g", v.z));
-    }
-  }
-  void box(const std::string& field, const Box& b) {
-    vec(field + ".lo", b.lo);
-    vec(field + ".hi", b.hi);
-    for (int d = 0; d < dim_ && ok(); ++d) {
-      if (!(b.hi[d] > b.lo[d])) {
-        fail(field, absl::StrFormat("hi.%c must be > lo.%c, got lo.%c = %g, hi.%c = %g", "xyz"[d],
-                                    "xyz"[d], "xyz"[d], b.lo[d], "xyz"[d], b.hi[d]));
-      }
-    }
-  }
-  void inside(const std::string& field, const Box& b, const Box& domain) {
-    for (int d = 0; d < dim_ && ok(); ++d) {
-      if (b.lo[d] < domain.lo[d] || b.hi[d] > domain.hi[d]) {
-        fail(field, absl::StrFormat("must lie inside the domain along %c: [%g, %g] is not inside "
-                                    "[%g, %g]",
-                                    "xyz"[d], b.lo[d], b.hi[d], domain.lo[d], domain.hi[d]));
-      }
-    }
-  }
-
- private:
-  int dim_;
-  absl::Status status_;
-};
 
 Real block_spacing(const Scene& s, const FluidBlock& b) {
   return b.spacing > 0 ? b.spacing : s.particle_spacing;
@@ -115,14 +54,9 @@ bool valid_probe_name(const std::string& name) {
   return true;
 }
 
+// Probe rules beyond each probe's own fields: valid, unique names, points inside the domain, and
+// a water-height line that does not run along a periodic axis.
 void validate_probes(const Scene& s, Checker* c) {
-  if (s.probes.size() > kMaxProbes) {
-    c->fail("probes", absl::StrFormat("at most %d probes, got %d", kMaxProbes, s.probes.size()));
-  }
-  if (s.probe_every_steps < 0) {
-    c->fail("probe_every_steps",
-            absl::StrFormat("must be >= 1 (0 means 1), got %d", s.probe_every_steps));
-  }
   const int dim = s.dimension;
   std::map<std::string, size_t> seen;
   for (size_t i = 0; i < s.probes.size() && c->ok(); ++i) {
@@ -139,43 +73,38 @@ void validate_probes(const Scene& s, Checker* c) {
               absl::StrFormat("\"%s\" is already the name of probes[%d]", pr.name, it->second));
       break;
     }
-    switch (pr.kind) {
-      case ProbeKind::kPressure:
-      case ProbeKind::kWaterHeight:
-        c->vec(p + ".point", pr.point);
-        for (int d = 0; d < dim && c->ok(); ++d) {
-          if (pr.point[d] < s.domain.lo[d] || pr.point[d] > s.domain.hi[d]) {
-            c->fail(p + ".point",
-                    absl::StrFormat("must lie inside the domain: %c = %g is outside [%g, %g]",
-                                    "xyz"[d], pr.point[d], s.domain.lo[d], s.domain.hi[d]));
-          }
+    const Vec3* point = nullptr;
+    if (const auto* k = std::get_if<PressureProbe>(&pr.kind)) point = &k->point;
+    if (const auto* k = std::get_if<WaterHeightProbe>(&pr.kind)) point = &k->point;
+    if (point == nullptr) continue;
+    const std::string field = schema::cat(p, ".kind.", schema::choice_name(pr.kind), ".point");
+    for (int d = 0; d < dim && c->ok(); ++d) {
+      if ((*point)[d] < s.domain.lo[d] || (*point)[d] > s.domain.hi[d]) {
+        c->fail(field, absl::StrFormat("must lie inside the domain: %c = %g is outside [%g, %g]",
+                                       "xyz"[d], (*point)[d], s.domain.lo[d], s.domain.hi[d]));
+      }
+    }
+    if (std::holds_alternative<WaterHeightProbe>(pr.kind)) {
+      const Vec3 up = up_direction(s);
+      for (int d = 0; d < dim && c->ok(); ++d) {
+        if (s.periodic[d] && std::abs(up[d]) > 1e-12) {
+          c->fail(p + ".kind",
+                  absl::StrFormat("water_height measures along \"up\" (against gravity), which "
+                                  "must not run along the periodic axis %c",
+                                  "xyz"[d]));
         }
-        if (pr.kind == ProbeKind::kWaterHeight) {
-          const Vec3 up = up_direction(s);
-          for (int d = 0; d < dim && c->ok(); ++d) {
-            if (s.periodic[d] && std::abs(up[d]) > 1e-12) {
-              c->fail(p + ".kind",
-                      absl::StrFormat("WATER_HEIGHT measures along \"up\" (against gravity), "
-                                      "which must not run along the periodic axis %c",
-                                      "xyz"[d]));
-            }
-          }
-        }
-        break;
-      case ProbeKind::kFront:
-        c->vec(p + ".direction", pr.direction);
-        if (c->ok() && pr.direction.x == 0 && pr.direction.y == 0 && pr.direction.z == 0) {
-          c->fail(p + ".direction", "must be non-zero");
-        }
-        break;
-      case ProbeKind::kKineticEnergy:
-      case ProbeKind::kMaxDensityError:
-      case ProbeKind::kMeanDensityError:
-        break;
-      default:
-        c->fail(p + ".kind",
-                "must be set: PRESSURE, WATER_HEIGHT, FRONT, KINETIC_ENERGY, MAX_DENSITY_ERROR "
-                "or MEAN_DENSITY_ERROR");
+      }
+    }
+  }
+}
+
+// Whether `b` lies inside `domain` along the scene's axes; fails at `field` if not.
+void check_inside(Checker* c, const std::string& field, const Box& b, const Box& domain) {
+  for (int d = 0; d < c->dimension() && c->ok(); ++d) {
+    if (b.lo[d] < domain.lo[d] || b.hi[d] > domain.hi[d]) {
+      c->fail(field, absl::StrFormat("must lie inside the domain along %c: [%g, %g] is not inside "
+                                     "[%g, %g]",
+                                     "xyz"[d], b.lo[d], b.hi[d], domain.lo[d], domain.hi[d]));
     }
   }
 }
@@ -207,9 +136,10 @@ ProbeSet<Dim> compile_probes(const Scene& s, const Model<Dim>& m) {
   };
   for (const ProbeSpec& pr : s.probes) {
     CompiledProbe<Dim> c;
-    c.kind = pr.kind;
-    c.point = to_vec<Dim>(pr.point);
-    switch (pr.kind) {
+    c.kind = probe_kind(pr);
+    if (const auto* k = std::get_if<PressureProbe>(&pr.kind)) c.point = to_vec<Dim>(k->point);
+    if (const auto* k = std::get_if<WaterHeightProbe>(&pr.kind)) c.point = to_vec<Dim>(k->point);
+    switch (c.kind) {
       case ProbeKind::kPressure:
         for (int d = 0; d < Dim; ++d) {
           const int cell = raw_cell(g, c.point[d], d);
@@ -242,7 +172,7 @@ ProbeSet<Dim> compile_probes(const Scene& s, const Model<Dim>& m) {
         break;
       }
       case ProbeKind::kFront:
-        c.axis = to_vec<Dim>(pr.direction).normalized();
+        c.axis = to_vec<Dim>(std::get<FrontProbe>(pr.kind).direction).normalized();
         break;
       default:
         break;
@@ -256,202 +186,87 @@ ProbeSet<Dim> compile_probes(const Scene& s, const Model<Dim>& m) {
 int solid_layers(const Scene& s, Real h) {
   if (s.boundary.layers > 0) return s.boundary.layers;
   // Akinci's weights stand in for the missing layers themselves: one layer is the method.
-  if (s.boundary.solid_model == SolidModel::kAkinci) return 1;
+  if (std::holds_alternative<AkinciSolids>(s.boundary.model)) return 1;
   return static_cast<int>(std::ceil(h / s.particle_spacing - 1e-9));
 }
 
 }  // namespace
 
+// The rules of FluidParams::check() (scene.h): the sound speed the equation of state implies
+// (c0 = sqrt(gamma B / rho0), or sqrt(k)), and the stiffness the sound speed implies, must stay
+// finite and physical.
+void FluidParams::check(Checker* c) const {
+  std::string field;
+  double c0 = 0, stiffness = 0;
+  if (const auto* linear = std::get_if<LinearEosParams>(&equation_of_state)) {
+    field = "equation_of_state.linear.stiffness";
+    stiffness = linear->stiffness;
+    c0 = std::sqrt(linear->stiffness);
+  } else {
+    const auto& tait = std::get<TaitParams>(equation_of_state);
+    if (tait.stiffness > 0) {
+      field = "equation_of_state.tait.stiffness";
+      stiffness = tait.stiffness;
+      c0 = std::sqrt(tait.gamma * tait.stiffness / rest_density);
+    } else {
+      field = "equation_of_state.tait.sound_speed";
+      c0 = tait.sound_speed;
+      stiffness = rest_density * tait.sound_speed * tait.sound_speed / tait.gamma;
+    }
+  }
+  if (!(c0 <= kMaxSoundSpeed) || !std::isfinite(stiffness)) {
+    c->fail(field, absl::StrFormat("gives a speed of sound of %g m/s (stiffness %g Pa); at most "
+                                   "%g m/s",
+                                   c0, stiffness, kMaxSoundSpeed));
+  }
+}
+
 absl::Status validate_scene(const Scene& s, const CompileOptions& options, SceneSize* size) {
+  // The dimension first: the other checks depend on it.
   if (s.dimension != 2 && s.dimension != 3) {
     return absl::InvalidArgumentError(
-        absl::StrFormat("dimension: must be 2 or 3, got %d", s.dimension));
+        absl::StrFormat("dimension: must be in [2, 3], got %d", s.dimension));
   }
   const int dim = s.dimension;
   Checker c(dim);
-  c.box("domain", s.domain);
-  c.positive("particle_spacing", s.particle_spacing);
-  c.in_range("support_factor", s.support_factor, 1.2, 4.0);
-  c.vec("gravity", s.gravity);
-  // Bounded so that |g| (the water-height probes' "up", the force time-step criterion) is finite.
-  for (int d = 0; d < 3; ++d) {
-    if (c.ok() && std::abs(s.gravity[d]) > kMaxGravity) {
+  // Every field against its range, and each struct's own rules (scene.h, terms/). The visitor
+  // only reads.
+  validate_fields(const_cast<Scene&>(s), &c);
+  if (!c.ok()) return c.status();
+
+  // Rules that join parts of the scene.
+  for (int d = 0; d < 3 && c.ok(); ++d) {
+    if (std::abs(s.gravity[d]) > kMaxGravity) {
       c.fail(absl::StrCat("gravity.", std::string(1, "xyz"[d])),
              absl::StrFormat("must be within +-%g m/s^2, got %g", kMaxGravity, s.gravity[d]));
     }
   }
-  c.non_negative("gravity_ramp_time", s.gravity_ramp_time);
   if (dim == 2 && s.periodic[2]) c.fail("periodic[2]", "must be false in a 2D scene");
-
-  // Fluid parameters.
-  const FluidParams& f = s.fluid;
-  // SI units (kg/m^3, in 2D kg/m^2): gases about 1, water 1000, mercury 13 534. The bound keeps
-  // rho^2, m rho and the pressures finite (a rest density of 1e245 made rho0^2 overflow).
-  c.in_range("fluid.rest_density", f.rest_density, kMinRestDensity, kMaxRestDensity);
-  if (f.eos == EosKind::kTait) {
-    c.in_range("fluid.gamma", f.gamma, 1, 10);
-    c.non_negative("fluid.tait_stiffness", f.tait_stiffness);
-    c.non_negative("fluid.sound_speed", f.sound_speed);
-    if (c.ok() && f.tait_stiffness > 0 && f.sound_speed > 0) {
-      c.fail("fluid.sound_speed", "give either sound_speed or tait_stiffness, not both");
-    }
-    if (c.ok() && !(f.tait_stiffness > 0) && !(f.sound_speed > 0)) {
-      c.fail("fluid.sound_speed",
-             "the Tait equation of state needs sound_speed > 0 or "
-             "tait_stiffness > 0");
-    }
-    if (c.ok() && f.linear_stiffness != 0) {
-      c.fail("fluid.linear_stiffness", "is only used with the linear equation of state");
-    }
-  } else if (f.eos == EosKind::kLinear) {
-    c.positive("fluid.linear_stiffness", f.linear_stiffness);
-    if (c.ok() && (f.tait_stiffness != 0 || f.sound_speed != 0)) {
-      c.fail(f.tait_stiffness != 0 ? "fluid.tait_stiffness" : "fluid.sound_speed",
-             "is only used with the Tait equation of state (the linear one has c0 = sqrt(k))");
-    }
-  } else {
-    c.fail("fluid.eos", "unknown equation of state");
+  if (c.ok() && s.boundary.no_slip &&
+      std::holds_alternative<NoViscosityParams>(s.fluid.viscosity)) {
+    c.fail("boundary.no_slip", "needs a viscosity term (fluid.viscosity is none)");
   }
-  // The sound speed the EOS implies (c0 = sqrt(gamma B / rho0), or sqrt(k)), and the stiffness
-  // the sound speed implies, must stay finite and physical.
-  if (c.ok()) {
-    std::string field;
-    double c0 = 0, stiffness = 0;
-    if (f.eos == EosKind::kLinear) {
-      field = "fluid.linear_stiffness";
-      stiffness = f.linear_stiffness;
-      c0 = std::sqrt(f.linear_stiffness);
-    } else if (f.tait_stiffness > 0) {
-      field = "fluid.tait_stiffness";
-      stiffness = f.tait_stiffness;
-      c0 = std::sqrt(f.gamma * f.tait_stiffness / f.rest_density);
-    } else {
-      field = "fluid.sound_speed";
-      c0 = f.sound_speed;
-      stiffness = f.rest_density * f.sound_speed * f.sound_speed / f.gamma;
-    }
-    if (!(c0 <= kMaxSoundSpeed) || !finite(stiffness)) {
-      c.fail(field, absl::StrFormat("gives a speed of sound of %g m/s (stiffness %g Pa); at most "
-                                    "%g m/s",
-                                    c0, stiffness, kMaxSoundSpeed));
-    }
-  }
-  switch (f.viscosity) {
-    case ViscosityKind::kNone:
-      if (c.ok() && (f.kinematic_viscosity != 0 || f.alpha != 0 || f.beta != 0)) {
-        c.fail(f.kinematic_viscosity != 0 ? "fluid.kinematic_viscosity"
-                                          : (f.alpha != 0 ? "fluid.alpha" : "fluid.beta"),
-               "is set but fluid.viscosity is NONE");
-      }
-      break;
-    case ViscosityKind::kLaminar:
-      c.positive("fluid.kinematic_viscosity", f.kinematic_viscosity);
-      if (c.ok() && (f.alpha != 0 || f.beta != 0)) {
-        c.fail(f.alpha != 0 ? "fluid.alpha" : "fluid.beta",
-               "is only used with ARTIFICIAL viscosity");
-      }
-      break;
-    case ViscosityKind::kArtificial:
-      c.in_range("fluid.alpha", f.alpha, 0, 10);
-      c.in_range("fluid.beta", f.beta, 0, 10);
-      if (c.ok() && f.alpha == 0 && f.beta == 0) {
-        c.fail("fluid.alpha", "ARTIFICIAL viscosity needs alpha > 0 or beta > 0");
-      }
-      if (c.ok() && f.kinematic_viscosity != 0) {
-        c.fail("fluid.kinematic_viscosity", "is only used with LAMINAR viscosity");
-      }
-      break;
-    default:
-      c.fail("fluid.viscosity", "unknown viscosity kind");
-  }
-
-  if (f.density != DensityMethod::kSummation && f.density != DensityMethod::kContinuity) {
-    c.fail("fluid.density", "unknown density method");
-  }
-  c.in_range("fluid.density_diffusion", f.density_diffusion, 0, 1);
-  c.in_range("fluid.particle_shifting", f.particle_shifting, 0, 10);
-  if (c.ok() && f.density_diffusion > 0 && f.density != DensityMethod::kContinuity) {
-    c.fail("fluid.density_diffusion",
-           "diffuses the continuity equation's density; it needs fluid.density = CONTINUITY");
-  }
-
-  // Time stepping.
-  const TimeStepParams& t = s.time_step;
-  if (t.mode == TimeStepMode::kFixed) {
-    c.positive("time_step.dt", t.dt);
-  } else if (t.mode == TimeStepMode::kAdaptive) {
-    c.non_negative("time_step.dt", t.dt);
-  } else {
-    c.fail("time_step.mode", "unknown time-step mode");
-  }
-  c.in_range("time_step.cfl", t.cfl, 1e-6, 1);
-  c.in_range("time_step.force_factor", t.force_factor, 1e-6, 1);
-  c.in_range("time_step.viscous_factor", t.viscous_factor, 1e-6, 1);
-  c.non_negative("time_step.dt_min", t.dt_min);
-  if (c.ok() && t.dt > 0 && t.dt_min > 0 && t.dt < t.dt_min) {
-    c.fail("time_step.dt_min",
-           absl::StrFormat("must not exceed time_step.dt (%g), got %g", t.dt, t.dt_min));
-  }
-
-  // Boundaries and monitor.
-  const BoundaryParams& b = s.boundary;
-  if (b.walls != WallKind::kReflect && b.walls != WallKind::kSolidParticles) {
-    c.fail("boundary.walls", "unknown wall kind");
-  }
-  if (b.solid_model != SolidModel::kRestDensity && b.solid_model != SolidModel::kAkinci) {
-    c.fail("boundary.solid_model", "unknown solid model");
-  }
-  c.in_range("boundary.layers", b.layers, 0, 16);
-  c.in_range("boundary.reflect_damping", b.reflect_damping, 0, 1);
-  if (c.ok() && b.no_slip && f.viscosity == ViscosityKind::kNone) {
-    c.fail("boundary.no_slip", "needs a viscosity term (fluid.viscosity is NONE)");
-  }
-  c.in_range("monitor.max_compression", s.monitor.max_compression, 1e-6, 100);
-  if (!c.ok()) return c.status();
-
-  // Geometry of blocks and obstacles. Their counts are bounded because sampling checks every
-  // fluid particle against every obstacle.
-  if (s.fluid_blocks.empty()) c.fail("fluid_blocks", "a scene needs at least one fluid block");
-  if (s.fluid_blocks.size() > kMaxFluidBlocks) {
-    c.fail("fluid_blocks",
-           absl::StrFormat("at most %d blocks, got %d", kMaxFluidBlocks, s.fluid_blocks.size()));
-  }
-  if (s.obstacles.size() > kMaxObstacles) {
-    c.fail("obstacles",
-           absl::StrFormat("at most %d obstacles, got %d", kMaxObstacles, s.obstacles.size()));
+  if (c.ok() && s.fluid_blocks.empty()) {
+    c.fail("fluid_blocks", "a scene needs at least one fluid block");
   }
   for (size_t i = 0; i < s.fluid_blocks.size() && c.ok(); ++i) {
     const FluidBlock& fb = s.fluid_blocks[i];
     const std::string p = absl::StrCat("fluid_blocks[", i, "]");
-    c.non_negative(p + ".spacing", fb.spacing);
-    c.vec(p + ".velocity", fb.velocity);
-    for (int k = 0; k < 9 && c.ok(); ++k) {
-      c.finite_value(absl::StrCat(p, ".velocity_gradient[", k, "]"), fb.velocity_gradient[k]);
-      if (dim == 2 && (k % 3 == 2 || k / 3 == 2) && fb.velocity_gradient[k] != 0) {
-        c.fail(absl::StrCat(p, ".velocity_gradient[", k, "]"), "must be 0 in a 2D scene");
-      }
-    }
-    if (c.ok() && fb.hydrostatic && s.gravity_ramp_time > 0) {
+    if (fb.hydrostatic && s.gravity_ramp_time > 0) {
       c.fail(p + ".hydrostatic",
-             "a hydrostatic start assumes full gravity from t = 0; it "
-             "cannot go with gravity_ramp_time > 0");
+             "a hydrostatic start assumes full gravity from t = 0; it cannot go with "
+             "gravity_ramp_time > 0");
     }
-    c.finite_value(p + ".taylor_green_speed", fb.taylor_green_speed);
-    c.non_negative(p + ".taylor_green_wavelength", fb.taylor_green_wavelength);
-    if (fb.shape == FluidShape::kBox) {
-      c.box(p + ".box", fb.box);
-      c.inside(p + ".box", fb.box, s.domain);
-    } else if (fb.shape == FluidShape::kSphere) {
-      c.vec(p + ".center", fb.center);
-      c.positive(p + ".radius", fb.radius);
+    if (const auto* box = std::get_if<BoxShape>(&fb.shape)) {
+      check_inside(&c, p + ".shape.box", box->box(), s.domain);
+    } else {
+      const auto& sphere = std::get<SphereShape>(fb.shape);
       Box bb;
       for (int d = 0; d < 3; ++d) {
-        bb.lo[d] = d < dim ? fb.center[d] - fb.radius : 0;
-        bb.hi[d] = d < dim ? fb.center[d] + fb.radius : 0;
+        bb.lo[d] = d < dim ? sphere.center[d] - sphere.radius : 0;
+        bb.hi[d] = d < dim ? sphere.center[d] + sphere.radius : 0;
       }
-      if (c.ok()) c.inside(p + ".radius", bb, s.domain);
-    } else {
-      c.fail(p + ".shape", "unknown shape");
+      check_inside(&c, p + ".shape.sphere.radius", bb, s.domain);
     }
     const Real dx = block_spacing(s, fb);
     if (c.ok() && dx > s.particle_spacing * 4.0 + 1e-12) {
@@ -464,9 +279,7 @@ absl::Status validate_scene(const Scene& s, const CompileOptions& options, Scene
     }
   }
   for (size_t i = 0; i < s.obstacles.size() && c.ok(); ++i) {
-    const std::string p = absl::StrCat("obstacles[", i, "].box");
-    c.box(p, s.obstacles[i].box);
-    c.inside(p, s.obstacles[i].box, s.domain);
+    check_inside(&c, absl::StrCat("obstacles[", i, "].box"), s.obstacles[i].box, s.domain);
   }
   if (c.ok()) validate_probes(s, &c);
   if (!c.ok()) return c.status();
@@ -503,17 +316,19 @@ absl::Status validate_scene(const Scene& s, const CompileOptions& options, Scene
     const Real L = s.domain.hi[d] - s.domain.lo[d];
     const Real margin = s.periodic[d] ? 0 : layers * s.particle_spacing + h;
     cells *= std::ceil((L + 2 * margin) / h);
-    const Real pad =
-        (s.periodic[d] || s.boundary.walls == WallKind::kReflect) ? 0 : layers * s.particle_spacing;
+    const bool solid_wall =
+        !s.periodic[d] && std::holds_alternative<SolidParticleWallsParams>(s.walls);
+    const Real pad = solid_wall ? layers * s.particle_spacing : 0;
     outer *= (L + 2 * pad) / s.particle_spacing;
     inner *= L / s.particle_spacing;
   }
   for (const auto& fb : s.fluid_blocks) {
     double vol = 1;
     const Real dx = block_spacing(s, fb);
+    const auto* box = std::get_if<BoxShape>(&fb.shape);
+    const auto* sphere = std::get_if<SphereShape>(&fb.shape);
     for (int d = 0; d < dim; ++d) {
-      vol *= fb.shape == FluidShape::kBox ? (fb.box.hi[d] - fb.box.lo[d]) / dx
-                                          : 2 * fb.radius / dx + 1;
+      vol *= box ? (box->hi[d] - box->lo[d]) / dx : 2 * sphere->radius / dx + 1;
     }
     fluid += vol;
   }
@@ -539,14 +354,11 @@ absl::Status validate_scene(const Scene& s, const CompileOptions& options, Scene
   return absl::OkStatus();
 }
 
-template <int Dim>
-absl::StatusOr<ModelPtr<Dim>> compile_scene_as(const Scene& s, const CompileOptions& options) {
-  if (s.dimension != Dim) {
-    return absl::InvalidArgumentError(
-        absl::StrFormat("dimension: expected %d, got %d", Dim, s.dimension));
-  }
-  if (absl::Status st = validate_scene(s, options); !st.ok()) return st;
+namespace {
 
+// The model of a scene validate_scene() accepted.
+template <int Dim>
+absl::StatusOr<ModelPtr<Dim>> build_model(const Scene& s) {
   auto model = std::make_shared<Model<Dim>>();
   Model<Dim>& m = *model;
   m.scene = s;
@@ -559,38 +371,48 @@ absl::StatusOr<ModelPtr<Dim>> compile_scene_as(const Scene& s, const CompileOpti
   m.rho0 = s.fluid.rest_density;
   m.gravity = to_vec<Dim>(s.gravity);
   m.gravity_ramp_time = s.gravity_ramp_time;
-  m.reflect_damping = s.boundary.reflect_damping;
-  m.time_step = s.time_step;
+  const auto* reflect = std::get_if<ReflectWallsParams>(&s.walls);
+  m.reflect_damping = reflect ? reflect->damping : 0;
+  // The rule the step applies (the adaptive criteria keep their defaults with a fixed step: the
+  // initial step they give sets the automatic divergence floor).
+  const auto* fixed = std::get_if<FixedTimeStep>(&s.time_step);
+  const AdaptiveTimeStep adaptive =
+      fixed ? AdaptiveTimeStep{} : std::get<AdaptiveTimeStep>(s.time_step);
+  m.time_step.mode = fixed ? TimeStepMode::kFixed : TimeStepMode::kAdaptive;
+  m.time_step.dt = fixed ? fixed->dt : adaptive.dt_max;
+  m.time_step.cfl = adaptive.cfl;
+  m.time_step.force_factor = adaptive.force_factor;
+  m.time_step.viscous_factor = adaptive.viscous_factor;
+  m.time_step.dt_min = adaptive.dt_min;
   m.max_compression = s.monitor.max_compression;
 
-  if (s.kernel == KernelKind::kWendlandC2) {
+  if (std::holds_alternative<WendlandC2Params>(s.kernel)) {
     m.kernel = WendlandC2<Dim>(m.h);
   } else {
     m.kernel = CubicSpline<Dim>(m.h);
   }
 
   const FluidParams& f = s.fluid;
-  if (f.eos == EosKind::kTait) {
-    TaitEos e{m.rho0, f.tait_stiffness, f.gamma, f.clamp_negative_pressure};
-    if (e.B == 0) e.B = m.rho0 * f.sound_speed * f.sound_speed / f.gamma;
+  if (const auto* tait = std::get_if<TaitParams>(&f.equation_of_state)) {
+    TaitEos e{m.rho0, tait->stiffness, tait->gamma, f.clamp_negative_pressure};
+    if (e.B == 0) e.B = m.rho0 * tait->sound_speed * tait->sound_speed / tait->gamma;
     m.eos = e;
   } else {
-    m.eos = LinearEos{m.rho0, f.linear_stiffness, f.clamp_negative_pressure};
+    const auto& linear = std::get<LinearEosParams>(f.equation_of_state);
+    m.eos = LinearEos{m.rho0, linear.stiffness, f.clamp_negative_pressure};
   }
   m.c0 = sound_speed(m.eos);
 
   const Real eps_h2 = 0.01 * m.smoothing_length * m.smoothing_length;
-  switch (f.viscosity) {
-    case ViscosityKind::kNone:
-      m.viscosity = NoViscosity{};
-      break;
-    case ViscosityKind::kLaminar:
-      m.viscosity = LaminarViscosity{f.kinematic_viscosity, eps_h2};
-      break;
-    case ViscosityKind::kArtificial:
-      m.viscosity = ArtificialViscosity{f.alpha, f.beta, m.c0, m.smoothing_length, eps_h2};
-      break;
+  if (const auto* laminar = std::get_if<LaminarViscosityParams>(&f.viscosity)) {
+    m.viscosity = LaminarViscosity{laminar->kinematic_viscosity, eps_h2};
+  } else if (const auto* av = std::get_if<ArtificialViscosityParams>(&f.viscosity)) {
+    m.viscosity = ArtificialViscosity{av->alpha, av->beta, m.c0, m.smoothing_length, eps_h2};
+  } else {
+    m.viscosity = NoViscosity{};
   }
+  const auto* continuity = std::get_if<ContinuityDensityParams>(&f.density);
+  const bool solid_walls = std::holds_alternative<SolidParticleWallsParams>(s.walls);
 
   // Grid: cell size h along wall axes (with room for the solid layers), the domain length
   // split into whole cells along periodic axes.
@@ -626,7 +448,7 @@ absl::StatusOr<ModelPtr<Dim>> compile_scene_as(const Scene& s, const CompileOpti
     if (fb.hydrostatic) {
       apply_hydrostatic_masses<Dim>(fb, m.gravity, m.eos, m.rho0, before, m.x0, &m.m0);
     }
-    if (f.density == DensityMethod::kContinuity) {
+    if (continuity) {
       // The integrated density starts where the summation would settle: rho0 scaled like the
       // mass (the hydrostatic start), at the block's own initial pressure (Taylor-Green).
       for (size_t k = before; k < m.x0.size(); ++k) {
@@ -654,12 +476,11 @@ absl::StatusOr<ModelPtr<Dim>> compile_scene_as(const Scene& s, const CompileOpti
   m.mass_min = *std::min_element(m.m0.begin(), m.m0.end());
   m.mass_max = *std::max_element(m.m0.begin(), m.m0.end());
   m.wall_padding = 0.5 * min_spacing;
-  m.domain_tolerance =
-      s.boundary.walls == WallKind::kSolidParticles ? (layers - 0.5) * s.particle_spacing : 0;
+  m.domain_tolerance = solid_walls ? (layers - 0.5) * s.particle_spacing : 0;
 
   // Solid particles: wall layers and obstacle shells.
   VecArray<Dim> solid_x;
-  if (s.boundary.walls == WallKind::kSolidParticles) {
+  if (solid_walls) {
     sample_wall_layers<Dim>(m.domain_lo, m.domain_hi, m.periodic, s.particle_spacing, layers,
                             &solid_x);
   }
@@ -674,26 +495,26 @@ absl::StatusOr<ModelPtr<Dim>> compile_scene_as(const Scene& s, const CompileOpti
     for (size_t k = 0; k < order.size(); ++k) m.solids.x[k] = solid_x[order[k]];
     split_axes_f(m.solids.x, g.origin, kAxisPadding, &m.solids.x_axes);
     m.solids.psi.assign(m.solids.size(), lattice_mass(m.kernel, s.particle_spacing, m.rho0));
-    if (s.boundary.solid_model == SolidModel::kAkinci) {
+    if (std::holds_alternative<AkinciSolids>(s.boundary.model)) {
       compute_akinci_weights<Dim>(m.kernel, g, m.rho0, &m.solids);
     }
   }
 
   // Terms.
-  m.terms.viscosity = f.viscosity;
   m.terms.solids = m.solids.size() > 0;
   m.terms.solid_no_slip = m.terms.solids && s.boundary.no_slip;
-  m.terms.reflect_walls = s.boundary.walls == WallKind::kReflect;
+  m.terms.reflect_walls = reflect != nullptr;
   for (int d = 0; d < Dim; ++d) m.terms.periodic |= m.periodic[d];
   m.terms.gravity = m.gravity.squaredNorm() > 0;
-  m.terms.continuity = f.density == DensityMethod::kContinuity;
-  m.terms.density_diffusion = m.terms.continuity && f.density_diffusion > 0;
+  m.terms.continuity = continuity != nullptr;
+  const Real delta = continuity ? continuity->diffusion : 0;
+  m.terms.density_diffusion = delta > 0;
   // delta-SPH: D_i = 2 delta l c0 sum_j V_j (rho_ji - rho_ji^H) (x_ij . grad W_ij) / |x_ij|^2,
   // rho_ji^H = rho0 g . x_ji / c0^2 the hydrostatic part of the density difference.
-  m.diffusion_coef = 2 * f.density_diffusion * m.smoothing_length * m.c0;
+  m.diffusion_coef = 2 * delta * m.smoothing_length * m.c0;
   m.hydrostatic_density_gradient = m.gravity * (m.rho0 / (m.c0 * m.c0));
-  m.terms.shifting = f.particle_shifting > 0;
-  m.shifting_coef = f.particle_shifting * m.smoothing_length;
+  m.terms.shifting = f.shifting.has_value();
+  m.shifting_coef = f.shifting ? f.shifting->coefficient * m.smoothing_length : 0;
   m.shifting_inv_w_dx = std::visit([&](const auto& W) { return 1 / W.W(m.spacing); }, m.kernel);
   if (m.terms.reflect_walls) {
     bool any_wall = false;
@@ -709,30 +530,54 @@ absl::StatusOr<ModelPtr<Dim>> compile_scene_as(const Scene& s, const CompileOpti
   if (const auto* av = std::get_if<ArtificialViscosity>(&m.viscosity)) {
     m.signal_speed *= 1 + 0.6 * av->alpha;
   }
-  Real dt0 = s.time_step.cfl * m.smoothing_length / m.signal_speed;
-  if (f.viscosity == ViscosityKind::kLaminar) {
-    dt0 = std::min(dt0, s.time_step.viscous_factor * m.smoothing_length * m.smoothing_length /
-                            f.kinematic_viscosity);
+  Real dt0 = adaptive.cfl * m.smoothing_length / m.signal_speed;
+  if (const auto* laminar = std::get_if<LaminarViscosity>(&m.viscosity)) {
+    dt0 = std::min(dt0, adaptive.viscous_factor * m.smoothing_length * m.smoothing_length /
+                            laminar->nu);
   }
-  if (s.time_step.mode == TimeStepMode::kFixed) {
-    m.dt_initial = s.time_step.dt;
+  if (fixed) {
+    m.dt_initial = fixed->dt;
   } else {
-    m.dt_initial = s.time_step.dt > 0 ? std::min(dt0, s.time_step.dt) : dt0;
+    m.dt_initial = adaptive.dt_max > 0 ? std::min(dt0, adaptive.dt_max) : dt0;
   }
-  m.dt_floor = s.time_step.dt_min > 0 ? s.time_step.dt_min : 1e-3 * dt0;
+  m.dt_floor = adaptive.dt_min > 0 ? adaptive.dt_min : 1e-3 * dt0;
   return ModelPtr<Dim>(std::move(model));
 }
 
-absl::StatusOr<AnyModel> compile_scene(const Scene& scene, const CompileOptions& options) {
-  if (scene.dimension != 2 && scene.dimension != 3) return validate_scene(scene, options);
+}  // namespace
+
+absl::StatusOr<ValidScene> validate(Scene scene, const CompileOptions& options) {
+  SceneSize size;
+  if (absl::Status st = validate_scene(scene, options, &size); !st.ok()) return st;
+  return ValidScene(std::move(scene), size, options);
+}
+
+absl::StatusOr<AnyModel> compile_scene(const ValidScene& valid) {
+  const Scene& scene = valid.scene();
   if (scene.dimension == 3) {
-    auto m = compile_scene_as<3>(scene, options);
+    auto m = build_model<3>(scene);
     if (!m.ok()) return m.status();
     return AnyModel(*std::move(m));
   }
-  auto m = compile_scene_as<2>(scene, options);
+  auto m = build_model<2>(scene);
   if (!m.ok()) return m.status();
   return AnyModel(*std::move(m));
+}
+
+absl::StatusOr<AnyModel> compile_scene(const Scene& scene, const CompileOptions& options) {
+  absl::StatusOr<ValidScene> valid = validate(scene, options);
+  if (!valid.ok()) return valid.status();
+  return compile_scene(*valid);
+}
+
+template <int Dim>
+absl::StatusOr<ModelPtr<Dim>> compile_scene_as(const Scene& s, const CompileOptions& options) {
+  if (s.dimension != Dim) {
+    return absl::InvalidArgumentError(
+        absl::StrFormat("dimension: expected %d, got %d", Dim, s.dimension));
+  }
+  if (absl::Status st = validate_scene(s, options); !st.ok()) return st;
+  return build_model<Dim>(s);
 }
 
 template absl::StatusOr<ModelPtr<2>> compile_scene_as<2>(const Scene&, const CompileOptions&);

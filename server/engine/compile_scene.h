@@ -3,6 +3,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <utility>
 #include <variant>
 
 #include "absl/status/status.h"
@@ -20,21 +21,13 @@ struct CompileOptions {
   int64_t max_grid_cells = int64_t{1} << 27;
 };
 
-// Most fluid blocks and obstacles a scene may have.
-inline constexpr size_t kMaxFluidBlocks = 256;
-inline constexpr size_t kMaxObstacles = 256;
 // The largest speed of sound a scene may ask for, m/s (about 300 times water's). Beyond it the
 // stiffness, the pressures and the forces overflow double precision long before the step,
 // c0 / h, becomes useful, and at 1e150 m/s the step no longer advances the clock at all.
 inline constexpr double kMaxSoundSpeed = 1e6;
-// The range of fluid.rest_density, kg/m^3 (kg/m^2 in 2D): SI fluids lie well inside it, and
-// beyond it products such as rho^2 in the pressure term leave double precision.
-inline constexpr double kMinRestDensity = 1e-3;
-inline constexpr double kMaxRestDensity = 1e6;
 // The largest gravity component, m/s^2 (about 100 000 g).
 inline constexpr double kMaxGravity = 1e6;
-// Most probes a scene may have, and the longest probe name.
-inline constexpr size_t kMaxProbes = 256;
+// The longest probe name.
 inline constexpr size_t kMaxProbeNameLength = 64;
 
 template <int Dim>
@@ -52,14 +45,39 @@ struct SceneSize {
   double grid_cells = 0;  // cells of the background grid
 };
 
-// Checks every field of `scene`. Returns INVALID_ARGUMENT whose message starts with the field
-// path (for example "fluid_blocks[1].spacing: must be > 0 and finite, got -0.01"), or
+// Checks every field of `scene`: each against the range its visit() gives (scene.h), then the
+// rules that join fields and the scene's size. Returns INVALID_ARGUMENT whose message starts with
+// the field path (for example "fluid_blocks[1].spacing: must be >= 0 and finite, got -0.01"), or
 // RESOURCE_EXHAUSTED naming the limit, or OK. When `size` is given and the scene's fields are
 // valid (also when the estimate passes a limit), *size is the estimate.
 absl::Status validate_scene(const Scene& scene, const CompileOptions& options = {},
                             SceneSize* size = nullptr);
 
-// Validates the scene, then samples its fluid and solid particles and fixes its terms.
+// A scene validate_scene() accepted, with its size estimate: compile_scene() takes it without
+// validating it again.
+class ValidScene {
+ public:
+  const Scene& scene() const { return scene_; }
+  const SceneSize& size() const { return size_; }
+  const CompileOptions& options() const { return options_; }
+
+ private:
+  friend absl::StatusOr<ValidScene> validate(Scene scene, const CompileOptions& options);
+  ValidScene(Scene scene, SceneSize size, CompileOptions options)
+      : scene_(std::move(scene)), size_(size), options_(options) {}
+  Scene scene_;
+  SceneSize size_;
+  CompileOptions options_;
+};
+
+// validate_scene(), keeping the scene and its estimate for compile_scene().
+absl::StatusOr<ValidScene> validate(Scene scene, const CompileOptions& options = {});
+
+// Samples a valid scene's fluid and solid particles and fixes its terms. INVALID_ARGUMENT for a
+// fluid block that holds no particle (found only by sampling).
+absl::StatusOr<AnyModel> compile_scene(const ValidScene& scene);
+
+// Validates the scene, then compiles it.
 absl::StatusOr<AnyModel> compile_scene(const Scene& scene, const CompileOptions& options = {});
 
 // As compile_scene(), for callers that know the dimension (INVALID_ARGUMENT if it differs).

@@ -2,8 +2,11 @@
 #pragma once
 
 #include <cstdint>
+#include <span>
 #include <string>
+#include <string_view>
 
+#include "server/engine/schema.h"
 #include "server/engine/types.h"
 
 namespace sph {
@@ -17,6 +20,9 @@ enum class DtReason {
   kCap,       // the scene's upper bound time_step.dt
   kLimit,     // the caller's limit (for example to land on an end time)
 };
+inline constexpr std::string_view kDtReasonNames[] = {"fixed",   "acoustic", "force",
+                                                      "viscous", "cap",      "limit"};
+constexpr std::span<const std::string_view> enum_names(DtReason) { return kDtReasonNames; }
 const char* to_string(DtReason r);
 
 // The stability check that failed.
@@ -27,6 +33,11 @@ enum class DivergenceCheck {
   kCompression,    // (rho - rho0)/rho0 above the scene's max_compression
   kTimeStepFloor,  // the adaptive step fell below the floor
 };
+inline constexpr std::string_view kDivergenceCheckNames[] = {"none", "non_finite", "left_domain",
+                                                             "compression", "time_step_floor"};
+constexpr std::span<const std::string_view> enum_names(DivergenceCheck) {
+  return kDivergenceCheckNames;
+}
 const char* to_string(DivergenceCheck c);
 
 struct Diagnosis {
@@ -35,6 +46,16 @@ struct Diagnosis {
   Real time = 0;          // s, at the start of that step
   int64_t particle = -1;  // id of the offending fluid particle, -1 if none
   std::string message;    // one line for a human
+
+  // Its fields as sph.v1.Diagnosis names them (schema.h).
+  template <class V>
+  void visit(V& v) {
+    v("check", &check);
+    v("step", &step);
+    v("time", &time, {.unit = "s"});
+    v("particle", &particle);
+    v("message", &message);
+  }
 };
 
 // Wall-clock seconds per stage of one step.
@@ -71,6 +92,22 @@ struct Diagnostics {
   int64_t num_solid = 0;
   double wall_seconds = 0;  // of this step
   StageTimes stages;
+
+  // Its fields as sph.v1.Diagnostics names them (schema.h); the stage times are the engine's.
+  template <class V>
+  void visit(V& v) {
+    v("step", &step);
+    v("time", &time, {.unit = "s"});
+    v("dt", &dt, {.unit = "s"});
+    v("dt_reason", &dt_reason);
+    v("max_speed", &max_speed, {.unit = "m/s"});
+    v("max_density_error", &max_density_error);
+    v("mean_density_error", &mean_density_error);
+    v("kinetic_energy", &kinetic_energy, {.unit = "J"});
+    v("num_fluid", &num_fluid);
+    v("num_solid", &num_solid);
+    v("step_wall_seconds", &wall_seconds, {.unit = "s"});
+  }
 };
 
 }  // namespace sph

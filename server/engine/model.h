@@ -23,9 +23,21 @@ namespace sph {
 template <int Dim>
 using Kernel = std::variant<CubicSpline<Dim>, WendlandC2<Dim>>;
 
+// The time-step rule as the step applies it (compiled from the scene's time_step).
+enum class TimeStepMode {
+  kFixed,     // dt = dt every step
+  kAdaptive,  // dt from the acoustic CFL, force and viscous criteria (time_step.h)
+};
+struct TimeStepParams {
+  TimeStepMode mode = TimeStepMode::kAdaptive;
+  // kFixed: the step, s. kAdaptive: an upper bound on the step (0 = none), s.
+  Real dt = 0;
+  Real cfl = 0.4, force_factor = 0.25, viscous_factor = 0.125;  // kAdaptive's criteria
+  Real dt_min = 0;  // kAdaptive: the scene's floor, s (0 = automatic; Model::dt_floor is used)
+};
+
 // The physics terms a scene switches on; fixed at compile time of the scene.
 struct ActiveTerms {
-  ViscosityKind viscosity = ViscosityKind::kNone;
   bool solids = false;         // solid boundary particles present
   bool solid_no_slip = false;  // viscous coupling to solid particles
   bool periodic = false;       // any periodic axis
@@ -40,7 +52,7 @@ struct ActiveTerms {
 // One probe, compiled (see probes.h for what each kind measures).
 template <int Dim>
 struct CompiledProbe {
-  ProbeKind kind = ProbeKind::kUnspecified;
+  ProbeKind kind = ProbeKind::kPressure;
   Vec<Dim> point = Vec<Dim>::Zero();  // kPressure, kWaterHeight: m
   // Unit vector: kFront the scene's direction, kWaterHeight "up" (against gravity). Else 0.
   Vec<Dim> axis = Vec<Dim>::Zero();

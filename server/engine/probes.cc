@@ -211,8 +211,6 @@ void evaluate_probes(const Model<Dim>& model, const State<Dim>& state, const Par
             case ProbeKind::kMeanDensityError:
               v = mean_density_error(model, *s, par);
               break;
-            case ProbeKind::kUnspecified:
-              break;
           }
           values[k] = v;
         }

@@ -48,18 +48,21 @@ void sample_fluid_block(const FluidBlock& block, Real dx, Real mass,
                         RealArray* m, RealArray* p_init) {
   std::array<std::vector<Real>, Dim> coords;
   Vec<Dim> centre;
-  if (block.shape == FluidShape::kBox) {
+  const BoxShape* box = std::get_if<BoxShape>(&block.shape);
+  const SphereShape* sphere = std::get_if<SphereShape>(&block.shape);
+  const Real radius = sphere ? sphere->radius : 0;
+  if (box) {
     for (int d = 0; d < Dim; ++d) {
-      const Real lo = block.box.lo[d], hi = block.box.hi[d];
+      const Real lo = box->lo[d], hi = box->hi[d];
       const int64_t n = static_cast<int64_t>(std::floor((hi - lo) / dx + 1e-6));
       for (int64_t k = 0; k < n; ++k) coords[d].push_back(lo + (k + 0.5) * dx);
       centre[d] = 0.5 * (lo + hi);
     }
   } else {
-    const int64_t n = static_cast<int64_t>(std::floor(block.radius / dx + 1e-6));
+    const int64_t n = static_cast<int64_t>(std::floor(radius / dx + 1e-6));
     for (int d = 0; d < Dim; ++d) {
-      centre[d] = block.center[d];
-      for (int64_t k = -n; k <= n; ++k) coords[d].push_back(block.center[d] + k * dx);
+      centre[d] = sphere->center[d];
+      for (int64_t k = -n; k <= n; ++k) coords[d].push_back(sphere->center[d] + k * dx);
     }
   }
   Eigen::Matrix<Real, Dim, Dim> G;
@@ -68,20 +71,20 @@ void sample_fluid_block(const FluidBlock& block, Real dx, Real mass,
   }
   const Vec<Dim> v0 = to_vec<Dim>(block.velocity);
   // Taylor-Green vortex, relative to the block's lower corner.
-  const Real tg_u = block.taylor_green_speed;
+  const Real tg_u = block.taylor_green ? block.taylor_green->speed : 0;
   Vec<Dim> corner = centre;
-  Real tg_l = block.taylor_green_wavelength;
-  if (block.shape == FluidShape::kBox) {
-    corner = to_vec<Dim>(block.box.lo);
-    if (tg_l == 0) tg_l = block.box.hi.x - block.box.lo.x;
+  Real tg_l = block.taylor_green ? block.taylor_green->wavelength : 0;
+  if (box) {
+    corner = to_vec<Dim>(box->lo);
+    if (tg_l == 0) tg_l = box->hi.x - box->lo.x;
   } else {
-    for (int d = 0; d < Dim; ++d) corner[d] = block.center[d] - block.radius;
-    if (tg_l == 0) tg_l = 2 * block.radius;
+    for (int d = 0; d < Dim; ++d) corner[d] = sphere->center[d] - radius;
+    if (tg_l == 0) tg_l = 2 * radius;
   }
   const Real k = 2 * std::numbers::pi / tg_l;
-  const Real r2 = block.radius * block.radius * (1 + 1e-12);
+  const Real r2 = radius * radius * (1 + 1e-12);
   for_each_lattice_point<Dim>(coords, [&](const Vec<Dim>& p, const auto&) {
-    if (block.shape == FluidShape::kSphere && (p - centre).squaredNorm() > r2) return;
+    if (sphere && (p - centre).squaredNorm() > r2) return;
     if (inside_obstacle<Dim>(p, obstacles, 0.5 * dx)) return;
     x->push_back(p);
     Vec<Dim> vel = v0 + G * (p - centre);
@@ -164,13 +167,12 @@ void apply_hydrostatic_masses(const FluidBlock& block, const Vec<Dim>& gravity, 
   const Vec<Dim> up = -gravity / g;
   // Height of the block's top along `up`: the highest corner of the box or the top of the ball.
   Real top;
-  if (block.shape == FluidShape::kBox) {
+  if (const auto* box = std::get_if<BoxShape>(&block.shape)) {
     top = 0;
-    for (int d = 0; d < Dim; ++d) {
-      top += up[d] * (up[d] > 0 ? block.box.hi[d] : block.box.lo[d]);
-    }
+    for (int d = 0; d < Dim; ++d) top += up[d] * (up[d] > 0 ? box->hi[d] : box->lo[d]);
   } else {
-    top = up.dot(to_vec<Dim>(block.center)) + block.radius;
+    const auto& sphere = std::get<SphereShape>(block.shape);
+    top = up.dot(to_vec<Dim>(sphere.center)) + sphere.radius;
   }
   for (size_t i = begin; i < x.size(); ++i) {
     const Real p = rho0 * g * std::max<Real>(0, top - up.dot(x[i]));

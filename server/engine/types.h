@@ -52,6 +52,14 @@ struct Vec3 {
   Real x = 0, y = 0, z = 0;
   Real operator[](int i) const { return i == 0 ? x : (i == 1 ? y : z); }
   Real& operator[](int i) { return i == 0 ? x : (i == 1 ? y : z); }
+  bool operator==(const Vec3&) const = default;
+  // Its fields for the schema visitors (schema.h).
+  template <class V>
+  void visit(V& v) {
+    v("x", &x);
+    v("y", &y);
+    v("z", &z);
+  }
 };
 
 template <int Dim>

@@ -1,7 +1,6 @@
-// Example scenes built in code: used by sphd's offline mode, the tests and the benchmark.
-//
-// Each function returns a Scene ready for compile_scene(); the parameters scale resolution or
-// switch options without changing the physical set-up.
+// The example scenes: the files of scenes/*.json, the one copy of each, embedded at build time.
+// sphd's offline mode runs them by name; the tests and benchmarks start from them and change what
+// they vary.
 #pragma once
 
 #include <string>
@@ -12,43 +11,44 @@
 
 namespace sph::scenes {
 
-// The lecture's demo (taichi_sph): two blocks of water thrown with initial velocities into a
-// 10.24 m square box, Tait with c0 = 200 m/s (the seed's B = 5e4 Pa is Mach 1 for these
-// throws), gamma = 7, nu = 0.05, reflecting walls. 2700 particles.
-Scene lecture_demo();
-
-struct DamBreakOptions {
-  Real spacing = 0.02;   // particle spacing, m
-  Real sound_speed = 0;  // c0, m/s; 0 = 10 sqrt(2 g H), H the column height
-  ViscosityKind viscosity = ViscosityKind::kArtificial;
-  Real viscosity_value = 0.02;  // alpha for kArtificial, nu (m^2/s) for kLaminar
-  WallKind walls = WallKind::kSolidParticles;
-};
-
-// Martin & Moyce (1952) geometry, column height twice its width: a 1 m x 2 m water column
-// against the back wall of a 5 m x 3 m tank.
-Scene dam_break_2d(const DamBreakOptions& options = {});
-
-// 3D dam break: a 1 x 2 x 1 m column at the back of a 4 x 2.5 x 1 m tank, with an obstacle box
-// in the flow's way when `with_obstacle`.
-Scene dam_break_3d(const DamBreakOptions& options = {}, bool with_obstacle = true);
-
-// Hydrostatic tank (Adami, Hu & Adams 2012; PySPH hydrostatic_tank.py): 2 x 1 m tank, water
-// depth 0.9 m, |g| = 1 m/s^2, rho0 = 1000, c0 = 10 sqrt(g H), gamma = 1, alpha = 0.25,
-// started at hydrostatic equilibrium (PySPH ramps gravity over 1 s instead).
-Scene hydrostatic_tank_2d(Real spacing = 0.02);
-
-// The benchmark scenes of SPlisHSPlasH's WCSPH comparison: spacing 2r, support 4r, Tait
-// stiffness 5e4 with gamma 7, laminar nu = 0.01 (0 = none), solid particles on the tank walls.
-// 2D: tank 4 x 4 m with a 1.5 x 1.5 m water block in a corner.
-// 3D: tank 4 x 3 x 1.5 m with a 1 x 1 x 1 m water block in a corner.
-Scene benchmark_dam_break_2d(Real r, Real nu = 0.01);
-Scene benchmark_dam_break_3d(Real r, Real nu = 0.01);
-
-// Names accepted by by_name(), in a stable order.
+// The example names (file names without ".json"), in a stable order.
 std::vector<std::string> names();
 
-// An example by name with its default parameters, or NOT_FOUND listing the names.
+// The example `name` as its file has it, or NOT_FOUND listing the names.
 absl::StatusOr<Scene> by_name(const std::string& name);
+
+// The example `name`; aborts naming it when there is none or its file does not parse (the
+// files are checked by tests/client/scene_files_test.cc). For tests and benchmarks.
+Scene example(const std::string& name);
+
+// Variations the tests and benchmarks use, each the example of its name with these changes.
+struct DamBreakOptions {
+  Real spacing = 0.02;   // particle spacing, m
+  Real sound_speed = 0;  // c0, m/s; 0 = the file's (10 sqrt(2 g H), H the column height)
+  ViscosityChoice viscosity = ArtificialViscosityParams{.alpha = 0.02};
+  WallsChoice walls = SolidParticleWallsParams{};
+  bool probes = false;  // keep the file's probes
+};
+
+// dam_break_2d.json: Martin & Moyce (1952) geometry, column height twice its width, a 1 m x 2 m
+// water column against the back wall of a 5 m x 3 m tank.
+Scene dam_break_2d(const DamBreakOptions& options = {});
+
+// dam_break_3d.json: a 1 x 2 x 1 m column at the back of a 4 x 2.5 x 1 m tank, with an obstacle
+// box in the flow's way (removed when !with_obstacle).
+Scene dam_break_3d(const DamBreakOptions& options = {}, bool with_obstacle = true);
+
+// hydrostatic_tank.json (Adami, Hu & Adams 2012; PySPH hydrostatic_tank.py) at `spacing`,
+// without its probes: a 2 x 1 m tank, water depth 0.9 m, |g| = 1 m/s^2, started at hydrostatic
+// equilibrium.
+Scene hydrostatic_tank_2d(Real spacing = 0.02);
+
+// lecture_demo.json: the lecture's demo, two blocks of water thrown into a 10.24 m square box.
+Scene lecture_demo();
+
+// benchmark_dam_break_{2d,3d}.json, SPlisHSPlasH's WCSPH comparison scenes, at particle radius
+// r (spacing 2r, support 4r) and laminar viscosity nu (0 = none).
+Scene benchmark_dam_break_2d(Real r, Real nu = 0.01);
+Scene benchmark_dam_break_3d(Real r, Real nu = 0.01);
 
 }  // namespace sph::scenes

@@ -7,11 +7,10 @@ add_library(sph_service
   frame_hub.cc
   memory_estimate.cc
   probe_log.cc
-  scene_convert.cc
   session.cc
   session_manager.cc
   simulation_service.cc
   step_pool.cc
 )
 sph_target_defaults(sph_service)
-target_link_libraries(sph_service PUBLIC sph_engine sph_proto gRPC::grpc++ PRIVATE spdlog::spdlog ZLIB::ZLIB)
+target_link_libraries(sph_service PUBLIC sph_engine sph_convert sph_proto gRPC::grpc++ PRIVATE spdlog::spdlog ZLIB::ZLIB)

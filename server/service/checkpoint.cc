@@ -11,7 +11,7 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "google/protobuf/util/time_util.h"
-#include "server/service/session.h"
+#include "server/convert/convert.h"
 
 namespace sph::service {
 namespace {
@@ -52,43 +52,6 @@ void put(std::string* out, const void* p, size_t n) { out->append(static_cast<co
 
 bool all_zero(std::string_view b) {
   return std::all_of(b.begin(), b.end(), [](char c) { return c == 0; });
-}
-
-absl::StatusOr<DtReason> dt_reason_from_proto(v1::DtReason r) {
-  switch (r) {
-    case v1::DT_REASON_FIXED:
-      return DtReason::kFixed;
-    case v1::DT_REASON_ACOUSTIC:
-      return DtReason::kAcoustic;
-    case v1::DT_REASON_FORCE:
-      return DtReason::kForce;
-    case v1::DT_REASON_VISCOUS:
-      return DtReason::kViscous;
-    case v1::DT_REASON_CAP:
-      return DtReason::kCap;
-    case v1::DT_REASON_LIMIT:
-      return DtReason::kLimit;
-    default:
-      return bad(absl::StrFormat("diagnostics.dt_reason: unknown value %d", static_cast<int>(r)));
-  }
-}
-
-absl::StatusOr<DivergenceCheck> check_from_proto(v1::DivergenceCheck c) {
-  switch (c) {
-    case v1::DIVERGENCE_CHECK_NON_FINITE:
-      return DivergenceCheck::kNonFinite;
-    case v1::DIVERGENCE_CHECK_LEFT_DOMAIN:
-      return DivergenceCheck::kLeftDomain;
-    case v1::DIVERGENCE_CHECK_COMPRESSION:
-      return DivergenceCheck::kCompression;
-    case v1::DIVERGENCE_CHECK_TIME_STEP_FLOOR:
-      return DivergenceCheck::kTimeStepFloor;
-    default:
-      return bad(
-          absl::StrFormat("diagnosis.check: %d is not a divergence check of a diverged "
-                          "session",
-                          static_cast<int>(c)));
-  }
 }
 
 }  // namespace
@@ -298,8 +261,8 @@ std::string write_checkpoint(const CheckpointSource<Dim>& src) {
   h.set_time(s.time);
   h.set_rho_dt(s.rho_dt);
   h.set_diverged(s.diverged());
-  if (s.diverged()) *h.mutable_diagnosis() = to_proto(s.diagnosis);
-  *h.mutable_diagnostics() = to_proto(s.last);
+  if (s.diverged()) *h.mutable_diagnosis() = convert::to_proto(s.diagnosis);
+  *h.mutable_diagnostics() = convert::to_proto(s.last);
   h.set_has_pressure(s.p.size() == n && n > 0);
   h.set_total_wall_seconds(src.total_wall_seconds);
 
@@ -387,29 +350,19 @@ absl::StatusOr<RestoredRun<Dim>> restore_run(const Model<Dim>& m, const Checkpoi
   s.step = h.step();
   s.time = h.time();
   s.rho_dt = h.rho_dt();
-  auto reason = dt_reason_from_proto(h.diagnostics().dt_reason());
-  if (!reason.ok()) return reason.status();
-  const v1::Diagnostics& d = h.diagnostics();
-  s.last.step = d.step();
-  s.last.time = d.time();
-  s.last.dt = d.dt();
-  s.last.dt_reason = *reason;
-  s.last.max_speed = d.max_speed();
-  s.last.max_density_error = d.max_density_error();
-  s.last.mean_density_error = d.mean_density_error();
-  s.last.kinetic_energy = d.kinetic_energy();
-  s.last.num_fluid = d.num_fluid();
-  s.last.num_solid = d.num_solid();
-  s.last.wall_seconds = d.step_wall_seconds();
+  if (absl::Status st = convert::from_proto(h.diagnostics(), &s.last); !st.ok()) {
+    return bad(std::string(st.message()));
+  }
   if (h.diverged()) {
-    auto check = check_from_proto(h.diagnosis().check());
-    if (!check.ok()) return check.status();
+    if (absl::Status st = convert::from_proto(h.diagnosis(), &s.diagnosis); !st.ok()) {
+      return bad(std::string(st.message()));
+    }
+    if (s.diagnosis.check == DivergenceCheck::kNone) {
+      return bad(absl::StrFormat("diagnosis.check: %d is not a divergence check of a diverged "
+                                 "session",
+                                 static_cast<int>(h.diagnosis().check())));
+    }
     s.status = RunStatus::kDiverged;
-    s.diagnosis.check = *check;
-    s.diagnosis.step = h.diagnosis().step();
-    s.diagnosis.time = h.diagnosis().time();
-    s.diagnosis.particle = h.diagnosis().particle();
-    s.diagnosis.message = h.diagnosis().message();
   }
   if (absl::Status st = complete_restored_state(m, h.has_pressure(), &s); !st.ok()) {
     return bad(std::string(st.message()));

@@ -28,7 +28,7 @@
 
 namespace sph::service {
 
-inline constexpr uint32_t kCheckpointFormatVersion = 1;
+inline constexpr uint32_t kCheckpointFormatVersion = 2;
 inline constexpr char kCheckpointMagic[8] = {'S', 'P', 'H', 'C', 'K', 'P', 'T', '\0'};
 inline constexpr size_t kCheckpointPreambleBytes = 24;
 inline constexpr uint64_t kMaxCheckpointHeaderBytes = 16 << 20;

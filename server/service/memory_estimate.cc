@@ -12,8 +12,8 @@ SessionSize session_size(const Scene& scene, const SceneSize& estimate) {
   s.solid = estimate.solid;
   s.grid_cells = estimate.grid_cells;
   s.probes = scene.probes.size();
-  s.continuity = scene.fluid.density == DensityMethod::kContinuity;
-  s.shifting = scene.fluid.particle_shifting > 0;
+  s.continuity = std::holds_alternative<ContinuityDensityParams>(scene.fluid.density);
+  s.shifting = scene.fluid.shifting.has_value();
   return s;
 }
 

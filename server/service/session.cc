@@ -4,6 +4,7 @@
 #include <limits>
 
 #include "google/protobuf/util/time_util.h"
+#include "server/convert/convert.h"
 #include "server/engine/step.h"
 #include "server/service/memory_estimate.h"
 
@@ -22,40 +23,6 @@ google::protobuf::Timestamp to_timestamp(std::chrono::system_clock::time_point t
 int64_t max_frame_probe_samples(size_t num_probes) {
   constexpr int64_t kHeaderProbeBytes = 512 << 10;
   return std::max<int64_t>(1, kHeaderProbeBytes / static_cast<int64_t>(18 + 9 * num_probes));
-}
-
-template <int Dim>
-v1::CompiledFacts facts_of(const Model<Dim>& m, int64_t max_probe_samples) {
-  v1::CompiledFacts f;
-  f.set_dimension(Dim);
-  f.set_num_fluid(static_cast<int64_t>(m.num_fluid()));
-  f.set_num_solid(static_cast<int64_t>(m.num_solid()));
-  f.set_support_radius(m.h);
-  f.set_particle_spacing(m.spacing);
-  f.set_particle_mass_min(m.mass_min);
-  f.set_particle_mass_max(m.mass_max);
-  f.set_sound_speed(m.c0);
-  f.set_initial_dt(m.dt_initial);
-  const bool fixed = m.time_step.mode == TimeStepMode::kFixed;
-  f.set_initial_dt_reason(fixed ? v1::DT_REASON_FIXED : v1::DT_REASON_ACOUSTIC);
-  f.set_dt_floor(fixed ? 0 : m.dt_floor);
-  f.add_active_terms(std::string("kernel:") + to_string(m.scene.kernel));
-  f.add_active_terms(std::string("eos:") + to_string(m.scene.fluid.eos));
-  if (m.terms.viscosity != ViscosityKind::kNone) {
-    f.add_active_terms(std::string("viscosity:") + to_string(m.terms.viscosity));
-  }
-  if (m.terms.solids) f.add_active_terms("solids");
-  if (m.terms.solid_no_slip) f.add_active_terms("solids:no_slip");
-  if (m.terms.periodic) f.add_active_terms("periodic");
-  if (m.terms.reflect_walls) f.add_active_terms("walls:reflect");
-  if (m.terms.gravity) f.add_active_terms("gravity");
-  if (m.terms.continuity) f.add_active_terms("density:continuity");
-  if (m.terms.density_diffusion) f.add_active_terms("density:diffusion");
-  if (m.terms.shifting) f.add_active_terms("shifting");
-  if (m.terms.probes) f.add_active_terms("probes");
-  f.set_estimated_bytes(
-      static_cast<int64_t>(estimate_session_bytes(session_size(m), max_probe_samples)));
-  return f;
 }
 
 }  // namespace
@@ -104,7 +71,8 @@ FieldMask FieldMask::of(const v1::FrameRequestOptions& options) {
 
 template <int Dim>
 void Session::init(const ModelPtr<Dim>& m, int64_t max_probe_samples) {
-  facts_ = facts_of(*m, max_probe_samples);
+  facts_ = convert::compiled_facts(
+      *m, static_cast<int64_t>(estimate_session_bytes(session_size(*m), max_probe_samples)));
   if (!m->probes.empty()) {
     probe_log_ = std::make_unique<ProbeLog>(m->probes.names, max_probe_samples);
   }
@@ -337,7 +305,7 @@ std::shared_ptr<const FrameData> Session::snapshot(const FieldMask& mask, Snapsh
           f.domain_lo[d] = m.domain_lo[d];
           f.domain_hi[d] = m.domain_hi[d];
         }
-        f.diagnostics = to_proto(s.last);
+        f.diagnostics = convert::to_proto(s.last);
         // Row of particle id k in the state's (cell-sorted) arrays.
         std::vector<uint32_t> at(nf);
         for (size_t k = 0; k < nf; ++k) at[s.id[k]] = static_cast<uint32_t>(k);
@@ -396,9 +364,9 @@ void Session::refresh_summary_locked() {
       [&](const auto& run) {
         const auto& s = run.state;
         std::lock_guard lock(summary_mutex_);
-        diagnostics_ = to_proto(s.last);  // s.last carries the state's step and time
+        diagnostics_ = convert::to_proto(s.last);  // s.last carries the state's step and time
         diverged_ = s.diverged();
-        diagnosis_ = diverged_ ? to_proto(s.diagnosis) : v1::Diagnosis();
+        diagnosis_ = diverged_ ? convert::to_proto(s.diagnosis) : v1::Diagnosis();
         time_ = s.time;
       },
       run_);
@@ -461,66 +429,6 @@ v1::Session Session::describe(bool with_scene) const {
   out.set_parent(parent_);
   out.set_parent_step(parent_step_);
   return out;
-}
-
-v1::DtReason to_proto(DtReason r) {
-  switch (r) {
-    case DtReason::kFixed:
-      return v1::DT_REASON_FIXED;
-    case DtReason::kAcoustic:
-      return v1::DT_REASON_ACOUSTIC;
-    case DtReason::kForce:
-      return v1::DT_REASON_FORCE;
-    case DtReason::kViscous:
-      return v1::DT_REASON_VISCOUS;
-    case DtReason::kCap:
-      return v1::DT_REASON_CAP;
-    case DtReason::kLimit:
-      return v1::DT_REASON_LIMIT;
-  }
-  return v1::DT_REASON_UNSPECIFIED;
-}
-
-v1::DivergenceCheck to_proto(DivergenceCheck c) {
-  switch (c) {
-    case DivergenceCheck::kNone:
-      return v1::DIVERGENCE_CHECK_UNSPECIFIED;
-    case DivergenceCheck::kNonFinite:
-      return v1::DIVERGENCE_CHECK_NON_FINITE;
-    case DivergenceCheck::kLeftDomain:
-      return v1::DIVERGENCE_CHECK_LEFT_DOMAIN;
-    case DivergenceCheck::kCompression:
-      return v1::DIVERGENCE_CHECK_COMPRESSION;
-    case DivergenceCheck::kTimeStepFloor:
-      return v1::DIVERGENCE_CHECK_TIME_STEP_FLOOR;
-  }
-  return v1::DIVERGENCE_CHECK_UNSPECIFIED;
-}
-
-v1::Diagnostics to_proto(const Diagnostics& d) {
-  v1::Diagnostics p;
-  p.set_step(d.step);
-  p.set_time(d.time);
-  p.set_dt(d.dt);
-  p.set_dt_reason(to_proto(d.dt_reason));
-  p.set_max_speed(d.max_speed);
-  p.set_max_density_error(d.max_density_error);
-  p.set_mean_density_error(d.mean_density_error);
-  p.set_kinetic_energy(d.kinetic_energy);
-  p.set_num_fluid(d.num_fluid);
-  p.set_num_solid(d.num_solid);
-  p.set_step_wall_seconds(d.wall_seconds);
-  return p;
-}
-
-v1::Diagnosis to_proto(const Diagnosis& d) {
-  v1::Diagnosis p;
-  p.set_check(to_proto(d.check));
-  p.set_step(d.step);
-  p.set_time(d.time);
-  p.set_particle(d.particle);
-  p.set_message(d.message);
-  return p;
 }
 
 }  // namespace sph::service

@@ -194,10 +194,4 @@ class Session {
   FrameHub hub_;
 };
 
-// Engine enums and diagnostics as the API spells them.
-v1::DtReason to_proto(DtReason r);
-v1::DivergenceCheck to_proto(DivergenceCheck c);
-v1::Diagnostics to_proto(const Diagnostics& d);
-v1::Diagnosis to_proto(const Diagnosis& d);
-
 }  // namespace sph::service

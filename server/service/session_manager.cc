@@ -1,11 +1,11 @@
 #include "server/service/session_manager.h"
 
 #include "absl/strings/match.h"
+#include "server/convert/convert.h"
 #include "absl/strings/str_format.h"
 #include "server/engine/compile_scene.h"
 #include "server/service/checkpoint.h"
 #include "server/service/memory_estimate.h"
-#include "server/service/scene_convert.h"
 
 namespace sph::service {
 namespace {
@@ -47,28 +47,29 @@ SessionManager::Reservation::~Reservation() {
 SessionManager::SessionManager(Limits limits, int threads_per_session)
     : limits_(limits), threads_per_session_(threads_per_session), rng_(std::random_device{}()) {}
 
-absl::StatusOr<double> SessionManager::check_scene(const v1::Scene& proto) const {
-  absl::StatusOr<Scene> scene = scene_from_proto(proto);
+absl::StatusOr<SessionManager::CheckedScene> SessionManager::check_scene(
+    const v1::Scene& proto) const {
+  absl::StatusOr<Scene> scene = convert::scene_from_proto(proto);
   if (!scene.ok()) return scene.status();
   CompileOptions options;
   options.max_particles = limits_.max_particles_per_session;
-  SceneSize size;
-  if (absl::Status st = validate_scene(*scene, options, &size); !st.ok()) {
-    return name_server_limit(st, limits_.max_particles_per_session);
-  }
+  absl::StatusOr<ValidScene> valid = validate(*std::move(scene), options);
+  if (!valid.ok()) return name_server_limit(valid.status(), limits_.max_particles_per_session);
+  const SceneSize& size = valid->size();
   const double bytes =
-      estimate_session_bytes(session_size(*scene, size), limits_.max_probe_samples);
+      estimate_session_bytes(session_size(valid->scene(), size), limits_.max_probe_samples);
   if (bytes > static_cast<double>(limits_.max_session_bytes)) {
+    const size_t probes = valid->scene().probes.size();
     return absl::ResourceExhaustedError(absl::StrFormat(
         "max_session_bytes: the scene needs an estimated %s (%.3g fluid + %.3g solid particles, "
         "%.3g grid cells%s), over the limit of %s (%d bytes) per session",
         human_bytes(bytes), size.fluid, size.solid, size.grid_cells,
-        scene->probes.empty() ? ""
-                              : absl::StrFormat(", %d probes x %d samples", scene->probes.size(),
-                                                limits_.max_probe_samples),
+        probes == 0 ? ""
+                    : absl::StrFormat(", %d probes x %d samples", probes,
+                                      limits_.max_probe_samples),
         human_bytes(limits_.max_session_bytes), limits_.max_session_bytes));
   }
-  return bytes;
+  return CheckedScene{*std::move(valid), bytes};
 }
 
 absl::Status SessionManager::check_counts_locked(double bytes) const {
@@ -144,15 +145,12 @@ absl::StatusOr<std::shared_ptr<Session>> SessionManager::add_locked(
 
 absl::StatusOr<std::shared_ptr<Session>> SessionManager::create(const v1::Scene& proto,
                                                                 const std::string& session_id) {
-  absl::StatusOr<double> bytes = check_scene(proto);
-  if (!bytes.ok()) return bytes.status();
-  auto reservation = reserve(*bytes, session_id);
+  // The scene is converted and validated once; its model is compiled from what was validated.
+  absl::StatusOr<CheckedScene> checked = check_scene(proto);
+  if (!checked.ok()) return checked.status();
+  auto reservation = reserve(checked->bytes, session_id);
   if (!reservation.ok()) return reservation.status();
-  absl::StatusOr<Scene> scene = scene_from_proto(proto);
-  if (!scene.ok()) return scene.status();
-  CompileOptions options;
-  options.max_particles = limits_.max_particles_per_session;
-  absl::StatusOr<AnyModel> model = compile_scene(*scene, options);
+  absl::StatusOr<AnyModel> model = compile_scene(checked->scene);
   if (!model.ok()) return name_server_limit(model.status(), limits_.max_particles_per_session);
   std::lock_guard lock(mutex_);
   absl::StatusOr<std::string> name = name_for_locked(session_id);
@@ -161,28 +159,29 @@ absl::StatusOr<std::shared_ptr<Session>> SessionManager::create(const v1::Scene&
                                               limits_.max_probe_samples));
 }
 
-absl::StatusOr<double> SessionManager::check_checkpoint(const v1::CheckpointHeader& header,
-                                                        uint64_t file_bytes) const {
+absl::StatusOr<SessionManager::CheckedScene> SessionManager::check_checkpoint(
+    const v1::CheckpointHeader& header, uint64_t file_bytes) const {
   if (!header.has_scene()) return absl::InvalidArgumentError("checkpoint: the header has no scene");
-  absl::StatusOr<double> bytes = check_scene(header.scene());
-  if (!bytes.ok() && bytes.status().code() == absl::StatusCode::kInvalidArgument) {
-    return absl::InvalidArgumentError(absl::StrCat("checkpoint: scene.", bytes.status().message()));
+  absl::StatusOr<CheckedScene> checked = check_scene(header.scene());
+  if (!checked.ok() && checked.status().code() == absl::StatusCode::kInvalidArgument) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("checkpoint: scene.", checked.status().message()));
   }
-  if (!bytes.ok()) return bytes.status();
+  if (!checked.ok()) return checked.status();
   if (file_bytes > static_cast<uint64_t>(limits_.max_session_bytes)) {
     return absl::ResourceExhaustedError(absl::StrFormat(
         "max_session_bytes: the checkpoint is %s, over the limit of %s (%d bytes) per session",
         human_bytes(static_cast<double>(file_bytes)), human_bytes(limits_.max_session_bytes),
         limits_.max_session_bytes));
   }
-  return bytes;
+  return checked;
 }
 
 absl::StatusOr<std::unique_ptr<SessionManager::Reservation>> SessionManager::reserve_restore(
     const v1::CheckpointHeader& header, uint64_t file_bytes, const std::string& session_id) {
-  absl::StatusOr<double> bytes = check_checkpoint(header, file_bytes);
-  if (!bytes.ok()) return bytes.status();
-  return reserve(*bytes, session_id);
+  absl::StatusOr<CheckedScene> checked = check_checkpoint(header, file_bytes);
+  if (!checked.ok()) return checked.status();
+  return reserve(checked->bytes, session_id);
 }
 
 absl::StatusOr<std::shared_ptr<Session>> SessionManager::restore(
@@ -190,18 +189,14 @@ absl::StatusOr<std::shared_ptr<Session>> SessionManager::restore(
   absl::StatusOr<CheckpointFile> file = read_checkpoint_file(bytes);
   if (!file.ok()) return file.status();
   const v1::CheckpointHeader& header = file->header;
-  absl::StatusOr<double> estimate = check_checkpoint(header, bytes.size());
-  if (!estimate.ok()) return estimate.status();
+  absl::StatusOr<CheckedScene> checked = check_checkpoint(header, bytes.size());
+  if (!checked.ok()) return checked.status();
   if (!reserved) {
-    auto reservation = reserve(*estimate, session_id);
+    auto reservation = reserve(checked->bytes, session_id);
     if (!reservation.ok()) return reservation.status();
     reserved = *std::move(reservation);
   }
-  absl::StatusOr<Scene> scene = scene_from_proto(header.scene());
-  if (!scene.ok()) return scene.status();
-  CompileOptions options;
-  options.max_particles = limits_.max_particles_per_session;
-  absl::StatusOr<AnyModel> model = compile_scene(*scene, options);
+  absl::StatusOr<AnyModel> model = compile_scene(checked->scene);
   if (!model.ok()) return name_server_limit(model.status(), limits_.max_particles_per_session);
   absl::StatusOr<AnyContinuation> start = std::visit(
       [&](const auto& m) -> absl::StatusOr<AnyContinuation> {

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "server/engine/compile_scene.h"
 #include "server/service/session.h"
 #include "sph/v1/checkpoint.pb.h"
 #include "sph/v1/simulation_service.pb.h"
@@ -89,11 +90,16 @@ class SessionManager {
   const Limits& limits() const { return limits_; }
 
  private:
-  // A scene's estimated bytes, checked against max_session_bytes (and the scene validated).
-  absl::StatusOr<double> check_scene(const v1::Scene& scene) const;
+  // A scene converted and validated (once), with its estimated bytes.
+  struct CheckedScene {
+    ValidScene scene;
+    double bytes = 0;
+  };
+  // Converts and validates the scene and checks its estimated bytes against max_session_bytes.
+  absl::StatusOr<CheckedScene> check_scene(const v1::Scene& scene) const;
   // The same for a checkpoint's scene, and the file's length against max_session_bytes.
-  absl::StatusOr<double> check_checkpoint(const v1::CheckpointHeader& header,
-                                          uint64_t file_bytes) const;
+  absl::StatusOr<CheckedScene> check_checkpoint(const v1::CheckpointHeader& header,
+                                                uint64_t file_bytes) const;
   // Checks max_sessions, max_total_bytes (with the sessions being built) and the name, then
   // counts `bytes` as being built until the returned reservation ends.
   absl::StatusOr<std::unique_ptr<Reservation>> reserve(double bytes, const std::string& session_id);

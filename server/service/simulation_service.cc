@@ -6,6 +6,7 @@
 #include <memory>
 
 #include "absl/strings/str_format.h"
+#include "server/convert/convert.h"
 #include "server/service/checkpoint.h"
 #include "server/service/frame_encoder.h"
 #include "spdlog/spdlog.h"
@@ -526,21 +527,16 @@ grpc::Status SimulationServiceImpl::GetServerInfo(grpc::ServerContext* ctx,
   resp->set_version(options_.version);
   resp->add_dimensions(2);
   resp->add_dimensions(3);
-  resp->add_kernels(v1::KERNEL_CUBIC_SPLINE);
-  resp->add_kernels(v1::KERNEL_WENDLAND_C2);
-  resp->add_equations_of_state(v1::EQUATION_OF_STATE_TAIT);
-  resp->add_equations_of_state(v1::EQUATION_OF_STATE_LINEAR);
-  resp->add_viscosities(v1::VISCOSITY_NONE);
-  resp->add_viscosities(v1::VISCOSITY_LAMINAR);
-  resp->add_viscosities(v1::VISCOSITY_ARTIFICIAL);
-  resp->add_wall_kinds(v1::WALL_KIND_REFLECT);
-  resp->add_wall_kinds(v1::WALL_KIND_SOLID_PARTICLES);
-  resp->add_encodings(v1::ENCODING_FLOAT32);
-  resp->add_encodings(v1::ENCODING_FLOAT16);
-  resp->add_encodings(v1::ENCODING_QUANTIZED16);
-  for (v1::Field f : {v1::FIELD_POSITION, v1::FIELD_VELOCITY, v1::FIELD_DENSITY, v1::FIELD_PRESSURE,
-                      v1::FIELD_KIND, v1::FIELD_ID}) {
-    resp->add_fields(f);
+  // Capabilities from the descriptors: every choice a scene can make, every encoding and field.
+  for (v1::SceneChoice& c : convert::scene_choices()) *resp->add_scene_choices() = std::move(c);
+  for (const google::protobuf::EnumDescriptor* e :
+       {v1::Encoding_descriptor(), v1::Field_descriptor()}) {
+    for (int i = 0; i < e->value_count(); ++i) {
+      const int number = e->value(i)->number();
+      if (number == 0) continue;
+      if (e == v1::Encoding_descriptor()) resp->add_encodings(static_cast<v1::Encoding>(number));
+      if (e == v1::Field_descriptor()) resp->add_fields(static_cast<v1::Field>(number));
+    }
   }
   const Limits& l = sessions_->limits();
   v1::ServerLimits* lim = resp->mutable_limits();

@@ -16,7 +16,7 @@ set_tests_properties(python_client_test PROPERTIES LABELS integration TIMEOUT 12
 # sphctl against the real sphd: every command, --json, frames read back with VTK.
 add_test(NAME sphctl_test
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/sphctl_test.py
-                 $<TARGET_FILE:sphd> $<TARGET_FILE:sphctl> ${PROJECT_SOURCE_DIR}/client/scenes)
+                 $<TARGET_FILE:sphd> $<TARGET_FILE:sphctl> ${PROJECT_SOURCE_DIR}/scenes)
 set_tests_properties(sphctl_test PROPERTIES LABELS integration TIMEOUT 600)
 
 # sphctl against a server whose replies contradict themselves: refused, never a crash.
@@ -28,6 +28,6 @@ set_tests_properties(hostile_server_test PROPERTIES LABELS integration TIMEOUT 3
 # the checkpoint file read back from its documented format.
 add_test(NAME sphctl_checkpoint_test
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/sphctl_checkpoint_test.py
-                 $<TARGET_FILE:sphd> $<TARGET_FILE:sphctl> ${PROJECT_SOURCE_DIR}/client/scenes
+                 $<TARGET_FILE:sphd> $<TARGET_FILE:sphctl> ${PROJECT_SOURCE_DIR}/scenes
                  ${PROJECT_SOURCE_DIR}/proto)
 set_tests_properties(sphctl_checkpoint_test PROPERTIES LABELS integration TIMEOUT 300)
