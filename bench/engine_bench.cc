@@ -74,10 +74,10 @@ void run_probes(benchmark::State& bs, sph::Scene scene) {
   using sph::ProbeKind;
   sph::Vec3 near_wall{0.05, 0.1, 0}, height_at{0.1, 0.5, 0};
   if (Dim == 3) near_wall.z = height_at.z = 0.5;
-  scene.probes = {{"front", ProbeKind::kFront, {}, {1, 0, 0}},
-                  {"height", ProbeKind::kWaterHeight, height_at, {1, 0, 0}},
-                  {"p_wall", ProbeKind::kPressure, near_wall, {1, 0, 0}},
-                  {"ke", ProbeKind::kKineticEnergy, {}, {1, 0, 0}}};
+  scene.probes = {{"front", sph::FrontProbe{{1, 0, 0}}},
+                  {"height", sph::WaterHeightProbe{height_at}},
+                  {"p_wall", sph::PressureProbe{near_wall}},
+                  {"ke", sph::KineticEnergyProbe{}}};
   auto model = sph::compile_scene_as<Dim>(scene);
   if (!model.ok()) {
     bs.SkipWithError(std::string(model.status().message()).c_str());
@@ -140,20 +140,19 @@ void register_all() {
   // The cost of each optional density/shifting term, side by side with the plain 2D 100k scene.
   struct Variant {
     const char* name;
-    sph::DensityMethod density;
+    bool continuity;
     double delta, shifting;
   };
-  const Variant variants[] = {{"summation", sph::DensityMethod::kSummation, 0, 0},
-                              {"continuity", sph::DensityMethod::kContinuity, 0, 0},
-                              {"continuity_delta", sph::DensityMethod::kContinuity, 0.1, 0},
-                              {"continuity_delta_shifting", sph::DensityMethod::kContinuity, 0.1, 4}};
+  const Variant variants[] = {{"summation", false, 0, 0},
+                              {"continuity", true, 0, 0},
+                              {"continuity_delta", true, 0.1, 0},
+                              {"continuity_delta_shifting", true, 0.1, 4}};
   for (const Variant& v : variants) {
     const std::string name = std::string("terms/dam_break_2d_100k/") + v.name;
     benchmark::RegisterBenchmark(name.c_str(), [=](benchmark::State& bs) {
       sph::Scene scene = benchmark_dam_break_2d(0.0025, 0.0);
-      scene.fluid.density = v.density;
-      scene.fluid.density_diffusion = v.delta;
-      scene.fluid.particle_shifting = v.shifting;
+      if (v.continuity) scene.fluid.density = sph::ContinuityDensityParams{.diffusion = v.delta};
+      if (v.shifting > 0) scene.fluid.shifting = sph::ParticleShiftingParams{.coefficient = v.shifting};
       run_scene<2>(bs, scene);
     })->Unit(benchmark::kMillisecond);
   }

@@ -35,7 +35,7 @@
 
 #include "client/frame_decoder.h"
 #include "server/scenes/example_scenes.h"
-#include "server/service/scene_convert.h"
+#include "server/convert/convert.h"
 #include "tests/integration/sphd_process.h"
 
 namespace {
@@ -97,8 +97,8 @@ double ms_since(Clock::time_point t0) {
 sph::v1::Scene small_scene(double spacing) {
   sph::scenes::DamBreakOptions o;
   o.spacing = spacing;
-  o.walls = sph::WallKind::kReflect;
-  return sph::service::scene_to_proto(sph::scenes::dam_break_2d(o));
+  o.walls = sph::ReflectWallsParams{};
+  return sph::convert::scene_to_proto(sph::scenes::dam_break_2d(o));
 }
 
 grpc::Status create(SimulationService::Stub* stub, const sph::v1::Scene& scene, std::string* name) {

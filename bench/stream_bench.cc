@@ -15,7 +15,7 @@
 
 #include "client/frame_decoder.h"
 #include "server/scenes/example_scenes.h"
-#include "server/service/scene_convert.h"
+#include "server/convert/convert.h"
 #include "tests/integration/sphd_process.h"
 
 namespace {
@@ -30,7 +30,7 @@ double secs_since(Clock::time_point t0) {
 std::string create(SimulationService::Stub* stub, const sph::Scene& scene, int64_t* particles) {
   grpc::ClientContext ctx;
   sph::v1::CreateSessionRequest req;
-  *req.mutable_scene() = sph::service::scene_to_proto(scene);
+  *req.mutable_scene() = sph::convert::scene_to_proto(scene);
   sph::v1::CreateSessionResponse resp;
   grpc::Status st = stub->CreateSession(&ctx, req, &resp);
   if (!st.ok()) {
@@ -45,7 +45,7 @@ std::string create(SimulationService::Stub* stub, const sph::Scene& scene, int64
 sph::Scene block(int64_t n) {
   sph::scenes::DamBreakOptions o;
   o.spacing = std::sqrt(2.0 / static_cast<double>(n));  // 1 x 2 m column
-  o.walls = sph::WallKind::kReflect;
+  o.walls = sph::ReflectWallsParams{};
   return sph::scenes::dam_break_2d(o);
 }
 
@@ -131,7 +131,7 @@ void streaming_overhead(SimulationService::Stub* stub, int64_t n, int64_t steps,
 void round_trip(SimulationService::Stub* stub, int reps) {
   sph::scenes::DamBreakOptions o;
   o.spacing = 0.2;  // 50 particles
-  o.walls = sph::WallKind::kReflect;
+  o.walls = sph::ReflectWallsParams{};
   const std::string name = create(stub, sph::scenes::dam_break_2d(o), nullptr);
   std::vector<double> us;
   for (int r = 0; r < reps; ++r) {

@@ -25,7 +25,7 @@
 #include "fuzz/scene_exercise.h"
 #include "server/engine/compile_scene.h"
 #include "server/service/frame_encoder.h"
-#include "server/service/scene_convert.h"
+#include "server/convert/convert.h"
 #include "server/service/session.h"
 
 namespace fs = std::filesystem;
@@ -70,16 +70,16 @@ Scene small_scene(int dim) {
   s.dimension = dim;
   s.domain = {{0, 0, 0}, {0.4, 0.3, dim == 3 ? 0.2 : 0.0}};
   s.particle_spacing = 0.04;
-  s.fluid.sound_speed = 20;
+  std::get<TaitParams>(s.fluid.equation_of_state).sound_speed = 20;
   FluidBlock b;
-  b.box = {{0, 0, 0}, {0.2, 0.2, dim == 3 ? 0.12 : 0.0}};
+  b.shape = BoxShape{{0, 0, 0}, {0.2, 0.2, dim == 3 ? 0.12 : 0.0}};
   s.fluid_blocks.push_back(b);
   if (dim == 2) {
-    s.boundary.walls = WallKind::kReflect;
-    s.probes.push_back({"p", ProbeKind::kPressure, {0.1, 0.05, 0}, {1, 0, 0}});
-    s.probes.push_back({"h", ProbeKind::kWaterHeight, {0.1, 0.05, 0}, {1, 0, 0}});
-    s.probes.push_back({"front", ProbeKind::kFront, {0, 0, 0}, {1, 0, 0}});
-    s.probes.push_back({"ke", ProbeKind::kKineticEnergy, {0, 0, 0}, {1, 0, 0}});
+    s.walls = ReflectWallsParams{};
+    s.probes.push_back({"p", PressureProbe{{0.1, 0.05, 0}}});
+    s.probes.push_back({"h", WaterHeightProbe{{0.1, 0.05, 0}}});
+    s.probes.push_back({"front", FrontProbe{{1, 0, 0}}});
+    s.probes.push_back({"ke", KineticEnergyProbe{}});
   } else {
     s.obstacles.push_back({{{0.28, 0, 0.04}, {0.32, 0.08, 0.16}}});
   }
@@ -112,7 +112,7 @@ int main(int argc, char** argv) {
   }
   std::sort(files.begin(), files.end());
   for (const fs::path& path : files) {
-    absl::StatusOr<Scene> scene = service::scene_from_json(read_file(path));
+    absl::StatusOr<Scene> scene = convert::scene_from_json(read_file(path));
     if (!scene.ok()) {
       std::fprintf(stderr, "fuzz_seeds: %s: %s\n", path.c_str(), scene.status().ToString().c_str());
       return 1;
@@ -123,9 +123,9 @@ int main(int argc, char** argv) {
       continue;
     }
     const std::string stem = path.stem().string();
-    write_file(out / "scene_json" / (stem + ".json"), service::scene_to_json(*small));
+    write_file(out / "scene_json" / (stem + ".json"), convert::scene_to_json(*small));
     write_file(out / "scene_proto" / (stem + ".bin"),
-               service::scene_to_proto(*small).SerializeAsString());
+               convert::scene_to_proto(*small).SerializeAsString());
     written += 2;
   }
 
@@ -136,9 +136,9 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "fuzz_seeds: %s\n", model.status().ToString().c_str());
       return 1;
     }
-    const v1::Scene proto = service::scene_to_proto(scene);
+    const v1::Scene proto = convert::scene_to_proto(scene);
     write_file(out / "scene_json" / absl::StrCat("small_", dim, "d.json"),
-               service::scene_to_json(scene));
+               convert::scene_to_json(scene));
     write_file(out / "scene_proto" / absl::StrCat("small_", dim, "d.bin"),
                proto.SerializeAsString());
     service::Session session("sessions/seed", proto, *std::move(model), 1, 100);

@@ -8,7 +8,7 @@
 #include "fuzz/fuzz_check.h"
 #include "server/engine/compile_scene.h"
 #include "server/service/frame_encoder.h"
-#include "server/service/scene_convert.h"
+#include "server/convert/convert.h"
 #include "server/service/session.h"
 
 namespace sph::fuzz {
@@ -52,7 +52,7 @@ void round_trip_frame(const service::FrameData& frame, v1::Encoding encoding) {
 }  // namespace
 
 void exercise_scene(const v1::Scene& proto) {
-  absl::StatusOr<Scene> scene = service::scene_from_proto(proto);
+  absl::StatusOr<Scene> scene = convert::scene_from_proto(proto);
   if (!scene.ok()) {
     FUZZ_CHECK(scene.status().code() == absl::StatusCode::kInvalidArgument &&
                    !scene.status().message().empty(),
@@ -67,10 +67,10 @@ void exercise_scene(const v1::Scene& proto) {
   if (valid.ok()) {
     // scene_to_json is what GetSession's scene turns into in a file; it must read back as the
     // same scene.
-    const std::string json = service::scene_to_json(*scene);
-    absl::StatusOr<Scene> again = service::scene_from_json(json);
+    const std::string json = convert::scene_to_json(*scene);
+    absl::StatusOr<Scene> again = convert::scene_from_json(json);
     FUZZ_CHECK(again.ok(), again.status().ToString(), "\n", json);
-    FUZZ_CHECK(service::scene_to_json(*again) == json, "JSON round trip changed\n", json);
+    FUZZ_CHECK(convert::scene_to_json(*again) == json, "JSON round trip changed\n", json);
   }
   absl::StatusOr<AnyModel> model = compile_scene(*scene, options);
   FUZZ_CHECK(model.ok() || allowed_error(model.status()), model.status().ToString());

@@ -93,7 +93,7 @@ void collect_choices(const Descriptor* d, const std::string& path,
     }
     if (fd->cpp_type() != FieldDescriptor::CPPTYPE_MESSAGE) continue;
     const Descriptor* md = fd->message_type();
-    const bool choice = md->oneof_decl_count() == 1 && md->field_count() > 0 &&
+    const bool choice = md->real_oneof_decl_count() == 1 && md->field_count() > 0 &&
                         md->field_count() == md->oneof_decl(0)->field_count();
     if (!choice) {
       collect_choices(md, fd->is_repeated() ? p + "[]" : p, out);

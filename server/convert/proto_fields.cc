@@ -62,7 +62,7 @@ const EnumValueDescriptor* enum_value_or_die(const EnumDescriptor* e, std::strin
 }
 
 const google::protobuf::OneofDescriptor* choice_oneof_or_die(const Descriptor* d) {
-  if (d->oneof_decl_count() != 1) {
+  if (d->real_oneof_decl_count() != 1) {
     std::fprintf(stderr, "proto_fields: choice message %s must hold exactly one oneof\n",
                  d->full_name().c_str());
     std::abort();

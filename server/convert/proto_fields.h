@@ -456,7 +456,7 @@ void SchemaChecker::check_choice(const std::string& path, const FieldDescriptor*
     return fail(schema::cat(path, ": a choice needs a message of one oneof, or an enum"));
   }
   const Descriptor* cd = fd->message_type();
-  if (cd->oneof_decl_count() != 1 || cd->field_count() != cd->oneof_decl(0)->field_count()) {
+  if (cd->real_oneof_decl_count() != 1 || cd->field_count() != cd->oneof_decl(0)->field_count()) {
     return fail(schema::cat(path, ": ", cd->full_name(), " must hold exactly one oneof"));
   }
   if (cd->field_count() != static_cast<int>(names.size())) {

@@ -19,7 +19,7 @@
 #include "server/engine/probes.h"
 #include "server/engine/state.h"
 #include "server/engine/step.h"
-#include "server/service/scene_convert.h"
+#include "server/convert/convert.h"
 
 #ifndef SPH_SCENES_DIR
 #error "SPH_SCENES_DIR must name the client/scenes directory"
@@ -66,7 +66,7 @@ std::string read_file(const fs::path& path) {
 absl::StatusOr<Scene> parse_scene_file(const std::string& name) {
   const fs::path path = kScenesDir / (name + ".json");
   if (!fs::is_regular_file(path)) return absl::NotFoundError(path.string() + ": no such file");
-  return service::scene_from_json(read_file(path));
+  return convert::scene_from_json(read_file(path));
 }
 
 // The parsed scene file `name`.json; fails the test (and returns a default scene) on error.
@@ -344,7 +344,7 @@ TEST(SceneFiles, PoiseuilleIsDrivenAlongThePeriodicAxis) {
   EXPECT_TRUE(m->terms.solid_no_slip);
   EXPECT_EQ(m->num_fluid(), 24u * 60u);
   for (const auto& x : m->solids.x) EXPECT_TRUE(x.y() < 0 || x.y() > 1) << x.transpose();
-  const Real F = m->gravity.x(), nu = m->scene.fluid.kinematic_viscosity;
+  const Real F = m->gravity.x(), nu = std::get<LaminarViscosityParams>(m->scene.fluid.viscosity).kinematic_viscosity;
   EXPECT_GT(F, 0);
   EXPECT_EQ(m->gravity.y(), 0);
   auto centre_speed = [](const State<2>& s) {

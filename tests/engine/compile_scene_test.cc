@@ -35,26 +35,29 @@ Scene BaseScene() {
   s.dimension = 2;
   s.domain = {{0, 0, 0}, {1, 1, 0}};
   s.particle_spacing = 0.05;
-  s.fluid.sound_speed = 20;
+  s.fluid.equation_of_state = TaitParams{.sound_speed = 20};
   FluidBlock b;
-  b.box = {{0, 0, 0}, {0.5, 0.5, 0}};
+  b.shape = BoxShape{{0, 0, 0}, {0.5, 0.5, 0}};
   s.fluid_blocks.push_back(b);
   return s;
 }
+
+// The parts of a scene the cases change.
+TaitParams& Tait(Scene& s) { return std::get<TaitParams>(s.fluid.equation_of_state); }
+AdaptiveTimeStep& Adaptive(Scene& s) { return std::get<AdaptiveTimeStep>(s.time_step); }
+BoxShape& BlockBox(Scene& s, size_t i = 0) { return std::get<BoxShape>(s.fluid_blocks[i].shape); }
 
 Scene BaseScene3D() {
   Scene s = BaseScene();
   s.dimension = 3;
   s.domain.hi.z = 1;
-  s.fluid_blocks[0].box.hi.z = 0.5;
+  BlockBox(s).hi.z = 0.5;
   return s;
 }
 
 FluidBlock Sphere(Vec3 center, double radius) {
   FluidBlock b;
-  b.shape = FluidShape::kSphere;
-  b.center = center;
-  b.radius = radius;
+  b.shape = SphereShape{center, radius};
   return b;
 }
 
@@ -112,7 +115,7 @@ std::vector<BadCase> BadCases() {
       {"domain_thinner_than_spacing",
        [](Scene& s) {
          s.domain.hi.y = 0.04;
-         s.fluid_blocks[0].box.hi.y = 0.04;
+         BlockBox(s).hi.y = 0.04;
        },
        kInvalid, "domain", "0.04"},
       {"particle_spacing_zero", [](Scene& s) { s.particle_spacing = 0; }, kInvalid,
@@ -153,174 +156,134 @@ std::vector<BadCase> BadCases() {
        "fluid.rest_density", "[0.001, 1e+06]"},
       {"rest_density_tiny", [](Scene& s) { s.fluid.rest_density = 1e-4; }, kInvalid,
        "fluid.rest_density", "got 0.0001"},
-      {"gamma_low", [](Scene& s) { s.fluid.gamma = 0.5; }, kInvalid, "fluid.gamma", "got 0.5"},
-      {"gamma_high", [](Scene& s) { s.fluid.gamma = 11; }, kInvalid, "fluid.gamma", "got 11"},
-      {"sound_speed_and_stiffness", [](Scene& s) { s.fluid.tait_stiffness = 1e5; }, kInvalid,
-       "fluid.sound_speed", ""},
-      {"neither_sound_speed_nor_stiffness", [](Scene& s) { s.fluid.sound_speed = 0; }, kInvalid,
-       "fluid.sound_speed", ""},
-      {"sound_speed_negative", [](Scene& s) { s.fluid.sound_speed = -20; }, kInvalid,
-       "fluid.sound_speed", "got -20"},
+      {"gamma_low", [](Scene& s) { Tait(s).gamma = 0.5; }, kInvalid,
+       "fluid.equation_of_state.tait.gamma", "got 0.5"},
+      {"gamma_high", [](Scene& s) { Tait(s).gamma = 11; }, kInvalid,
+       "fluid.equation_of_state.tait.gamma", "got 11"},
+      {"sound_speed_and_stiffness", [](Scene& s) { Tait(s).stiffness = 1e5; }, kInvalid,
+       "fluid.equation_of_state.tait.sound_speed", "not both"},
+      {"neither_sound_speed_nor_stiffness", [](Scene& s) { Tait(s).sound_speed = 0; }, kInvalid,
+       "fluid.equation_of_state.tait.sound_speed", ""},
+      {"sound_speed_negative", [](Scene& s) { Tait(s).sound_speed = -20; }, kInvalid,
+       "fluid.equation_of_state.tait.sound_speed", "got -20"},
       {"tait_stiffness_negative",
        [](Scene& s) {
-         s.fluid.sound_speed = 0;
-         s.fluid.tait_stiffness = -1;
+         Tait(s).sound_speed = 0;
+         Tait(s).stiffness = -1;
        },
-       kInvalid, "fluid.tait_stiffness", "got -1"},
-      {"linear_stiffness_with_tait", [](Scene& s) { s.fluid.linear_stiffness = 100; }, kInvalid,
-       "fluid.linear_stiffness", ""},
-      {"linear_eos_without_stiffness", [](Scene& s) { s.fluid.eos = EosKind::kLinear; }, kInvalid,
-       "fluid.linear_stiffness", "got 0"},
-      {"linear_eos_with_sound_speed",
-       [](Scene& s) {
-         s.fluid.eos = EosKind::kLinear;
-         s.fluid.linear_stiffness = 400;
-       },
-       kInvalid, "fluid.sound_speed", ""},
-      {"linear_eos_with_tait_stiffness",
-       [](Scene& s) {
-         s.fluid.eos = EosKind::kLinear;
-         s.fluid.sound_speed = 0;
-         s.fluid.linear_stiffness = 400;
-         s.fluid.tait_stiffness = 1e5;
-       },
-       kInvalid, "fluid.tait_stiffness", ""},
-      {"unknown_eos", [](Scene& s) { s.fluid.eos = static_cast<EosKind>(9); }, kInvalid,
-       "fluid.eos", ""},
-      {"kinematic_viscosity_without_viscosity",
-       [](Scene& s) { s.fluid.kinematic_viscosity = 1e-3; }, kInvalid, "fluid.kinematic_viscosity",
-       ""},
-      {"laminar_viscosity_zero", [](Scene& s) { s.fluid.viscosity = ViscosityKind::kLaminar; },
-       kInvalid, "fluid.kinematic_viscosity", "got 0"},
+       kInvalid, "fluid.equation_of_state.tait.stiffness", "got -1"},
+      {"sound_speed_past_the_bound", [](Scene& s) { Tait(s).sound_speed = 2e6; }, kInvalid,
+       "fluid.equation_of_state.tait.sound_speed", "at most 1e+06"},
+      {"linear_eos_without_stiffness",
+       [](Scene& s) { s.fluid.equation_of_state = LinearEosParams{}; }, kInvalid,
+       "fluid.equation_of_state.linear.stiffness", "got 0"},
+      {"linear_eos_stiffness_nan",
+       [](Scene& s) { s.fluid.equation_of_state = LinearEosParams{.stiffness = kNaN}; }, kInvalid,
+       "fluid.equation_of_state.linear.stiffness", ""},
+      {"laminar_viscosity_zero", [](Scene& s) { s.fluid.viscosity = LaminarViscosityParams{}; },
+       kInvalid, "fluid.viscosity.laminar.kinematic_viscosity", "got 0"},
       {"laminar_viscosity_negative",
-       [](Scene& s) {
-         s.fluid.viscosity = ViscosityKind::kLaminar;
-         s.fluid.kinematic_viscosity = -0.01;
-       },
-       kInvalid, "fluid.kinematic_viscosity", "got -0.01"},
-      {"laminar_with_alpha",
-       [](Scene& s) {
-         s.fluid.viscosity = ViscosityKind::kLaminar;
-         s.fluid.kinematic_viscosity = 0.01;
-         s.fluid.alpha = 0.1;
-       },
-       kInvalid, "fluid.alpha", ""},
-      {"alpha_without_viscosity", [](Scene& s) { s.fluid.alpha = 0.1; }, kInvalid, "fluid.alpha",
-       ""},
+       [](Scene& s) { s.fluid.viscosity = LaminarViscosityParams{.kinematic_viscosity = -0.01}; },
+       kInvalid, "fluid.viscosity.laminar.kinematic_viscosity", "got -0.01"},
       {"artificial_without_coefficients",
-       [](Scene& s) { s.fluid.viscosity = ViscosityKind::kArtificial; }, kInvalid, "fluid.alpha",
-       ""},
+       [](Scene& s) { s.fluid.viscosity = ArtificialViscosityParams{}; }, kInvalid,
+       "fluid.viscosity.artificial.alpha", ""},
       {"artificial_alpha_high",
-       [](Scene& s) {
-         s.fluid.viscosity = ViscosityKind::kArtificial;
-         s.fluid.alpha = 11;
-       },
-       kInvalid, "fluid.alpha", "got 11"},
+       [](Scene& s) { s.fluid.viscosity = ArtificialViscosityParams{.alpha = 11}; }, kInvalid,
+       "fluid.viscosity.artificial.alpha", "got 11"},
       {"artificial_beta_negative",
-       [](Scene& s) {
-         s.fluid.viscosity = ViscosityKind::kArtificial;
-         s.fluid.alpha = 0.1;
-         s.fluid.beta = -1;
-       },
-       kInvalid, "fluid.beta", "got -1"},
-      {"artificial_with_kinematic_viscosity",
-       [](Scene& s) {
-         s.fluid.viscosity = ViscosityKind::kArtificial;
-         s.fluid.alpha = 0.1;
-         s.fluid.kinematic_viscosity = 0.01;
-       },
-       kInvalid, "fluid.kinematic_viscosity", ""},
-      {"unknown_viscosity", [](Scene& s) { s.fluid.viscosity = static_cast<ViscosityKind>(9); },
-       kInvalid, "fluid.viscosity", ""},
+       [](Scene& s) { s.fluid.viscosity = ArtificialViscosityParams{.alpha = 0.1, .beta = -1}; },
+       kInvalid, "fluid.viscosity.artificial.beta", "got -1"},
+      {"density_diffusion_negative",
+       [](Scene& s) { s.fluid.density = ContinuityDensityParams{.diffusion = -0.1}; }, kInvalid,
+       "fluid.density.continuity.diffusion", "got -0.1"},
+      {"density_diffusion_above_one",
+       [](Scene& s) { s.fluid.density = ContinuityDensityParams{.diffusion = 2}; }, kInvalid,
+       "fluid.density.continuity.diffusion", "got 2"},
+      {"shifting_coefficient_zero",
+       [](Scene& s) { s.fluid.shifting = ParticleShiftingParams{.coefficient = 0}; }, kInvalid,
+       "fluid.shifting.coefficient", "got 0"},
+      {"shifting_coefficient_high",
+       [](Scene& s) { s.fluid.shifting = ParticleShiftingParams{.coefficient = 11}; }, kInvalid,
+       "fluid.shifting.coefficient", "got 11"},
       // Time stepping.
-      {"fixed_dt_zero", [](Scene& s) { s.time_step.mode = TimeStepMode::kFixed; }, kInvalid,
-       "time_step.dt", "got 0"},
-      {"fixed_dt_nan",
+      {"fixed_dt_zero", [](Scene& s) { s.time_step = FixedTimeStep{}; }, kInvalid,
+       "time_step.fixed.dt", "got 0"},
+      {"fixed_dt_nan", [](Scene& s) { s.time_step = FixedTimeStep{.dt = kNaN}; }, kInvalid,
+       "time_step.fixed.dt", ""},
+      {"adaptive_dt_max_negative", [](Scene& s) { Adaptive(s).dt_max = -1e-4; }, kInvalid,
+       "time_step.adaptive.dt_max", "got -0.0001"},
+      {"cfl_zero", [](Scene& s) { Adaptive(s).cfl = 0; }, kInvalid, "time_step.adaptive.cfl",
+       "got 0"},
+      {"cfl_above_one", [](Scene& s) { Adaptive(s).cfl = 1.5; }, kInvalid,
+       "time_step.adaptive.cfl", "got 1.5"},
+      {"cfl_nan", [](Scene& s) { Adaptive(s).cfl = kNaN; }, kInvalid, "time_step.adaptive.cfl",
+       ""},
+      {"force_factor_zero", [](Scene& s) { Adaptive(s).force_factor = 0; }, kInvalid,
+       "time_step.adaptive.force_factor", ""},
+      {"viscous_factor_high", [](Scene& s) { Adaptive(s).viscous_factor = 2; }, kInvalid,
+       "time_step.adaptive.viscous_factor", "got 2"},
+      {"dt_min_negative", [](Scene& s) { Adaptive(s).dt_min = -1; }, kInvalid,
+       "time_step.adaptive.dt_min", "got -1"},
+      {"dt_min_above_dt_max",
        [](Scene& s) {
-         s.time_step.mode = TimeStepMode::kFixed;
-         s.time_step.dt = kNaN;
+         Adaptive(s).dt_max = 1e-4;
+         Adaptive(s).dt_min = 1e-3;
        },
-       kInvalid, "time_step.dt", ""},
-      {"adaptive_dt_negative", [](Scene& s) { s.time_step.dt = -1e-4; }, kInvalid, "time_step.dt",
-       "got -0.0001"},
-      {"unknown_time_step_mode", [](Scene& s) { s.time_step.mode = static_cast<TimeStepMode>(9); },
-       kInvalid, "time_step.mode", ""},
-      {"cfl_zero", [](Scene& s) { s.time_step.cfl = 0; }, kInvalid, "time_step.cfl", "got 0"},
-      {"cfl_above_one", [](Scene& s) { s.time_step.cfl = 1.5; }, kInvalid, "time_step.cfl",
-       "got 1.5"},
-      {"cfl_nan", [](Scene& s) { s.time_step.cfl = kNaN; }, kInvalid, "time_step.cfl", ""},
-      {"force_factor_zero", [](Scene& s) { s.time_step.force_factor = 0; }, kInvalid,
-       "time_step.force_factor", ""},
-      {"viscous_factor_high", [](Scene& s) { s.time_step.viscous_factor = 2; }, kInvalid,
-       "time_step.viscous_factor", "got 2"},
-      {"dt_min_negative", [](Scene& s) { s.time_step.dt_min = -1; }, kInvalid, "time_step.dt_min",
-       "got -1"},
-      {"dt_min_above_dt",
-       [](Scene& s) {
-         s.time_step.mode = TimeStepMode::kFixed;
-         s.time_step.dt = 1e-4;
-         s.time_step.dt_min = 1e-3;
-       },
-       kInvalid, "time_step.dt_min", "0.001"},
+       kInvalid, "time_step.adaptive.dt_min", "0.001"},
       // Boundaries and monitor.
       {"layers_negative", [](Scene& s) { s.boundary.layers = -1; }, kInvalid, "boundary.layers",
        "got -1"},
       {"layers_too_many", [](Scene& s) { s.boundary.layers = 17; }, kInvalid, "boundary.layers",
        "got 17"},
-      {"reflect_damping_negative", [](Scene& s) { s.boundary.reflect_damping = -0.1; }, kInvalid,
-       "boundary.reflect_damping", "got -0.1"},
-      {"reflect_damping_above_one", [](Scene& s) { s.boundary.reflect_damping = 1.5; }, kInvalid,
-       "boundary.reflect_damping", "got 1.5"},
+      {"reflect_damping_negative", [](Scene& s) { s.walls = ReflectWallsParams{.damping = -0.1}; },
+       kInvalid, "walls.reflect.damping", "got -0.1"},
+      {"reflect_damping_above_one", [](Scene& s) { s.walls = ReflectWallsParams{.damping = 1.5}; },
+       kInvalid, "walls.reflect.damping", "got 1.5"},
       {"no_slip_without_viscosity", [](Scene& s) { s.boundary.no_slip = true; }, kInvalid,
        "boundary.no_slip", ""},
-      {"unknown_walls", [](Scene& s) { s.boundary.walls = static_cast<WallKind>(9); }, kInvalid,
-       "boundary.walls", ""},
-      {"unknown_solid_model", [](Scene& s) { s.boundary.solid_model = static_cast<SolidModel>(9); },
-       kInvalid, "boundary.solid_model", ""},
       {"max_compression_zero", [](Scene& s) { s.monitor.max_compression = 0; }, kInvalid,
        "monitor.max_compression", "got 0"},
       {"max_compression_nan", [](Scene& s) { s.monitor.max_compression = kNaN; }, kInvalid,
        "monitor.max_compression", ""},
       // Fluid blocks.
       {"no_fluid_blocks", [](Scene& s) { s.fluid_blocks.clear(); }, kInvalid, "fluid_blocks", ""},
-      {"block_outside_domain", [](Scene& s) { s.fluid_blocks[0].box.hi.x = 1.5; }, kInvalid,
-       "fluid_blocks[0].box", "1.5"},
-      {"block_below_domain", [](Scene& s) { s.fluid_blocks[0].box.lo.y = -0.1; }, kInvalid,
-       "fluid_blocks[0].box", "-0.1"},
-      {"block_hi_equals_lo", [](Scene& s) { s.fluid_blocks[0].box.hi.y = 0; }, kInvalid,
-       "fluid_blocks[0].box", ""},
+      {"block_outside_domain", [](Scene& s) { BlockBox(s).hi.x = 1.5; }, kInvalid,
+       "fluid_blocks[0].shape.box", "1.5"},
+      {"block_below_domain", [](Scene& s) { BlockBox(s).lo.y = -0.1; }, kInvalid,
+       "fluid_blocks[0].shape.box", "-0.1"},
+      {"block_hi_equals_lo", [](Scene& s) { BlockBox(s).hi.y = 0; }, kInvalid,
+       "fluid_blocks[0].shape.box", ""},
       {"block_hi_below_lo",
        [](Scene& s) {
-         s.fluid_blocks[0].box.lo.x = 0.4;
-         s.fluid_blocks[0].box.hi.x = 0.2;
+         BlockBox(s).lo.x = 0.4;
+         BlockBox(s).hi.x = 0.2;
        },
-       kInvalid, "fluid_blocks[0].box", "0.2"},
-      {"block_z_in_2d", [](Scene& s) { s.fluid_blocks[0].box.hi.z = 0.5; }, kInvalid,
-       "fluid_blocks[0].box.hi.z", ""},
-      {"block_nan", [](Scene& s) { s.fluid_blocks[0].box.lo.x = kNaN; }, kInvalid,
-       "fluid_blocks[0].box.lo.x", ""},
+       kInvalid, "fluid_blocks[0].shape.box", "0.2"},
+      {"block_z_in_2d", [](Scene& s) { BlockBox(s).hi.z = 0.5; }, kInvalid,
+       "fluid_blocks[0].shape.box.hi.z", ""},
+      {"block_nan", [](Scene& s) { BlockBox(s).lo.x = kNaN; }, kInvalid,
+       "fluid_blocks[0].shape.box.lo.x", ""},
       {"sphere_radius_zero",
        [](Scene& s) {
          s.fluid_blocks.push_back(Sphere({0.7, 0.7, 0}, 0));
        },
-       kInvalid, "fluid_blocks[1].radius", "got 0"},
+       kInvalid, "fluid_blocks[1].shape.sphere.radius", "got 0"},
       {"sphere_radius_negative",
        [](Scene& s) {
          s.fluid_blocks.push_back(Sphere({0.7, 0.7, 0}, -0.1));
        },
-       kInvalid, "fluid_blocks[1].radius", "got -0.1"},
+       kInvalid, "fluid_blocks[1].shape.sphere.radius", "got -0.1"},
       {"sphere_pokes_out",
        [](Scene& s) {
          s.fluid_blocks.push_back(Sphere({0.7, 0.7, 0}, 0.4));
        },
-       kInvalid, "fluid_blocks[1].radius", ""},
+       kInvalid, "fluid_blocks[1].shape.sphere.radius", ""},
       {"sphere_center_z_in_2d",
        [](Scene& s) {
          s.fluid_blocks.push_back(Sphere({0.7, 0.7, 0.1}, 0.1));
        },
-       kInvalid, "fluid_blocks[1].center.z", ""},
-      {"unknown_shape", [](Scene& s) { s.fluid_blocks[0].shape = static_cast<FluidShape>(9); },
-       kInvalid, "fluid_blocks[0].shape", ""},
+       kInvalid, "fluid_blocks[1].shape.sphere.center.z", ""},
       {"block_spacing_negative", [](Scene& s) { s.fluid_blocks[0].spacing = -0.01; }, kInvalid,
        "fluid_blocks[0].spacing", "got -0.01"},
       {"block_spacing_too_large", [](Scene& s) { s.fluid_blocks[0].spacing = 0.25; }, kInvalid,
@@ -334,8 +297,11 @@ std::vector<BadCase> BadCases() {
        },
        kInvalid, "fluid_blocks[0].hydrostatic", "gravity_ramp_time"},
       {"taylor_green_wavelength_negative",
-       [](Scene& s) { s.fluid_blocks[0].taylor_green_wavelength = -1; }, kInvalid,
-       "fluid_blocks[0].taylor_green_wavelength", ""},
+       [](Scene& s) { s.fluid_blocks[0].taylor_green = TaylorGreenVortex{1, -1}; }, kInvalid,
+       "fluid_blocks[0].taylor_green.wavelength", "got -1"},
+      {"taylor_green_speed_nan",
+       [](Scene& s) { s.fluid_blocks[0].taylor_green = TaylorGreenVortex{kNaN, 0}; }, kInvalid,
+       "fluid_blocks[0].taylor_green.speed", ""},
       {"block_velocity_nan", [](Scene& s) { s.fluid_blocks[0].velocity.x = kNaN; }, kInvalid,
        "fluid_blocks[0].velocity.x", ""},
       {"block_velocity_z_in_2d", [](Scene& s) { s.fluid_blocks[0].velocity.z = 1; }, kInvalid,
@@ -351,12 +317,12 @@ std::vector<BadCase> BadCases() {
          s.obstacles.push_back({{{0, 0, 0}, {0.6, 0.6, 0}}});
        },
        kInvalid, "fluid_blocks[0]", ""},
-      {"block_thinner_than_spacing", [](Scene& s) { s.fluid_blocks[0].box.hi.y = 0.01; }, kInvalid,
+      {"block_thinner_than_spacing", [](Scene& s) { BlockBox(s).hi.y = 0.01; }, kInvalid,
        "fluid_blocks[0]", "0.05"},
       {"second_block_without_particles",
        [](Scene& s) {
          FluidBlock b;
-         b.box = {{0.7, 0.7, 0}, {0.8, 0.8, 0}};
+         b.shape = BoxShape{{0.7, 0.7, 0}, {0.8, 0.8, 0}};
          s.fluid_blocks.push_back(b);
          s.obstacles.push_back({{{0.65, 0.65, 0}, {0.85, 0.85, 0}}});
        },
@@ -383,7 +349,7 @@ std::vector<BadCase> BadCases() {
        [](Scene& s) {
          s.periodic[0] = true;
          s.domain.hi.x = 0.25;  // 3 h = 0.3
-         s.fluid_blocks[0].box.hi.x = 0.25;
+         BlockBox(s).hi.x = 0.25;
        },
        kInvalid, "domain", "0.25"},
       {"spacing_does_not_divide_periodic_extent",
@@ -453,7 +419,7 @@ TEST(CompileSceneTest, RejectsEveryBadField) {
 
 // The base scene is valid (BaseSceneIsValid), so each case fails because of its mutation alone.
 TEST(CompileSceneTest, TableIsLargeAndNamesAreUnique) {
-  EXPECT_GT(BadCases().size(), 80u);
+  EXPECT_GT(BadCases().size(), 75u);
   std::set<std::string> names;
   for (const BadCase& c : BadCases()) EXPECT_TRUE(names.insert(c.name).second) << c.name;
 }
@@ -524,7 +490,7 @@ TEST(CompiledModelTest, MassesAndSupportRadius) {
 TEST(CompiledModelTest, CoarserBlockSetsSupportRadius) {
   Scene s = BaseScene();
   FluidBlock coarse;
-  coarse.box = {{0.5, 0.0, 0}, {1.0, 0.5, 0}};
+  coarse.shape = BoxShape{{0.5, 0.0, 0}, {1.0, 0.5, 0}};
   coarse.spacing = 0.1;
   s.fluid_blocks.push_back(coarse);
   const ModelPtr<2> m = CompileOrDie<2>(s);
@@ -623,8 +589,8 @@ bool OutsideBox(const Vec<D>& x, const Vec<D>& lo, const Vec<D>& hi) {
 
 TEST(CompiledModelTest, SolidWallsLieOutsideTheDomain) {
   Scene s = BaseScene();
-  s.boundary.walls = WallKind::kSolidParticles;
-  s.boundary.solid_model = SolidModel::kRestDensity;
+  s.walls = SolidParticleWallsParams{};
+  s.boundary.model = RestDensitySolids{};
   const ModelPtr<2> m = CompileOrDie<2>(s);
   ASSERT_NE(m, nullptr);
   ASSERT_GT(m->num_solid(), 0u);
@@ -647,7 +613,7 @@ TEST(CompiledModelTest, SolidWallsLieOutsideTheDomain) {
     }
   }
   // Akinci's model samples a single layer by default (scene.h), also outside the domain.
-  s.boundary.solid_model = SolidModel::kAkinci;
+  s.boundary.model = AkinciSolids{};
   const ModelPtr<2> ma = CompileOrDie<2>(s);
   ASSERT_NE(ma, nullptr);
   ASSERT_GT(ma->num_solid(), 0u);
@@ -670,7 +636,7 @@ TEST(CompiledModelTest, SolidWallsLieOutsideTheDomain) {
 
 TEST(CompiledModelTest, ReflectWallsHaveNoSolids) {
   Scene s = BaseScene();
-  s.boundary.walls = WallKind::kReflect;
+  s.walls = ReflectWallsParams{};
   const ModelPtr<2> m = CompileOrDie<2>(s);
   ASSERT_NE(m, nullptr);
   EXPECT_EQ(m->num_solid(), 0u);
@@ -689,7 +655,7 @@ TEST(CompiledModelTest, ReflectWallsHaveNoSolids) {
 TEST(CompiledModelTest, PeriodicBoxHasNoSolidsAndWholeCells) {
   Scene s = BaseScene();
   s.periodic = {true, true, false};
-  s.fluid_blocks[0].box = s.domain;
+  BlockBox(s) = BoxShape{s.domain.lo, s.domain.hi};
   const ModelPtr<2> m = CompileOrDie<2>(s);
   ASSERT_NE(m, nullptr);
   EXPECT_EQ(m->num_solid(), 0u);
@@ -738,7 +704,7 @@ TEST(CompiledModelTest, NoFluidInsideObstacles) {
 template <int D>
 void CheckAkinciWeights(int layers) {
   Scene s = D == 2 ? BaseScene() : BaseScene3D();
-  s.boundary.solid_model = SolidModel::kAkinci;
+  s.boundary.model = AkinciSolids{};
   s.boundary.layers = layers;
   const ModelPtr<D> m = CompileOrDie<D>(s);
   ASSERT_NE(m, nullptr);
@@ -797,7 +763,7 @@ TEST(CompiledModelTest, AkinciWeights3D) { CheckAkinciWeights<3>(5); }
 // full-lattice kernel sum, ~ rho0 dx^2.
 TEST(CompiledModelTest, RestDensitySolidModel) {
   Scene s = BaseScene();
-  s.boundary.solid_model = SolidModel::kRestDensity;
+  s.boundary.model = RestDensitySolids{};
   const ModelPtr<2> m = CompileOrDie<2>(s);
   ASSERT_NE(m, nullptr);
   ASSERT_GT(m->num_solid(), 0u);
@@ -819,7 +785,7 @@ TEST(CompiledModelTest, RestDensitySolidModel) {
 
 TEST(CompiledModelTest, ThreeDimensionalScene) {
   Scene s = BaseScene3D();
-  s.kernel = KernelKind::kWendlandC2;
+  s.kernel = WendlandC2Params{};
   s.gravity = {0, 0, -9.81};
   const ModelPtr<3> m = CompileOrDie<3>(s);
   ASSERT_NE(m, nullptr);
@@ -843,16 +809,13 @@ TEST(CompiledModelTest, ThreeDimensionalScene) {
 
 TEST(CompiledModelTest, LinearEosSoundSpeed) {
   Scene s = BaseScene();
-  s.fluid.eos = EosKind::kLinear;
-  s.fluid.sound_speed = 0;
-  s.fluid.linear_stiffness = 400;
+  s.fluid.equation_of_state = LinearEosParams{.stiffness = 400};
   const ModelPtr<2> m = CompileOrDie<2>(s);
   ASSERT_NE(m, nullptr);
   EXPECT_NEAR(m->c0, 20, 1e-12);  // c0 = sqrt(k)
   // Tait given B instead of c0: c0 = sqrt(B gamma / rho0).
   Scene t = BaseScene();
-  t.fluid.sound_speed = 0;
-  t.fluid.tait_stiffness = 1000 * 30.0 * 30.0 / 7;
+  Tait(t) = TaitParams{.stiffness = 1000 * 30.0 * 30.0 / 7};
   const ModelPtr<2> mt = CompileOrDie<2>(t);
   ASSERT_NE(mt, nullptr);
   EXPECT_NEAR(mt->c0, 30, 1e-9);

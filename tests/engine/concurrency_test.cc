@@ -16,8 +16,7 @@ namespace {
 TEST(EngineConcurrency, SharedModelManyStatesMatchTheSoloRun) {
   scenes::DamBreakOptions opt;
   opt.spacing = 0.08;
-  opt.viscosity = ViscosityKind::kLaminar;
-  opt.viscosity_value = 0.01;
+  opt.viscosity = LaminarViscosityParams{.kinematic_viscosity = 0.01};
   const auto model = testing::compile_or_die<2>(scenes::dam_break_2d(opt));
   constexpr int kSteps = 20;
   StepOptions o;

@@ -23,19 +23,17 @@ Scene periodic_box(Real dx) {
   s.particle_spacing = dx;
   s.gravity = {0, 0, 0};
   s.fluid.rest_density = 1000;
-  s.fluid.sound_speed = 20;
+  s.fluid.equation_of_state = TaitParams{.sound_speed = 20};
   s.fluid.clamp_negative_pressure = false;
-  s.fluid.density = DensityMethod::kContinuity;
-  FluidBlock b;
-  b.box = s.domain;
-  s.fluid_blocks = {b};
+  s.fluid.density = ContinuityDensityParams{};
+  s.fluid_blocks = {testing::box_block(s.domain.lo, s.domain.hi)};
   return s;
 }
 
 TEST(ContinuityDensity, UniformTranslationKeepsTheDensity) {
   Scene scene = periodic_box(0.05);
   scene.fluid_blocks[0].velocity = {0.7, -0.3, 0};
-  scene.fluid.density_diffusion = 0.1;
+  scene.fluid.density = ContinuityDensityParams{.diffusion = 0.1};
   auto model = testing::compile_or_die<2>(scene);
   State<2> s = make_initial_state(*model);
   ASSERT_EQ(step_n(*model, &s, 50), 50);
@@ -52,11 +50,9 @@ TEST(ContinuityDensity, UniformTranslationKeepsTheDensity) {
 // hundred steps.
 TEST(ContinuityDensity, SoundWaveMatchesSummationAndStaysBounded) {
   const Real dx = 0.025, U = 0.2;
-  auto run = [&](DensityMethod method, Real delta, int steps, Real* ke_max_late,
-                 RealArray* rho_by_id) {
+  auto run = [&](DensityChoice method, int steps, Real* ke_max_late, RealArray* rho_by_id) {
     Scene scene = periodic_box(dx);
     scene.fluid.density = method;
-    scene.fluid.density_diffusion = delta;
     auto model = testing::compile_or_die<2>(scene);
     State<2> s = make_initial_state(*model);
     for (size_t i = 0; i < s.num_fluid(); ++i) {
@@ -74,8 +70,8 @@ TEST(ContinuityDensity, SoundWaveMatchesSummationAndStaysBounded) {
   };
   Real late_c = 0, late_s = 0;
   RealArray rho_c, rho_s;
-  run(DensityMethod::kContinuity, 0, 40, &late_c, &rho_c);
-  run(DensityMethod::kSummation, 0, 40, &late_s, &rho_s);
+  run(ContinuityDensityParams{}, 40, &late_c, &rho_c);
+  run(SummationDensityParams{}, 40, &late_s, &rho_s);
   // After 40 steps the wave has compressed the fluid by about U / c0 = 1 %.
   Real diff = 0, swing = 0;
   for (size_t i = 0; i < rho_c.size(); ++i) {
@@ -85,8 +81,8 @@ TEST(ContinuityDensity, SoundWaveMatchesSummationAndStaysBounded) {
   EXPECT_GT(swing, 1.0);  // the wave really compressed the fluid (kg/m^2)
   EXPECT_LT(diff, 0.1 * swing) << "continuity and summation densities disagree";
 
-  run(DensityMethod::kContinuity, 0.1, 1500, &late_c, &rho_c);
-  run(DensityMethod::kContinuity, 0, 1500, &late_s, &rho_s);
+  run(ContinuityDensityParams{.diffusion = 0.1}, 1500, &late_c, &rho_c);
+  run(ContinuityDensityParams{}, 1500, &late_s, &rho_s);
   EXPECT_LT(late_c, 1.0) << "the sound wave gained energy; without diffusion: " << late_s;
 }
 
@@ -95,8 +91,7 @@ TEST(ContinuityDensity, SoundWaveMatchesSummationAndStaysBounded) {
 // pressure bias by only 0.5 % of the head; the bias left is the walls'.)
 TEST(DensityDiffusion, HydrostaticTankStaysAtRest) {
   Scene scene = scenes::hydrostatic_tank_2d(0.04);
-  scene.fluid.density = DensityMethod::kContinuity;
-  scene.fluid.density_diffusion = 0.1;
+  scene.fluid.density = ContinuityDensityParams{.diffusion = 0.1};
   auto model = testing::compile_or_die<2>(scene);
   State<2> s = make_initial_state(*model);
   ASSERT_GT(step_until(*model, &s, 3.0, {}, 100000), 0);
@@ -117,18 +112,13 @@ TEST(DensityDiffusion, HydrostaticTankStaysAtRest) {
   EXPECT_LT(spread, 0.06);
 }
 
-TEST(DensityDiffusion, NeedsContinuityDensity) {
+// delta is a coefficient of the continuity equation's diffusion term, in [0, 1].
+TEST(DensityDiffusion, DeltaOutOfRangeIsRefused) {
   Scene scene = scenes::hydrostatic_tank_2d(0.04);
-  scene.fluid.density_diffusion = 0.1;
+  scene.fluid.density = ContinuityDensityParams{.diffusion = 1.5};
   auto m = compile_scene(scene);
   ASSERT_FALSE(m.ok());
-  EXPECT_NE(m.status().message().find("fluid.density_diffusion"), std::string::npos)
-      << m.status().message();
-  scene.fluid.density = DensityMethod::kContinuity;
-  scene.fluid.density_diffusion = 1.5;
-  m = compile_scene(scene);
-  ASSERT_FALSE(m.ok());
-  EXPECT_NE(m.status().message().find("fluid.density_diffusion"), std::string::npos);
+  EXPECT_EQ(m.status().message(), "fluid.density.continuity.diffusion: must be in [0, 1], got 1.5");
 }
 
 // The Taylor-Green vortex at Re = 100 (refdata): plain WCSPH lets the particles cluster along
@@ -144,15 +134,12 @@ TEST(ParticleShifting, HoldsTheTaylorGreenDecay) {
     s.support_factor = 3;
     s.gravity = {0, 0, 0};
     s.fluid.rest_density = 1;
-    s.fluid.sound_speed = 10;
-    s.fluid.gamma = 1;
+    s.fluid.equation_of_state = TaitParams{.gamma = 1, .sound_speed = 10};
     s.fluid.clamp_negative_pressure = false;
-    s.fluid.viscosity = ViscosityKind::kLaminar;
-    s.fluid.kinematic_viscosity = 0.01;
-    s.fluid.particle_shifting = shifting;
-    FluidBlock b;
-    b.box = s.domain;
-    b.taylor_green_speed = 1;
+    s.fluid.viscosity = LaminarViscosityParams{.kinematic_viscosity = 0.01};
+    if (shifting > 0) s.fluid.shifting = ParticleShiftingParams{.coefficient = shifting};
+    FluidBlock b = testing::box_block(s.domain.lo, s.domain.hi);
+    b.taylor_green = TaylorGreenVortex{.speed = 1};
     s.fluid_blocks = {b};
     auto model = testing::compile_or_die<2>(s);
     State<2> st = make_initial_state(*model);
@@ -169,9 +156,9 @@ TEST(ParticleShifting, HoldsTheTaylorGreenDecay) {
 // On a uniform lattice there is nothing to correct: shifting moves nobody.
 TEST(ParticleShifting, UniformLatticeDoesNotMove) {
   Scene scene = periodic_box(0.05);
-  scene.fluid.density = DensityMethod::kSummation;
+  scene.fluid.density = SummationDensityParams{};
   scene.fluid_blocks[0].velocity = {0.5, 0, 0};
-  scene.fluid.particle_shifting = 4;
+  scene.fluid.shifting = ParticleShiftingParams{.coefficient = 4};
   auto model = testing::compile_or_die<2>(scene);
   State<2> s = make_initial_state(*model);
   ASSERT_EQ(step_n(*model, &s, 20), 20);

@@ -36,8 +36,7 @@ void expect_bitwise_equal(const State<Dim>& a, const State<Dim>& b) {
 TEST(Determinism, OneAndTwoThreadsBitwiseIdentical2d) {
   scenes::DamBreakOptions opt;
   opt.spacing = 0.04;
-  opt.viscosity = ViscosityKind::kLaminar;
-  opt.viscosity_value = 0.01;
+  opt.viscosity = LaminarViscosityParams{.kinematic_viscosity = 0.01};
   auto model = testing::compile_or_die<2>(scenes::dam_break_2d(opt));
   expect_bitwise_equal(run(*model, 1, 300), run(*model, 2, 300));
 }
@@ -48,9 +47,8 @@ TEST(Determinism, OneAndTwoThreadsBitwiseIdenticalWithDensityDiffusionAndShiftin
   scenes::DamBreakOptions opt;
   opt.spacing = 0.04;
   Scene scene = scenes::dam_break_2d(opt);
-  scene.fluid.density = DensityMethod::kContinuity;
-  scene.fluid.density_diffusion = 0.1;
-  scene.fluid.particle_shifting = 4;
+  scene.fluid.density = ContinuityDensityParams{.diffusion = 0.1};
+  scene.fluid.shifting = ParticleShiftingParams{.coefficient = 4};
   auto model = testing::compile_or_die<2>(scene);
   expect_bitwise_equal(run(*model, 1, 300), run(*model, 2, 300));
 }

@@ -11,25 +11,21 @@ namespace sph {
 namespace {
 
 // Two blocks colliding obliquely in a box too large for them to reach a wall.
-Scene colliding_blocks(int dim, ViscosityKind visc) {
+Scene colliding_blocks(int dim, const ViscosityChoice& visc) {
   Scene s;
   s.dimension = dim;
   s.domain = {{-2, -2, dim == 3 ? -2.0 : 0.0}, {2, 2, dim == 3 ? 2.0 : 0.0}};
   s.particle_spacing = dim == 3 ? 0.05 : 0.025;
   s.gravity = {0, 0, 0};
-  s.fluid.sound_speed = 30;
+  std::get<TaitParams>(s.fluid.equation_of_state).sound_speed = 30;
   s.fluid.viscosity = visc;
-  if (visc == ViscosityKind::kLaminar) s.fluid.kinematic_viscosity = 0.01;
-  if (visc == ViscosityKind::kArtificial) s.fluid.alpha = 0.1;
-  s.boundary.walls = WallKind::kReflect;
+  s.walls = ReflectWallsParams{};
   const Real z0 = dim == 3 ? -0.2 : 0, z1 = dim == 3 ? 0.2 : 0;
   FluidBlock a;
-  a.box = {{-0.6, -0.2, z0}, {-0.1, 0.2, z1}};
+  a.shape = BoxShape{{-0.6, -0.2, z0}, {-0.1, 0.2, z1}};
   a.velocity = {2, 0.5, 0};
   FluidBlock b;
-  b.shape = FluidShape::kSphere;
-  b.center = {0.3, 0.05, 0};
-  b.radius = 0.2;
+  b.shape = SphereShape{{0.3, 0.05, 0}, 0.2};
   b.velocity = {-1.5, 0, 0};
   s.fluid_blocks = {a, b};
   return s;
@@ -61,16 +57,16 @@ void expect_momentum_conserved(const Scene& scene, int steps) {
 }
 
 TEST(Momentum, Conserved2dNoViscosity) {
-  expect_momentum_conserved<2>(colliding_blocks(2, ViscosityKind::kNone), 600);
+  expect_momentum_conserved<2>(colliding_blocks(2, NoViscosityParams{}), 600);
 }
 TEST(Momentum, Conserved2dLaminar) {
-  expect_momentum_conserved<2>(colliding_blocks(2, ViscosityKind::kLaminar), 600);
+  expect_momentum_conserved<2>(colliding_blocks(2, LaminarViscosityParams{.kinematic_viscosity = 0.01}), 600);
 }
 TEST(Momentum, Conserved2dArtificial) {
-  expect_momentum_conserved<2>(colliding_blocks(2, ViscosityKind::kArtificial), 600);
+  expect_momentum_conserved<2>(colliding_blocks(2, ArtificialViscosityParams{.alpha = 0.1}), 600);
 }
 TEST(Momentum, Conserved3dArtificial) {
-  expect_momentum_conserved<3>(colliding_blocks(3, ViscosityKind::kArtificial), 150);
+  expect_momentum_conserved<3>(colliding_blocks(3, ArtificialViscosityParams{.alpha = 0.1}), 150);
 }
 
 TEST(Momentum, ConservedAcrossPeriodicAxes) {
@@ -81,12 +77,11 @@ TEST(Momentum, ConservedAcrossPeriodicAxes) {
   s.periodic = {true, true, false};
   s.particle_spacing = 0.025;
   s.gravity = {0, 0, 0};
-  s.fluid.sound_speed = 20;
-  s.fluid.viscosity = ViscosityKind::kLaminar;
-  s.fluid.kinematic_viscosity = 0.01;
+  std::get<TaitParams>(s.fluid.equation_of_state).sound_speed = 20;
+  s.fluid.viscosity = LaminarViscosityParams{.kinematic_viscosity = 0.01};
   s.fluid.clamp_negative_pressure = false;
   FluidBlock b;
-  b.box = {{0, 0, 0}, {1, 1, 0}};
+  b.shape = BoxShape{{0, 0, 0}, {1, 1, 0}};
   b.velocity = {0.3, 0.1, 0};
   b.velocity_gradient[1] = 1.0;  // vx += y - 0.5
   s.fluid_blocks = {b};

@@ -36,8 +36,7 @@ TEST(Monitor, FixedStepFarPastTheCflLimitDiverges) {
   opt.spacing = 0.05;
   Scene scene = scenes::dam_break_2d(opt);
   auto stable = testing::compile_or_die<2>(scene);
-  scene.time_step.mode = TimeStepMode::kFixed;
-  scene.time_step.dt = 20 * stable->dt_initial;  // 20x the acoustic limit
+  scene.time_step = FixedTimeStep{.dt = 20 * stable->dt_initial};  // 20x the acoustic limit
   auto model = testing::compile_or_die<2>(scene);
   State<2> s = make_initial_state(*model);
   const int64_t taken = step_n(*model, &s, 5000);
@@ -66,15 +65,13 @@ TEST(Monitor, AFailedContinuityStepLeavesTheLastGoodStateExactly) {
   scene.periodic = {true, true, false};
   scene.particle_spacing = 0.05;
   scene.gravity = {0, 0, 0};
-  scene.fluid.sound_speed = 20;
-  scene.fluid.density = DensityMethod::kContinuity;
-  scene.fluid.density_diffusion = 0.1;
+  std::get<TaitParams>(scene.fluid.equation_of_state).sound_speed = 20;
+  scene.fluid.density = ContinuityDensityParams{.diffusion = 0.1};
   FluidBlock b;
-  b.box = scene.domain;
+  b.shape = BoxShape{scene.domain.lo, scene.domain.hi};
   scene.fluid_blocks = {b};
   auto stable = testing::compile_or_die<2>(scene);
-  scene.time_step.mode = TimeStepMode::kFixed;
-  scene.time_step.dt = 5 * stable->dt_initial;
+  scene.time_step = FixedTimeStep{.dt = 5 * stable->dt_initial};
   scene.monitor.max_compression = 100;
   auto model = testing::compile_or_die<2>(scene);
   State<2> s = make_initial_state(*model);
@@ -99,8 +96,8 @@ TEST(Monitor, AFailedContinuityStepLeavesTheLastGoodStateExactly) {
 TEST(Monitor, SoftFluidCompressionIsDiagnosed) {
   // Blocks thrown at 20 m/s at a fluid whose sound speed is 3 m/s.
   Scene scene = scenes::lecture_demo();
-  scene.fluid.tait_stiffness = 0;
-  scene.fluid.sound_speed = 3;
+  std::get<TaitParams>(scene.fluid.equation_of_state).stiffness = 0;
+  std::get<TaitParams>(scene.fluid.equation_of_state).sound_speed = 3;
   scene.monitor.max_compression = 0.2;
   auto model = testing::compile_or_die<2>(scene);
   State<2> s = make_initial_state(*model);
@@ -113,11 +110,10 @@ TEST(Monitor, SoftFluidCompressionIsDiagnosed) {
 
 TEST(Monitor, TimeStepFloorIsDiagnosed) {
   Scene scene = scenes::lecture_demo();
-  scene.time_step.mode = TimeStepMode::kAdaptive;
-  scene.time_step.dt = 0;
+  scene.time_step = AdaptiveTimeStep{};
   // A floor just above the step the scene needs: the first step already violates it.
   auto probe = testing::compile_or_die<2>(scene);
-  scene.time_step.dt_min = 2 * probe->dt_initial;
+  testing::adaptive(scene).dt_min = 2 * probe->dt_initial;
   auto model = testing::compile_or_die<2>(scene);
   State<2> s = make_initial_state(*model);
   EXPECT_FALSE(step(*model, &s));
@@ -132,12 +128,11 @@ TEST(Monitor, TinyFixedStepIsNotADivergence) {
   opt.spacing = 0.05;
   Scene scene = scenes::dam_break_2d(opt);
   auto probe = testing::compile_or_die<2>(scene);
-  scene.time_step.mode = TimeStepMode::kFixed;
-  scene.time_step.dt = 1e-5 * probe->dt_initial;
+  scene.time_step = FixedTimeStep{.dt = 1e-5 * probe->dt_initial};
   auto model = testing::compile_or_die<2>(scene);
   State<2> s = make_initial_state(*model);
   ASSERT_EQ(step_n(*model, &s, 50), 50) << s.diagnosis.message;
-  EXPECT_NEAR(s.time, 50 * scene.time_step.dt, 1e-12 * s.time);
+  EXPECT_NEAR(s.time, 50 * std::get<FixedTimeStep>(scene.time_step).dt, 1e-12 * s.time);
   EXPECT_EQ(s.last.dt_reason, DtReason::kFixed);
 }
 

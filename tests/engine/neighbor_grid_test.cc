@@ -418,11 +418,10 @@ Scene TaylorGreenScene() {
   s.periodic = {true, true, false};
   s.particle_spacing = 0.02;
   s.gravity = {0, 0, 0};
-  s.fluid.sound_speed = 10;
-  s.fluid.viscosity = ViscosityKind::kLaminar;
-  s.fluid.kinematic_viscosity = 0.01;
+  std::get<TaitParams>(s.fluid.equation_of_state).sound_speed = 10;
+  s.fluid.viscosity = LaminarViscosityParams{.kinematic_viscosity = 0.01};
   FluidBlock b;
-  b.box = s.domain;
+  b.shape = BoxShape{s.domain.lo, s.domain.hi};
   s.fluid_blocks.push_back(b);
   return s;
 }
@@ -464,9 +463,9 @@ TEST(NeighborGridPipeline, WalledSceneWithSolids) {
   sc.dimension = 2;
   sc.domain = {{0, 0, 0}, {0.6, 0.4, 0}};
   sc.particle_spacing = 0.02;
-  sc.fluid.sound_speed = 20;
+  std::get<TaitParams>(sc.fluid.equation_of_state).sound_speed = 20;
   FluidBlock b;
-  b.box = {{0, 0, 0}, {0.3, 0.2, 0}};
+  b.shape = BoxShape{{0, 0, 0}, {0.3, 0.2, 0}};
   sc.fluid_blocks.push_back(b);
   sc.obstacles.push_back({{{0.4, 0.0, 0}, {0.5, 0.1, 0}}});
   auto compiled = compile_scene_as<2>(sc);
@@ -487,9 +486,9 @@ TEST(NeighborGridPipeline, Periodic3DBox) {
   sc.periodic = {true, false, true};
   sc.particle_spacing = 0.03;
   sc.support_factor = 2.2;  // period / h is not an integer
-  sc.fluid.sound_speed = 20;
+  std::get<TaitParams>(sc.fluid.equation_of_state).sound_speed = 20;
   FluidBlock b;
-  b.box = {{0, 0, 0}, {0.3, 0.12, 0.27}};
+  b.shape = BoxShape{{0, 0, 0}, {0.3, 0.12, 0.27}};
   sc.fluid_blocks.push_back(b);
   auto compiled = compile_scene_as<3>(sc);
   ASSERT_TRUE(compiled.ok()) << compiled.status();
@@ -519,9 +518,9 @@ TEST(NeighborGridPipeline, PeriodicExtentOfExactlyThreeSupportRadii) {
   sc.periodic = {true, false, false};
   sc.particle_spacing = 0.13;
   sc.support_factor = 3;
-  sc.fluid.sound_speed = 20;
+  std::get<TaitParams>(sc.fluid.equation_of_state).sound_speed = 20;
   FluidBlock b;
-  b.box = {{0, 0, 0}, {1.17, 0.52, 0}};
+  b.shape = BoxShape{{0, 0, 0}, {1.17, 0.52, 0}};
   sc.fluid_blocks.push_back(b);
   auto compiled = compile_scene_as<2>(sc);
   ASSERT_TRUE(compiled.ok()) << compiled.status();

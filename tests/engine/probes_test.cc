@@ -19,9 +19,26 @@ namespace {
 ProbeSpec probe(std::string name, ProbeKind kind, Vec3 point = {}, Vec3 direction = {1, 0, 0}) {
   ProbeSpec p;
   p.name = std::move(name);
-  p.kind = kind;
-  p.point = point;
-  p.direction = direction;
+  switch (kind) {
+    case ProbeKind::kPressure:
+      p.kind = PressureProbe{point};
+      break;
+    case ProbeKind::kWaterHeight:
+      p.kind = WaterHeightProbe{point};
+      break;
+    case ProbeKind::kFront:
+      p.kind = FrontProbe{direction};
+      break;
+    case ProbeKind::kKineticEnergy:
+      p.kind = KineticEnergyProbe{};
+      break;
+    case ProbeKind::kMaxDensityError:
+      p.kind = MaxDensityErrorProbe{};
+      break;
+    case ProbeKind::kMeanDensityError:
+      p.kind = MeanDensityErrorProbe{};
+      break;
+  }
   return p;
 }
 
@@ -133,7 +150,7 @@ TEST(Probes, ResultDoesNotDependOnThreadCount) {
 
 TEST(Probes, WaterHeightWithoutFluidIsTheDomainFloor) {
   Scene scene = scenes::hydrostatic_tank_2d(0.05);
-  scene.fluid_blocks[0].box = {{0, 0, 0}, {0.5, 0.5, 0}};
+  scene.fluid_blocks[0].shape = BoxShape{{0, 0, 0}, {0.5, 0.5, 0}};
   scene.probes.push_back(probe("dry", ProbeKind::kWaterHeight, {1.5, 0.5, 0}));
   scene.probes.push_back(probe("wet", ProbeKind::kWaterHeight, {0.25, 0.9, 0}));
   auto model = testing::compile_or_die<2>(scene);
@@ -194,10 +211,9 @@ void expect_error(const absl::Status& st, const std::string& prefix) {
 TEST(Probes, ValidationNamesTheField) {
   const ProbeSpec ke = probe("ke", ProbeKind::kKineticEnergy);
   EXPECT_TRUE(compile_with({ke}).ok());
-  EXPECT_TRUE(compile_with({ke}, 0).ok()) << "0 means every step";
+  EXPECT_TRUE(compile_with({ke}, 1).ok()) << "every step";
+  expect_error(compile_with({ke}, 0), "probe_every_steps: must be >= 1, got 0");
   expect_error(compile_with({ke}, -1), "probe_every_steps: must be >= 1");
-  expect_error(compile_with({ke, probe("x", ProbeKind::kUnspecified)}),
-               "probes[1].kind: must be set");
   expect_error(compile_with({probe("", ProbeKind::kKineticEnergy)}),
                "probes[0].name: must be 1-64");
   expect_error(compile_with({probe("a b", ProbeKind::kKineticEnergy)}), "probes[0].name:");
@@ -206,21 +222,21 @@ TEST(Probes, ValidationNamesTheField) {
   EXPECT_TRUE(compile_with({probe(std::string(64, 'a'), ProbeKind::kKineticEnergy)}).ok());
   expect_error(compile_with({ke, ke}), "probes[1].name: \"ke\" is already the name of probes[0]");
   expect_error(compile_with({probe("p", ProbeKind::kPressure, {2.5, 0.5, 0})}),
-               "probes[0].point: must lie inside the domain: x = 2.5");
+               "probes[0].kind.pressure.point: must lie inside the domain: x = 2.5");
   expect_error(compile_with({probe("p", ProbeKind::kWaterHeight, {1, -0.1, 0})}),
-               "probes[0].point: must lie inside the domain: y = -0.1");
+               "probes[0].kind.water_height.point: must lie inside the domain: y = -0.1");
   expect_error(compile_with({probe("p", ProbeKind::kPressure, {1, 0.5, 0.1})}),
-               "probes[0].point.z: must be 0 in a 2D scene");
+               "probes[0].kind.pressure.point.z: must be 0 in a 2D scene");
   expect_error(compile_with({probe("p", ProbeKind::kPressure, {NAN, 0.5, 0})}),
-               "probes[0].point.x: must be finite");
+               "probes[0].kind.pressure.point.x: must be finite");
   expect_error(compile_with({probe("f", ProbeKind::kFront, {}, {0, 0, 0})}),
-               "probes[0].direction: must be non-zero");
+               "probes[0].kind.front.direction: must be non-zero");
   expect_error(compile_with({probe("f", ProbeKind::kFront, {}, {1, 0, 1})}),
-               "probes[0].direction.z: must be 0 in a 2D scene");
+               "probes[0].kind.front.direction.z: must be 0 in a 2D scene");
   EXPECT_TRUE(compile_with({probe("f", ProbeKind::kFront, {}, {1, 0, 1})}, 1, 3).ok());
   std::vector<ProbeSpec> many;
-  for (int i = 0; i <= 256; ++i) many.push_back(probe("k" + std::to_string(i), ke.kind));
-  expect_error(compile_with(many), "probes: at most 256 probes, got 257");
+  for (int i = 0; i <= 256; ++i) many.push_back({"k" + std::to_string(i), ke.kind});
+  expect_error(compile_with(many), "probes: at most 256, got 257");
   many.pop_back();
   EXPECT_TRUE(compile_with(many).ok());
 }
@@ -230,7 +246,7 @@ TEST(Probes, WaterHeightRefusesUpAlongAPeriodicAxis) {
   s.periodic = {false, true, false};
   s.domain.hi.y = 1.0;
   s.probes.push_back(probe("h", ProbeKind::kWaterHeight, {1, 0.5, 0}));
-  expect_error(compile_scene(s).status(), "probes[0].kind: WATER_HEIGHT");
+  expect_error(compile_scene(s).status(), "probes[0].kind: water_height");
 }
 
 TEST(Probes, CompiledIntoTheModel) {

@@ -20,7 +20,7 @@ const Real kVPeak = std::sqrt(2 * kG * kH);
 
 FluidBlock box_block(Real x0, Real y0, Real x1, Real y1, Real vx = 0, Real vy = 0) {
   FluidBlock b;
-  b.box = {{x0, y0, 0}, {x1, y1, 0}};
+  b.shape = BoxShape{{x0, y0, 0}, {x1, y1, 0}};
   b.velocity = {vx, vy, 0};
   return b;
 }
@@ -32,7 +32,7 @@ Scene dam_break(Real c0 = 10 * kVPeak) {
   s.domain = {{0, 0, 0}, {2.4, 1.2, 0}};
   s.particle_spacing = kDx;
   s.gravity = {0, -kG, 0};
-  s.fluid.sound_speed = c0;
+  std::get<TaitParams>(s.fluid.equation_of_state).sound_speed = c0;
   s.fluid_blocks = {box_block(0, 0, kH, kH)};
   return s;
 }
@@ -95,7 +95,7 @@ TEST(Stability, StiffFluidWithTheAdaptiveStepStaysStable) {
 
 TEST(Stability, SoftIsothermalFluidStaysStable) {
   Scene scene = dam_break(10 * kVPeak);
-  scene.fluid.gamma = 1;
+  std::get<TaitParams>(scene.fluid.equation_of_state).gamma = 1;
   auto model = testing::compile_or_die<2>(scene);
   expect_stable(*model, run(*model, 0.3), 0.3);
 }
@@ -103,8 +103,7 @@ TEST(Stability, SoftIsothermalFluidStaysStable) {
 TEST(Stability, FixedStepTenTimesTheAcousticLimitIsDiagnosed) {
   Scene scene = dam_break();
   auto probe = testing::compile_or_die<2>(scene);
-  scene.time_step.mode = TimeStepMode::kFixed;
-  scene.time_step.dt = 10 * probe->smoothing_length / probe->c0;  // Courant number 10
+  scene.time_step = FixedTimeStep{.dt = 10 * probe->smoothing_length / probe->c0};  // Courant number 10
   auto model = testing::compile_or_die<2>(scene);
   const State<2> s = run(*model, 0.4);
   ASSERT_TRUE(s.diverged());
@@ -115,18 +114,19 @@ TEST(Stability, FixedStepTenTimesTheAcousticLimitIsDiagnosed) {
 }
 
 TEST(Stability, ViolentImpactsEndStable) {
-  for (WallKind walls : {WallKind::kSolidParticles, WallKind::kReflect}) {
+  for (const WallsChoice& walls : {WallsChoice(SolidParticleWallsParams{}),
+                                   WallsChoice(ReflectWallsParams{})}) {
     // A block at 20 m/s into the right wall, and two blocks at 20 m/s into each other.
     for (bool two : {false, true}) {
       Scene scene = dam_break(200);
-      scene.boundary.walls = walls;
+      scene.walls = walls;
       scene.fluid_blocks = {box_block(1.2, 0.3, 1.6, 0.7, 20)};
       if (two) {
         scene.fluid_blocks = {box_block(0.3, 0.3, 0.7, 0.7, 20),
                               box_block(1.7, 0.3, 2.1, 0.7, -20)};
       }
       auto model = testing::compile_or_die<2>(scene);
-      SCOPED_TRACE(std::string(to_string(walls)) + (two ? ", two blocks" : ", wall"));
+      SCOPED_TRACE(std::string(schema::choice_name(walls)) + (two ? ", two blocks" : ", wall"));
       const State<2> s = run(*model, 0.1);
       expect_stable(*model, s, 0.1);
       EXPECT_LT(s.last.max_density_error, 0.3);
@@ -181,7 +181,7 @@ TEST(Stability, WideSupportDamBreakIsNotALeftDomain) {
   // the wall, which pushes it back.
   Scene scene = dam_break();
   scene.support_factor = 4;
-  scene.kernel = KernelKind::kWendlandC2;
+  scene.kernel = WendlandC2Params{};
   auto model = testing::compile_or_die<2>(scene);
   EXPECT_NEAR(model->domain_tolerance, 3.5 * kDx, 1e-12);  // to the outermost layer
   expect_stable(*model, run(*model, 0.2), 0.2);
@@ -200,8 +200,7 @@ TEST(Stability, StepThatCannotAdvanceTheClockDiverges) {
   // Regression: a step below the resolution of t used to "succeed" forever without time
   // moving, so stepping to an end time never returned.
   Scene scene = dam_break();
-  scene.time_step.mode = TimeStepMode::kFixed;
-  scene.time_step.dt = 1e-5;
+  scene.time_step = FixedTimeStep{.dt = 1e-5};
   auto model = testing::compile_or_die<2>(scene);
   State<2> s = make_initial_state(*model);
   s.time = 1e12;  // 1e12 + 1e-5 == 1e12 in double precision
@@ -219,30 +218,28 @@ TEST(Stability, DegenerateScenesAreRejectedNamingTheField) {
   std::vector<Case> cases;
   Scene s = dam_break();
   s.fluid_blocks = {box_block(2.5, 0.1, 2.9, 0.5)};
-  cases.push_back({"fluid_blocks[0].box", s});
+  cases.push_back({"fluid_blocks[0].shape.box", s});
   s = dam_break();
   s.fluid_blocks = {box_block(-0.5, -0.5, 3.0, 2.0)};
-  cases.push_back({"fluid_blocks[0].box", s});
+  cases.push_back({"fluid_blocks[0].shape.box", s});
   s = dam_break();
-  s.fluid.sound_speed = std::nan("");
-  cases.push_back({"fluid.sound_speed", s});
+  std::get<TaitParams>(s.fluid.equation_of_state).sound_speed = std::nan("");
+  cases.push_back({"fluid.equation_of_state.tait.sound_speed", s});
   // Regression: 1e200 m/s made B infinite and every pressure NaN; 1e308 Pa gave a step of
   // 1e-155 s that never reached any end time.
   s = dam_break();
-  s.fluid.sound_speed = 1e200;
-  cases.push_back({"fluid.sound_speed", s});
+  std::get<TaitParams>(s.fluid.equation_of_state).sound_speed = 1e200;
+  cases.push_back({"fluid.equation_of_state.tait.sound_speed", s});
   s = dam_break();
-  s.fluid.sound_speed = 0;
-  s.fluid.tait_stiffness = 1e308;
-  cases.push_back({"fluid.tait_stiffness", s});
+  std::get<TaitParams>(s.fluid.equation_of_state).sound_speed = 0;
+  std::get<TaitParams>(s.fluid.equation_of_state).stiffness = 1e308;
+  cases.push_back({"fluid.equation_of_state.tait.stiffness", s});
   s = dam_break();
-  s.fluid.eos = EosKind::kLinear;
-  s.fluid.sound_speed = 0;
-  s.fluid.linear_stiffness = 1e300;
-  cases.push_back({"fluid.linear_stiffness", s});
+  s.fluid.equation_of_state = LinearEosParams{.stiffness = 1e300};
+  cases.push_back({"fluid.equation_of_state.linear.stiffness", s});
   s = dam_break();
   s.domain = {{0, 0, 0}, {1e5, 1e5, 0}};
-  s.boundary.walls = WallKind::kReflect;
+  s.walls = ReflectWallsParams{};
   cases.push_back({"domain", s});
   for (const Case& c : cases) {
     auto m = compile_scene_as<2>(c.scene);

@@ -19,14 +19,13 @@ Scene taylor_green(Real dx) {
   s.particle_spacing = dx;
   s.gravity = {0, 0, 0};
   s.fluid.rest_density = 1;
-  s.fluid.sound_speed = 10;  // 10 U
-  s.fluid.gamma = 1;
+  std::get<TaitParams>(s.fluid.equation_of_state).sound_speed = 10;  // 10 U
+  std::get<TaitParams>(s.fluid.equation_of_state).gamma = 1;
   s.fluid.clamp_negative_pressure = false;  // TG's pressure is negative in places
-  s.fluid.viscosity = ViscosityKind::kLaminar;
-  s.fluid.kinematic_viscosity = 0.01;  // Re = 100
+  s.fluid.viscosity = LaminarViscosityParams{.kinematic_viscosity = 0.01};  // Re = 100
   FluidBlock b;
-  b.box = {{0, 0, 0}, {1, 1, 0}};
-  b.taylor_green_speed = 1;
+  b.shape = BoxShape{{0, 0, 0}, {1, 1, 0}};
+  b.taylor_green = TaylorGreenVortex{.speed = 1};
   s.fluid_blocks = {b};
   return s;
 }

@@ -18,11 +18,11 @@ Scene pair_scene() {
   s.domain = {{0, 0, 0}, {1, 1, 0}};
   s.particle_spacing = 0.02;
   s.gravity = {0, 0, 0};
-  s.boundary.walls = WallKind::kReflect;
-  s.fluid.sound_speed = 50;
+  s.walls = ReflectWallsParams{};
+  std::get<TaitParams>(s.fluid.equation_of_state).sound_speed = 50;
   FluidBlock a, b;
-  a.box = {{0.5, 0.5, 0}, {0.52, 0.52, 0}};
-  b.box = {{0.53, 0.5, 0}, {0.55, 0.52, 0}};
+  a.shape = BoxShape{{0.5, 0.5, 0}, {0.52, 0.52, 0}};
+  b.shape = BoxShape{{0.53, 0.5, 0}, {0.55, 0.52, 0}};
   s.fluid_blocks = {a, b};
   return s;
 }
@@ -61,9 +61,7 @@ TEST(TimeStep, CompressionRaisesTheTaitSoundSpeed) {
   EXPECT_EQ(limiting_particle(*model, s, c.reason), 1);
 
   Scene linear = pair_scene();
-  linear.fluid.eos = EosKind::kLinear;
-  linear.fluid.sound_speed = 0;
-  linear.fluid.linear_stiffness = 2500;  // c0 = 50 m/s at any density
+  linear.fluid.equation_of_state = LinearEosParams{.stiffness = 2500};  // c0 = 50 m/s at any density
   auto lm = testing::compile_or_die<2>(linear);
   State<2> ls = prepared(*lm);
   for (auto& r : ls.rho) r = 1.5 * lm->rho0;
@@ -72,9 +70,7 @@ TEST(TimeStep, CompressionRaisesTheTaitSoundSpeed) {
 
 TEST(TimeStep, ArtificialViscosityAddsAlphaAndBetaSignalTerms) {
   Scene scene = pair_scene();
-  scene.fluid.viscosity = ViscosityKind::kArtificial;
-  scene.fluid.alpha = 1;
-  scene.fluid.beta = 2;
+  scene.fluid.viscosity = ArtificialViscosityParams{.alpha = 1, .beta = 2};
   auto model = testing::compile_or_die<2>(scene);
   State<2> s = prepared(*model);
   for (auto& a : s.a) a.setZero();

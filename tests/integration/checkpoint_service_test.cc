@@ -12,7 +12,7 @@
 #include "client/frame_decoder.h"
 #include "server/scenes/example_scenes.h"
 #include "server/service/checkpoint.h"
-#include "server/service/scene_convert.h"
+#include "server/convert/convert.h"
 #include "tests/integration/sphd_process.h"
 
 namespace sph {
@@ -25,20 +25,13 @@ v1::Scene dam_break(double spacing, bool probes = true) {
   scenes::DamBreakOptions o;
   o.spacing = spacing;
   Scene s = scenes::dam_break_2d(o);
-  s.fluid.density = DensityMethod::kContinuity;
-  s.fluid.density_diffusion = 0.1;
+  s.fluid.density = ContinuityDensityParams{.diffusion = 0.1};
   if (probes) {
-    ProbeSpec p;
-    p.name = "front";
-    p.kind = ProbeKind::kFront;
-    s.probes.push_back(p);
-    p.name = "p_wall";
-    p.kind = ProbeKind::kPressure;
-    p.point = {0.05, 0.1, 0};
-    s.probes.push_back(p);
+    s.probes.push_back({"front", FrontProbe{}});
+    s.probes.push_back({"p_wall", PressureProbe{{0.05, 0.1, 0}}});
     s.probe_every_steps = 4;
   }
-  return service::scene_to_proto(s);
+  return convert::scene_to_proto(s);
 }
 
 struct Context {

@@ -9,7 +9,7 @@
 
 #include "client/frame_decoder.h"
 #include "server/scenes/example_scenes.h"
-#include "server/service/scene_convert.h"
+#include "server/convert/convert.h"
 #include "tests/integration/sphd_process.h"
 
 namespace sph {
@@ -21,12 +21,12 @@ constexpr int kKineticEnergy = 3;  // index of the kinetic-energy probe in probe
 
 v1::Scene probed_scene(int64_t every) {
   Scene s = scenes::dam_break_2d({.spacing = 0.05});
-  s.probes.push_back({"front", ProbeKind::kFront, {}, {1, 0, 0}});
-  s.probes.push_back({"height", ProbeKind::kWaterHeight, {0.1, 1, 0}, {1, 0, 0}});
-  s.probes.push_back({"p_wall", ProbeKind::kPressure, {0.05, 0.1, 0}, {1, 0, 0}});
-  s.probes.push_back({"ke", ProbeKind::kKineticEnergy, {}, {1, 0, 0}});
+  s.probes.push_back({"front", FrontProbe{{1, 0, 0}}});
+  s.probes.push_back({"height", WaterHeightProbe{{0.1, 1, 0}}});
+  s.probes.push_back({"p_wall", PressureProbe{{0.05, 0.1, 0}}});
+  s.probes.push_back({"ke", KineticEnergyProbe{}});
   s.probe_every_steps = every;
-  return service::scene_to_proto(s);
+  return convert::scene_to_proto(s);
 }
 
 std::string create(v1::SimulationService::Stub* stub, const v1::Scene& scene,
@@ -231,7 +231,7 @@ TEST(Probes, ErrorsAndScenesWithoutProbes) {
   // Without probes: nothing recorded, nothing in the replies.
   v1::Session plain_session;
   const std::string plain = create(
-      stub.get(), service::scene_to_proto(scenes::dam_break_2d({.spacing = 0.05})), &plain_session);
+      stub.get(), convert::scene_to_proto(scenes::dam_break_2d({.spacing = 0.05})), &plain_session);
   v1::Session probed_session;
   create(stub.get(), probed_scene(1), &probed_session);
   EXPECT_GT(probed_session.facts().estimated_bytes(), plain_session.facts().estimated_bytes())

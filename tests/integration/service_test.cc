@@ -12,7 +12,7 @@
 
 #include "client/frame_decoder.h"
 #include "server/scenes/example_scenes.h"
-#include "server/service/scene_convert.h"
+#include "server/convert/convert.h"
 #include "tests/integration/sphd_process.h"
 
 namespace sph {
@@ -23,7 +23,7 @@ using testing::SphdProcess;
 v1::Scene small_dam_break(double spacing = 0.05) {
   scenes::DamBreakOptions o;
   o.spacing = spacing;
-  return service::scene_to_proto(scenes::dam_break_2d(o));
+  return convert::scene_to_proto(scenes::dam_break_2d(o));
 }
 
 grpc::Status create(v1::SimulationService::Stub* stub, const v1::Scene& scene, v1::Session* out) {
@@ -256,17 +256,17 @@ TEST(Service, InvalidRequestsGetTheRightCodeAndNameTheField) {
       {"bad scene field",
        [&](auto* st, auto&) {
          v1::Scene sc = small_dam_break(0.1);
-         sc.mutable_fluid()->set_sound_speed(-3);
+         sc.mutable_fluid()->mutable_equation_of_state()->mutable_tait()->set_sound_speed(-3);
          return create(st, sc, nullptr);
        },
-       grpc::StatusCode::INVALID_ARGUMENT, "fluid.sound_speed"},
+       grpc::StatusCode::INVALID_ARGUMENT, "fluid.equation_of_state.tait.sound_speed"},
       {"bad block",
        [&](auto* st, auto&) {
          v1::Scene sc = small_dam_break(0.1);
-         sc.mutable_fluid_blocks(0)->mutable_box()->mutable_hi()->set_x(99);
+         sc.mutable_fluid_blocks(0)->mutable_shape()->mutable_box()->mutable_hi()->set_x(99);
          return create(st, sc, nullptr);
        },
-       grpc::StatusCode::INVALID_ARGUMENT, "fluid_blocks[0].box"},
+       grpc::StatusCode::INVALID_ARGUMENT, "fluid_blocks[0].shape.box"},
       {"missing scene",
        [&](auto* st, auto&) {
          grpc::ClientContext ctx;
@@ -337,8 +337,7 @@ TEST(Service, DivergedSessionIsFailedPreconditionUntilReset) {
   ASSERT_TRUE(sphd.started()) << sphd.log();
   auto stub = sphd.stub();
   v1::Scene sc = small_dam_break(0.05);
-  sc.mutable_time_step()->set_mode(v1::TIME_STEP_MODE_FIXED);
-  sc.mutable_time_step()->set_dt(0.01);  // ~40x the acoustic limit
+  sc.mutable_time_step()->mutable_fixed()->set_dt(0.01);  // ~40x the acoustic limit
   v1::Session s;
   ASSERT_TRUE(create(stub.get(), sc, &s).ok());
   grpc::ClientContext ctx;
@@ -375,11 +374,10 @@ TEST(Service, ContinuityDensityFrameAtTimeZeroHasItsPressures) {
   scenes::DamBreakOptions o;
   o.spacing = 0.05;
   Scene scene = scenes::dam_break_2d(o);
-  scene.fluid.density = DensityMethod::kContinuity;
-  scene.fluid.density_diffusion = 0.1;
+  scene.fluid.density = ContinuityDensityParams{.diffusion = 0.1};
   scene.fluid_blocks[0].hydrostatic = true;  // densities above rho0 at depth, pressures > 0
   v1::Session s;
-  ASSERT_TRUE(create(stub.get(), service::scene_to_proto(scene), &s).ok());
+  ASSERT_TRUE(create(stub.get(), convert::scene_to_proto(scene), &s).ok());
   v1::FrameRequestOptions opt;
   opt.add_fields(v1::FIELD_POSITION);
   opt.add_fields(v1::FIELD_DENSITY);

@@ -12,7 +12,7 @@
 
 #include "client/frame_decoder.h"
 #include "server/scenes/example_scenes.h"
-#include "server/service/scene_convert.h"
+#include "server/convert/convert.h"
 #include "tests/integration/sphd_process.h"
 
 namespace sph {
@@ -24,7 +24,7 @@ using Clock = std::chrono::steady_clock;
 v1::Scene dam_break(double spacing) {
   scenes::DamBreakOptions o;
   o.spacing = spacing;
-  return service::scene_to_proto(scenes::dam_break_2d(o));
+  return convert::scene_to_proto(scenes::dam_break_2d(o));
 }
 
 std::string create(v1::SimulationService::Stub* stub, const v1::Scene& scene) {
@@ -127,10 +127,10 @@ TEST(Streaming, FrameOf200kParticlesUnderDefaultMessageLimits) {
   // A 3D block of 60 x 60 x 60 = 216k fluid particles in a reflecting box.
   sc.set_dimension(3);
   sc.mutable_domain()->mutable_hi()->set_z(1.2);
-  sc.mutable_fluid_blocks(0)->mutable_box()->mutable_hi()->set_x(1.2);
-  sc.mutable_fluid_blocks(0)->mutable_box()->mutable_hi()->set_y(1.2);
-  sc.mutable_fluid_blocks(0)->mutable_box()->mutable_hi()->set_z(1.2);
-  sc.mutable_boundary()->set_walls(v1::WALL_KIND_REFLECT);
+  sc.mutable_fluid_blocks(0)->mutable_shape()->mutable_box()->mutable_hi()->set_x(1.2);
+  sc.mutable_fluid_blocks(0)->mutable_shape()->mutable_box()->mutable_hi()->set_y(1.2);
+  sc.mutable_fluid_blocks(0)->mutable_shape()->mutable_box()->mutable_hi()->set_z(1.2);
+  sc.mutable_walls()->mutable_reflect();
   const std::string name = create(stub.get(), sc);
   v1::StreamFramesRequest req;
   req.set_name(name);

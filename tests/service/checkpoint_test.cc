@@ -18,7 +18,7 @@
 #include "absl/strings/str_format.h"
 #include "server/scenes/example_scenes.h"
 #include "server/service/memory_estimate.h"
-#include "server/service/scene_convert.h"
+#include "server/convert/convert.h"
 #include "server/service/session_manager.h"
 
 namespace sph::service {
@@ -99,7 +99,7 @@ void expect_same(const Seen& a, const Seen& b, const std::string& what) {
 }
 
 std::shared_ptr<Session> create_or_die(SessionManager* m, const Scene& scene) {
-  auto s = m->create(scene_to_proto(scene));
+  auto s = m->create(convert::scene_to_proto(scene));
   EXPECT_TRUE(s.ok()) << s.status();
   if (!s.ok()) std::abort();
   return *s;
@@ -138,21 +138,10 @@ bool expect_continues_bitwise(const Scene& scene, int64_t n, int64_t m, const st
 }
 
 Scene with_probes(Scene s) {
-  ProbeSpec p;
-  p.name = "p_wall";
-  p.kind = ProbeKind::kPressure;
-  p.point = {0.05, 0.2, 0};
-  s.probes.push_back(p);
-  p.name = "height";
-  p.kind = ProbeKind::kWaterHeight;
-  p.point = {0.3, 0.5, 0};
-  s.probes.push_back(p);
-  p.name = "front";
-  p.kind = ProbeKind::kFront;
-  s.probes.push_back(p);
-  p.name = "ke";
-  p.kind = ProbeKind::kKineticEnergy;
-  s.probes.push_back(p);
+  s.probes.push_back({"p_wall", PressureProbe{{0.05, 0.2, 0}}});
+  s.probes.push_back({"height", WaterHeightProbe{{0.3, 0.5, 0}}});
+  s.probes.push_back({"front", FrontProbe{}});
+  s.probes.push_back({"ke", KineticEnergyProbe{}});
   s.probe_every_steps = 3;
   return s;
 }
@@ -164,16 +153,16 @@ Scene dam_break(double spacing = 0.05) {
 }
 
 Scene taylor_green() {
-  auto s = scene_from_json(R"({
+  auto s = convert::scene_from_json(R"({
     "dimension": 2, "domain": {"lo": {"x": 0, "y": 0}, "hi": {"x": 1, "y": 1}},
     "periodic": [true, true, false], "particle_spacing": 0.05, "support_factor": 3,
     "gravity": {"x": 0, "y": 0, "z": 0},
-    "fluid": {"rest_density": 1, "gamma": 1, "sound_speed": 10, "allow_negative_pressure": true,
-              "viscosity": "VISCOSITY_LAMINAR", "kinematic_viscosity": 0.01,
-              "density": "DENSITY_METHOD_CONTINUITY", "density_diffusion": 0.1,
-              "particle_shifting": 4},
-    "fluid_blocks": [{"box": {"lo": {"x": 0, "y": 0}, "hi": {"x": 1, "y": 1}},
-                      "taylor_green_speed": 1, "taylor_green_wavelength": 1}]})");
+    "fluid": {"rest_density": 1, "equation_of_state": {"tait": {"gamma": 1, "sound_speed": 10}},
+              "clamp_negative_pressure": false,
+              "viscosity": {"laminar": {"kinematic_viscosity": 0.01}},
+              "density": {"continuity": {"diffusion": 0.1}}, "shifting": {"coefficient": 4}},
+    "fluid_blocks": [{"shape": {"box": {"lo": {"x": 0, "y": 0}, "hi": {"x": 1, "y": 1}}},
+                      "taylor_green": {"speed": 1, "wavelength": 1}}]})");
   EXPECT_TRUE(s.ok()) << s.status();
   return *s;
 }
@@ -185,18 +174,15 @@ TEST(CheckpointContinues, SummationDensitySolidWallsArtificialViscosityProbes) {
 
 TEST(CheckpointContinues, LaminarViscosityNoSlipWalls) {
   Scene s = dam_break();
-  s.fluid.viscosity = ViscosityKind::kLaminar;
-  s.fluid.kinematic_viscosity = 0.01;
-  s.fluid.alpha = 0;
+  s.fluid.viscosity = LaminarViscosityParams{.kinematic_viscosity = 0.01};
   s.boundary.no_slip = true;
   expect_continues_bitwise(s, 20, 20, "laminar, no-slip");
 }
 
 TEST(CheckpointContinues, ContinuityDensityDeltaSphShifting) {
   Scene s = with_probes(dam_break());
-  s.fluid.density = DensityMethod::kContinuity;
-  s.fluid.density_diffusion = 0.1;
-  s.fluid.particle_shifting = 4;
+  s.fluid.density = ContinuityDensityParams{.diffusion = 0.1};
+  s.fluid.shifting = ParticleShiftingParams{.coefficient = 4};
   expect_continues_bitwise(s, 20, 20, "continuity, delta-SPH, shifting", 2);
 }
 
@@ -234,10 +220,9 @@ TEST(CheckpointContinues, RightBeforeAStepWhoseSortReordersTheParticles) {
 TEST(CheckpointContinues, ThreeDimensionsWendlandObstacle) {
   scenes::DamBreakOptions o;
   o.spacing = 0.1;
-  o.viscosity = ViscosityKind::kLaminar;
-  o.viscosity_value = 0.01;
+  o.viscosity = LaminarViscosityParams{.kinematic_viscosity = 0.01};
   Scene s = scenes::dam_break_3d(o, true);
-  s.kernel = KernelKind::kWendlandC2;
+  s.kernel = WendlandC2Params{};
   expect_continues_bitwise(s, 8, 8, "3D dam break, Wendland, obstacle");
 }
 
@@ -245,8 +230,7 @@ TEST(CheckpointContinues, FromStepZero) {
   // No densities yet (summation) or the initial ones (continuity); no pressures.
   expect_continues_bitwise(with_probes(dam_break()), 0, 10, "summation from t = 0");
   Scene s = dam_break();
-  s.fluid.density = DensityMethod::kContinuity;
-  s.fluid.density_diffusion = 0.1;
+  s.fluid.density = ContinuityDensityParams{.diffusion = 0.1};
   expect_continues_bitwise(s, 0, 10, "continuity from t = 0");
 }
 
@@ -310,8 +294,7 @@ TEST(CheckpointContinues, ProbeLogLongerThanTheRestoringServerKeeps) {
 TEST(Fork, BranchesBitwiseAndLeavesTheOriginalAlone) {
   SessionManager m(roomy_limits(), 1);
   Scene scene = with_probes(dam_break());
-  scene.fluid.density = DensityMethod::kContinuity;
-  scene.fluid.density_diffusion = 0.1;
+  scene.fluid.density = ContinuityDensityParams{.diffusion = 0.1};
   auto straight = create_or_die(&m, scene);
   advance(straight.get(), 40);
   auto original = create_or_die(&m, scene);
@@ -333,8 +316,7 @@ TEST(Fork, BranchesBitwiseAndLeavesTheOriginalAlone) {
 TEST(Checkpoint, ADivergedSessionStaysDivergedWithItsDiagnosis) {
   SessionManager m(roomy_limits(), 1);
   Scene scene = dam_break();
-  scene.time_step.mode = TimeStepMode::kFixed;
-  scene.time_step.dt = 0.01;  // about 20x the acoustic limit
+  scene.time_step = FixedTimeStep{.dt = 0.01};  // about 20x the acoustic limit
   auto a = create_or_die(&m, scene);
   a->advance(1000, kForever, nullptr);
   ASSERT_TRUE(a->diverged());
@@ -585,7 +567,7 @@ TEST(CheckpointLimits, AnUploadCountsFromItsHeaderOn) {
   ASSERT_TRUE(header.ok() && *header);
   auto reserved = m.reserve_restore((*header)->header, (*header)->file_bytes, "");
   ASSERT_TRUE(reserved.ok()) << reserved.status();
-  const absl::Status busy = m.create(scene_to_proto(dam_break(0.1))).status();
+  const absl::Status busy = m.create(convert::scene_to_proto(dam_break(0.1))).status();
   EXPECT_EQ(busy.code(), absl::StatusCode::kResourceExhausted) << busy;
   EXPECT_TRUE(absl::StrContains(busy.message(), "max_sessions")) << busy;
   EXPECT_EQ(m.reserve_restore((*header)->header, (*header)->file_bytes, "").status().code(),
@@ -606,7 +588,7 @@ TEST(CheckpointLimits, AnUploadCountsFromItsHeaderOn) {
 
 TEST(CheckpointLimits, SessionIdsAreCheckedAndUnique) {
   SessionManager m(roomy_limits(), 1);
-  auto a = m.create(scene_to_proto(dam_break(0.1)), "run-1.a_b");
+  auto a = m.create(convert::scene_to_proto(dam_break(0.1)), "run-1.a_b");
   ASSERT_TRUE(a.ok()) << a.status();
   EXPECT_EQ((*a)->name(), "sessions/run-1.a_b");
   const std::string file = (*a)->checkpoint("test");
@@ -633,7 +615,7 @@ TEST(CheckpointLimits, MemoryCapsJudgeTheSceneBeforeItIsBuilt) {
   Limits l = roomy_limits();
   l.max_session_bytes = bytes / 2;
   SessionManager tight(l, 1);
-  const absl::Status st = tight.create(scene_to_proto(scene)).status();
+  const absl::Status st = tight.create(convert::scene_to_proto(scene)).status();
   EXPECT_EQ(st.code(), absl::StatusCode::kResourceExhausted);
   EXPECT_TRUE(absl::StrContains(st.message(), "max_session_bytes: the scene needs an estimated "))
       << st;
@@ -652,7 +634,7 @@ TEST(CheckpointLimits, MemoryCapsJudgeTheSceneBeforeItIsBuilt) {
   ASSERT_TRUE(total.fork(first->name()).ok());
   EXPECT_EQ(total.total_bytes(), 2 * bytes);
   for (const absl::Status& refused :
-       {total.create(scene_to_proto(scene)).status(), total.restore(file).status(),
+       {total.create(convert::scene_to_proto(scene)).status(), total.restore(file).status(),
         total.fork(first->name()).status()}) {
     EXPECT_EQ(refused.code(), absl::StatusCode::kResourceExhausted) << refused;
     EXPECT_TRUE(absl::StrContains(refused.message(),
@@ -674,7 +656,7 @@ TEST(CheckpointLimits, AHugeSceneIsRefusedWithoutBuildingIt) {
   Limits l = roomy_limits();
   l.max_particles_per_session = int64_t{1} << 40;
   SessionManager m(l, 1);
-  const absl::Status st = m.create(scene_to_proto(s)).status();
+  const absl::Status st = m.create(convert::scene_to_proto(s)).status();
   EXPECT_EQ(st.code(), absl::StatusCode::kResourceExhausted) << st;
   EXPECT_TRUE(absl::StrContains(st.message(), "max_session_bytes")) << st;
   EXPECT_TRUE(absl::StrContains(st.message(), "GiB")) << st;

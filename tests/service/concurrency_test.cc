@@ -16,7 +16,7 @@
 #include <vector>
 
 #include "server/engine/compile_scene.h"
-#include "server/service/scene_convert.h"
+#include "server/convert/convert.h"
 #include "server/service/session.h"
 #include "server/service/session_manager.h"
 #include "server/service/simulation_service.h"
@@ -33,19 +33,19 @@ Scene tiny_scene() {
   s.dimension = 2;
   s.domain = {{0, 0, 0}, {0.4, 0.3, 0}};
   s.particle_spacing = 0.02;
-  s.fluid.sound_speed = 20;
-  s.boundary.walls = WallKind::kReflect;
+  std::get<TaitParams>(s.fluid.equation_of_state).sound_speed = 20;
+  s.walls = ReflectWallsParams{};
   FluidBlock b;
-  b.box = {{0, 0, 0}, {0.2, 0.2, 0}};
+  b.shape = BoxShape{{0, 0, 0}, {0.2, 0.2, 0}};
   s.fluid_blocks.push_back(b);
-  s.probes.push_back({"p", ProbeKind::kPressure, {0.1, 0.05, 0}, {1, 0, 0}});
-  s.probes.push_back({"h", ProbeKind::kWaterHeight, {0.1, 0.05, 0}, {1, 0, 0}});
-  s.probes.push_back({"front", ProbeKind::kFront, {0, 0, 0}, {1, 0, 0}});
-  s.probes.push_back({"ke", ProbeKind::kKineticEnergy, {0, 0, 0}, {1, 0, 0}});
+  s.probes.push_back({"p", PressureProbe{{0.1, 0.05, 0}}});
+  s.probes.push_back({"h", WaterHeightProbe{{0.1, 0.05, 0}}});
+  s.probes.push_back({"front", FrontProbe{{1, 0, 0}}});
+  s.probes.push_back({"ke", KineticEnergyProbe{}});
   return s;
 }
 
-v1::Scene tiny_proto() { return scene_to_proto(tiny_scene()); }
+v1::Scene tiny_proto() { return convert::scene_to_proto(tiny_scene()); }
 
 std::shared_ptr<Session> tiny_session(int threads) {
   auto model = compile_scene(tiny_scene());

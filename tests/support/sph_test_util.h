@@ -12,6 +12,16 @@
 
 namespace sph::testing {
 
+// A box-shaped fluid block.
+inline FluidBlock box_block(const Vec3& lo, const Vec3& hi) {
+  FluidBlock b;
+  b.shape = BoxShape{lo, hi};
+  return b;
+}
+// The scene's Tait law, its time-step criteria (both the defaults' kind).
+inline TaitParams& tait(Scene& s) { return std::get<TaitParams>(s.fluid.equation_of_state); }
+inline AdaptiveTimeStep& adaptive(Scene& s) { return std::get<AdaptiveTimeStep>(s.time_step); }
+
 // Compiles a scene that must be valid; fails the test otherwise.
 template <int Dim>
 ModelPtr<Dim> compile_or_die(const Scene& scene) {
