@@ -2,12 +2,19 @@
 the probes each needs, and the error metrics against the reference data in validation/refdata/.
 
 Each case gives `runs(quick)`, a list of `Run`s (one resolution x one setting), and for a run its
-scene (the JSON scene format of client/scenes/*.json), probes, end time and sampling interval,
-and `metrics(run, series, frame, session)` -> {metric: value}. Errors are magnitudes (>= 0)
-unless the metric's description says "signed".
+scene (a dict in the sph.v1.Scene JSON mapping), probes, end time and sampling interval, and
+`metrics(run, series, frame, session)` -> {metric: value}. Errors are magnitudes (>= 0) unless
+the metric's description says "signed".
+
+A case's scene starts from its example file, scenes/NAME.json (`example_scene`), and changes only
+what the run varies: the particle spacing (and what scales with it), the setting's parameters,
+the probes (the case's own, put in by the series source) and the end time (`t_end`). Where the
+validated set-up differs from the file otherwise, the case lists the difference in its `differs`
+({dotted path: value}, each with the reason) and `scene()` applies it.
 """
 import copy
 import csv
+import json
 import math
 import os
 from dataclasses import dataclass, field
@@ -17,6 +24,35 @@ import numpy as np
 from measure import FRONT, KINETIC_ENERGY, MAX_DENSITY_ERROR, PRESSURE, WATER_HEIGHT, Probe
 
 REFDATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "refdata")
+SCENES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "scenes")
+
+
+def example_scene(name):
+    """scenes/NAME.json as a dict, without its probes: a case measures its own (`probes()`)."""
+    with open(os.path.join(SCENES, name + ".json")) as f:
+        scene = json.load(f)
+    scene.pop("probes", None)
+    scene.pop("probe_every_steps", None)
+    return scene
+
+
+def set_path(scene, path, value):
+    """scene[a][b]... = value for the dotted path "a.b..." (creating dicts on the way)."""
+    *parents, last = path.split(".")
+    node = scene
+    for key in parents:
+        node = node.setdefault(key, {})
+    node[last] = copy.deepcopy(value)
+
+
+def expect(scene, path, value):
+    """Asserts that the example file holds `value` at the dotted `path` (a case's metrics use
+    these numbers, so a file that changes them must change the case too)."""
+    node = scene
+    for key in path.split("."):
+        node = node[int(key)] if isinstance(node, list) else node[key]
+    if node != value:
+        raise ValueError(f"scenes/: {path} is {node!r}; the validation case assumes {value!r}")
 
 
 def read_refdata(name):
@@ -36,14 +72,6 @@ class Run:
     spacing: float       # particle spacing, m
     setting: str         # label of the physics setting ("default" where a case has one)
     params: dict = field(default_factory=dict)
-
-
-def vec(x=0.0, y=0.0, z=0.0):
-    return {"x": x, "y": y, "z": z}
-
-
-def box(lo, hi):
-    return {"lo": vec(*lo), "hi": vec(*hi)}
 
 
 def rms(a):
@@ -93,19 +121,25 @@ class HydrostaticTank:
         dxs = [0.08, 0.04, 0.02] if quick else [0.04, 0.02, 0.01]
         return [Run(self.name, f"dx={dx:g}", dx, "default") for dx in dxs]
 
+    # Where the validated set-up is not scenes/hydrostatic_tank.json's:
+    differs = {
+        # The file says summation density (the lecture's); the validation has always run the
+        # continuity density with delta-SPH diffusion 0.1 (as `parameters` says).
+        "fluid.density": {"continuity": {"diffusion": 0.1}},
+        # The file rounds c0 = 10 sqrt(gH) to 9.487 m/s; the case uses it unrounded.
+        "fluid.equation_of_state.tait.sound_speed": c0,
+    }
+
     def scene(self, run):
-        return {
-            "dimension": 2, "domain": box((0, 0), (self.Lx, self.Ly)), "periodic": [False, False, False],
-            "particle_spacing": run.spacing, "support_factor": 2, "kernel": "KERNEL_CUBIC_SPLINE",
-            "gravity": vec(0, -self.g), "gravity_ramp_time": 0,
-            "fluid": {"rest_density": self.rho0, "eos": "EQUATION_OF_STATE_TAIT", "gamma": 1,
-                      "sound_speed": self.c0, "viscosity": "VISCOSITY_ARTIFICIAL", "alpha": 0.25, "beta": 0,
-                      "density": "DENSITY_METHOD_CONTINUITY", "density_diffusion": 0.1},
-            "time_step": {"mode": "TIME_STEP_MODE_ADAPTIVE"},
-            "boundary": {"walls": "WALL_KIND_SOLID_PARTICLES", "solid_model": "SOLID_MODEL_REST_DENSITY"},
-            "fluid_blocks": [{"shape": "FLUID_SHAPE_BOX", "box": box((0, 0), (self.Lx, self.H)),
-                              "hydrostatic": True}],
-        }
+        s = example_scene(self.name)
+        for path, value in (("domain.hi.x", self.Lx), ("domain.hi.y", self.Ly), ("gravity.y", -self.g),
+                            ("fluid.rest_density", self.rho0), ("fluid_blocks.0.shape.box.hi.y", self.H),
+                            ("fluid_blocks.0.hydrostatic", True)):
+            expect(s, path, value)
+        for path, value in self.differs.items():
+            set_path(s, path, value)
+        s["particle_spacing"] = run.spacing
+        return s
 
     def probes(self, run):
         ref = read_refdata("hydrostatic_tank_pysph.csv")
@@ -159,12 +193,20 @@ class DamBreak2D:
     # no-slip walls, which slows the front along the bed but holds water up on the back wall.
     # "slip": water-like (nu negligible), artificial viscosity alpha = 0.02 for the impact, slip
     # walls, as inviscid SPH set-ups (DualSPHysics' alpha = 0.01) are.
-    laminar = {"viscosity": "VISCOSITY_LAMINAR", "kinematic_viscosity": 0.01}
-    artificial = {"viscosity": "VISCOSITY_ARTIFICIAL", "alpha": 0.02, "beta": 0}
-    settings = {"B=5e4 (c0=18.7) no-slip": ({"tait_stiffness": 5e4, **laminar}, True),
-                "c0=40 no-slip": ({"sound_speed": 40.0, **laminar}, True),
-                "c0=80 no-slip": ({"sound_speed": 80.0, **laminar}, True),
-                "B=5e4 (c0=18.7) slip": ({"tait_stiffness": 5e4, **artificial}, False)}
+    # A setting is (the Tait stiffness or sound speed, fluid.viscosity, boundary.no_slip); it
+    # replaces the file's c0 = 62.64 m/s, artificial viscosity and slip walls.
+    laminar = {"laminar": {"kinematic_viscosity": 0.01}}
+    artificial = {"artificial": {"alpha": 0.02}}
+    settings = {"B=5e4 (c0=18.7) no-slip": ({"stiffness": 5e4}, laminar, True),
+                "c0=40 no-slip": ({"sound_speed": 40.0}, laminar, True),
+                "c0=80 no-slip": ({"sound_speed": 80.0}, laminar, True),
+                "B=5e4 (c0=18.7) slip": ({"stiffness": 5e4}, artificial, False)}
+    # Where the validated set-up is not scenes/dam_break_2d.json's, besides the settings:
+    differs = {
+        # The file says summation density (the lecture's); the validation has always run the
+        # continuity density with delta-SPH diffusion 0.1 (as `parameters` says).
+        "fluid.density": {"continuity": {"diffusion": 0.1}},
+    }
 
     def runs(self, quick):
         """Coarse to fine across the settings, so the costly finest run (full mode only, at the
@@ -178,18 +220,25 @@ class DamBreak2D:
         return out
 
     def scene(self, run):
-        params, no_slip = run.params
-        fluid = {"rest_density": 1000, "eos": "EQUATION_OF_STATE_TAIT", "gamma": 7,
-                 "density": "DENSITY_METHOD_CONTINUITY", "density_diffusion": 0.1, **params}
-        return {
-            "dimension": 2, "domain": box((0, 0), (5, 3)), "periodic": [False, False, False],
-            "particle_spacing": run.spacing, "support_factor": 2, "kernel": "KERNEL_CUBIC_SPLINE",
-            "gravity": vec(0, -self.g), "fluid": fluid,
-            "time_step": {"mode": "TIME_STEP_MODE_ADAPTIVE"},
-            "boundary": {"walls": "WALL_KIND_SOLID_PARTICLES", "solid_model": "SOLID_MODEL_REST_DENSITY",
-                         "no_slip": no_slip},
-            "fluid_blocks": [{"shape": "FLUID_SHAPE_BOX", "box": box((0, 0), (self.a, 2 * self.a))}],
-        }
+        eos, viscosity, no_slip = run.params
+        s = example_scene(self.name)
+        for path, value in (("gravity.y", -self.g), ("fluid_blocks.0.shape.box.hi.x", self.a),
+                            ("fluid_blocks.0.shape.box.hi.y", 2 * self.a),
+                            ("fluid.equation_of_state.tait.gamma", 7)):
+            expect(s, path, value)
+        for path, value in self.differs.items():
+            set_path(s, path, value)
+        tait = s["fluid"]["equation_of_state"]["tait"]
+        tait.pop("sound_speed", None)
+        tait.pop("stiffness", None)
+        tait.update(eos)
+        s["fluid"]["viscosity"] = copy.deepcopy(viscosity)
+        if no_slip:
+            s["boundary"]["no_slip"] = True
+        else:
+            s["boundary"].pop("no_slip", None)
+        s["particle_spacing"] = run.spacing
+        return s
 
     def probes(self, run):
         h = 2 * run.spacing
@@ -234,19 +283,15 @@ class EllipticalDrop:
     def runs(self, quick):
         return [Run(self.name, f"nx={nx}", 1.0 / nx, "default") for nx in ((10, 20, 40) if quick else (20, 40, 80))]
 
+    differs = {}   # scenes/elliptical_drop.json as it is
+
     def scene(self, run):
-        return {
-            "dimension": 2, "domain": box((-1.5, -2.5), (1.5, 2.5)), "periodic": [False, False, False],
-            "particle_spacing": run.spacing, "support_factor": 2.6, "kernel": "KERNEL_CUBIC_SPLINE",
-            "gravity": vec(0, 0),
-            "fluid": {"rest_density": 1, "eos": "EQUATION_OF_STATE_TAIT", "gamma": 7, "sound_speed": 1400,
-                      "viscosity": "VISCOSITY_ARTIFICIAL", "alpha": 0.1, "beta": 0,
-                      "density": "DENSITY_METHOD_CONTINUITY", "density_diffusion": 0.1},
-            "time_step": {"mode": "TIME_STEP_MODE_ADAPTIVE"},
-            "boundary": {"walls": "WALL_KIND_REFLECT", "reflect_damping": 0.3},
-            "fluid_blocks": [{"shape": "FLUID_SHAPE_SPHERE", "center": vec(0, 0), "radius": 1,
-                              "velocity_gradient": [-100, 0, 0, 0, 100, 0, 0, 0, 0]}],
-        }
+        s = example_scene(self.name)
+        for path, value in (("fluid_blocks.0.shape.sphere.radius", 1),
+                            ("fluid_blocks.0.velocity_gradient", [-100, 0, 0, 0, 100, 0, 0, 0, 0])):
+            expect(s, path, value)
+        s["particle_spacing"] = run.spacing
+        return s
 
     def probes(self, run):
         return [Probe("b", FRONT, direction=(0, 1, 0)), Probe("ke", KINETIC_ENERGY)]
@@ -284,19 +329,17 @@ class TaylorGreen:
     def runs(self, quick):
         return [Run(self.name, f"nx={nx}", 1.0 / nx, "default") for nx in ((20, 30, 50) if quick else (25, 50, 100))]
 
+    differs = {}   # scenes/taylor_green.json as it is
+
     def scene(self, run):
-        return {
-            "dimension": 2, "domain": box((0, 0), (self.L, self.L)), "periodic": [True, True, False],
-            "particle_spacing": run.spacing, "support_factor": 3, "kernel": "KERNEL_CUBIC_SPLINE",
-            "gravity": vec(0, 0),
-            "fluid": {"rest_density": 1, "eos": "EQUATION_OF_STATE_TAIT", "gamma": 1, "sound_speed": 10 * self.U,
-                      "allow_negative_pressure": True, "viscosity": "VISCOSITY_LAMINAR",
-                      "kinematic_viscosity": self.nu, "density": "DENSITY_METHOD_CONTINUITY",
-                      "density_diffusion": 0.1, "particle_shifting": 4},
-            "time_step": {"mode": "TIME_STEP_MODE_ADAPTIVE"},
-            "fluid_blocks": [{"shape": "FLUID_SHAPE_BOX", "box": box((0, 0), (self.L, self.L)),
-                              "taylor_green_speed": self.U, "taylor_green_wavelength": self.L}],
-        }
+        s = example_scene(self.name)
+        for path, value in (("domain.hi.x", self.L), ("domain.hi.y", self.L),
+                            ("fluid.viscosity.laminar.kinematic_viscosity", self.nu),
+                            ("fluid_blocks.0.taylor_green.speed", self.U),
+                            ("fluid_blocks.0.taylor_green.wavelength", self.L)):
+            expect(s, path, value)
+        s["particle_spacing"] = run.spacing
+        return s
 
     def probes(self, run):
         return []   # max|v| comes with every step reply; l1 needs the velocity field (final frame)
@@ -319,7 +362,7 @@ class TaylorGreen:
 
 class Poiseuille:
     """Body-force-driven channel flow between no-slip plates (Morris, Fox & Zhu 1997; PySPH
-    poiseuille.py), in client/scenes/poiseuille.json's scaling: nu and F x 10, so the solution is
+    poiseuille.py), in scenes/poiseuille.json's scaling: nu and F x 10, so the solution is
     the refdata's with u x 10 at t / 10 (same geometry and Reynolds number)."""
     name = "poiseuille"
     title = "Poiseuille flow (Morris et al. 1997)"
@@ -343,18 +386,16 @@ class Poiseuille:
         nys = (30, 40, 50) if quick else (30, 60, 90)
         return [Run(self.name, f"ny={ny}", 1.0 / ny, "default") for ny in nys]
 
+    differs = {}   # scenes/poiseuille.json as it is
+
     def scene(self, run):
-        return {
-            "dimension": 2, "domain": box((0, 0), (self.Lx, self.L)), "periodic": [True, False, False],
-            "particle_spacing": run.spacing, "support_factor": 3, "kernel": "KERNEL_CUBIC_SPLINE",
-            "gravity": vec(self.F, 0),
-            "fluid": {"rest_density": 1, "eos": "EQUATION_OF_STATE_TAIT", "gamma": 7, "sound_speed": 0.0125,
-                      "viscosity": "VISCOSITY_LAMINAR", "kinematic_viscosity": self.nu},
-            "time_step": {"mode": "TIME_STEP_MODE_ADAPTIVE"},
-            "boundary": {"walls": "WALL_KIND_SOLID_PARTICLES", "solid_model": "SOLID_MODEL_REST_DENSITY",
-                         "no_slip": True},
-            "fluid_blocks": [{"shape": "FLUID_SHAPE_BOX", "box": box((0, 0), (self.Lx, self.L))}],
-        }
+        s = example_scene(self.name)
+        for path, value in (("domain.hi.x", self.Lx), ("domain.hi.y", self.L), ("gravity.x", self.F),
+                            ("fluid.viscosity.laminar.kinematic_viscosity", self.nu),
+                            ("boundary.no_slip", True)):
+            expect(s, path, value)
+        s["particle_spacing"] = run.spacing
+        return s
 
     def probes(self, run):
         return []   # no velocity probe kind exists: the profile comes from the final frame

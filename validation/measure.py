@@ -1,7 +1,7 @@
 """The measurement layer: the time series a case needs, from server probes or from frames.
 
-A case names what it measures as a list of `Probe`s (the same kinds as sph.v1.ProbeKind). Two
-sources give the same series for them:
+A case names what it measures as a list of `Probe`s (the kinds are sph.v1.ProbeKind's oneof
+fields). Two sources give the same series for them:
 
 * `ProbeSource` puts them in the scene (Scene.probes) and reads the server's samples with
   GetProbes: no particle leaves the server.
@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 PRESSURE, WATER_HEIGHT, FRONT, KINETIC_ENERGY, MAX_DENSITY_ERROR, MEAN_DENSITY_ERROR = (
-    "PRESSURE", "WATER_HEIGHT", "FRONT", "KINETIC_ENERGY", "MAX_DENSITY_ERROR", "MEAN_DENSITY_ERROR")
+    "pressure", "water_height", "front", "kinetic_energy", "max_density_error", "mean_density_error")
 
 
 class NonFiniteFrame(RuntimeError):
@@ -34,9 +34,13 @@ class Probe:
     direction: tuple = (1.0, 0.0, 0.0)
 
     def as_json(self):
-        return {"name": self.name, "kind": f"PROBE_KIND_{self.kind}",
-                "point": dict(zip("xyz", map(float, self.point))),
-                "direction": dict(zip("xyz", map(float, self.direction)))}
+        """The probe as sph.v1.Probe in the JSON mapping: {"name", "kind": {KIND: {parameters}}}."""
+        params = {}
+        if self.kind in (PRESSURE, WATER_HEIGHT):
+            params["point"] = dict(zip("xyz", map(float, self.point)))
+        elif self.kind == FRONT:
+            params["direction"] = dict(zip("xyz", map(float, self.direction)))
+        return {"name": self.name, "kind": {self.kind: params}}
 
 
 @dataclass
@@ -229,9 +233,9 @@ def probes_supported(server):
     """True when the server accepts a scene with a probe and GetProbes returns its samples."""
     pb = server.pb
     scene = {"dimension": 2, "domain": {"lo": {}, "hi": {"x": 1, "y": 1}}, "particle_spacing": 0.1,
-             "boundary": {"walls": "WALL_KIND_REFLECT"},
-             "fluid": {"sound_speed": 20},
-             "fluid_blocks": [{"box": {"lo": {}, "hi": {"x": 0.5, "y": 0.5}}}],
+             "walls": {"reflect": {}},
+             "fluid": {"equation_of_state": {"tait": {"sound_speed": 20}}},
+             "fluid_blocks": [{"shape": {"box": {"lo": {}, "hi": {"x": 0.5, "y": 0.5}}}}],
              "probes": [Probe("ke", KINETIC_ENERGY).as_json()]}
     name = None
     try:

@@ -188,7 +188,7 @@ def write_all(out, cases, rows, stab_rows, *, mode, source, total_seconds, versi
           "* The engine has no density diffusion, particle shifting, transport velocity or background pressure "
           "(PySPH's TVF uses the last two for Taylor-Green and Poiseuille), no wall-pressure extrapolation "
           "(Adami et al. 2012) and no bed friction; the set-ups use what the scene format offers.",
-          "* Poiseuille runs client/scenes/poiseuille.json's scaling of PySPH's set-up (nu and F x 10, same "
+          "* Poiseuille runs scenes/poiseuille.json's scaling of PySPH's set-up (nu and F x 10, same "
           "geometry and Reynolds number, time / 10), checked against refdata u_t100s x 10.", ""]
     if bounds is not None:
         L += ["## Bounds", "", f"{len(bound_violations)} of the given bounds exceeded.", ""]

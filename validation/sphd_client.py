@@ -108,7 +108,7 @@ class Server:
         return rc
 
     def scene_from_dict(self, scene):
-        """A JSON-format scene dict (as in client/scenes/*.json) as an sph.v1.Scene."""
+        """A JSON-format scene dict (as in scenes/*.json) as an sph.v1.Scene."""
         return self.json_format.ParseDict(scene, self.sc.Scene())
 
     def get_frame(self, name, fields, timeout=60):
