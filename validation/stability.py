@@ -1,10 +1,12 @@
 """The stability matrix: runs every case of stability_cases.cases(quick) and classifies it.
 
 A case is {"name", "group", "description", "scene" (JSON scene dict), "until_time", "expect"}
-with expect in stable | diverged | rejected | any (and optionally "max_density_error"). Outcomes: stable, diverged, rejected, and the
+with expect in stable | diverged | rejected | any (and optionally "max_density_error"; a
+rejected case has the "field" its error must start with). Outcomes: stable, diverged, rejected, and the
 failures crash (the server died; it is restarted and the matrix goes on), hang (the case's wall
 deadline passed), nan (NaN/Inf in the final frame), unstable (reached the end but the density
-error passed its bound or a fluid particle is outside the domain), error (another RPC failure).
+error passed its bound or a fluid particle is outside the domain), error (another RPC failure, or
+a rejection that does not name the case's field).
 After every case the server must still answer its health check.
 """
 import numpy as np
@@ -27,7 +29,7 @@ def outside_domain(scene, x):
     # Solid-particle walls (the default): a particle is through a wall once it is past the wall's
     # solid layers, which the support radius bounds (the engine's own LEFT_DOMAIN check uses the
     # outermost layer); inside the layers it is still being pushed back.
-    if scene.get("boundary", {}).get("walls", "WALL_KIND_SOLID_PARTICLES") != "WALL_KIND_REFLECT":
+    if "reflect" not in scene.get("walls", {}):
         tol += float(scene.get("support_factor", 2.0)) * float(scene["particle_spacing"])
     periodic = np.array((list(scene.get("periodic", [])) + [False] * 3)[:d], dtype=bool)
     tol = np.where(periodic, 1e-6 * float(np.max(hi - lo)), tol)
@@ -40,6 +42,11 @@ def run_case(server, case, deadline_s):
     until = float(case["until_time"])
     r = run_session(server, case["scene"], until, until / CHUNKS, deadline_s=deadline_s)
     outcome, detail = r.outcome, r.detail
+    field = case.get("field")
+    if outcome == "rejected" and field is not None:
+        # detail is "STATUS_CODE: message"; the message must start with "FIELD: ".
+        if not detail.split(": ", 1)[-1].startswith(field + ": "):
+            outcome, detail = "error", f"rejected, but not naming {field}: {detail}"
     if outcome == "ok":
         n_out = outside_domain(case["scene"], r.frame["position"])
         rho0 = case["scene"].get("fluid", {}).get("rest_density", 1000.0)

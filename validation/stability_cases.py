@@ -7,7 +7,8 @@ where `scene` is a dict in the sph.v1.Scene JSON mapping (proto/sph/v1/scene.pro
     "stable"    runs to until_time; no check fails,
     "diverged"  the run stops with a diagnosis (NON_FINITE, LEFT_DOMAIN, COMPRESSION,
                 TIME_STEP_FLOOR) and the state at its last good step,
-    "rejected"  CreateSession refuses the scene with an error naming the field,
+    "rejected"  CreateSession refuses the scene with an error that starts with the field's
+                path, the case's "field" (`stability.run_case` checks it),
     "any"       stable or diverged-with-a-diagnosis are both correct (marginal cases);
 never a crash, a hang or a non-finite value in the state. validation/STABILITY.md explains the
 matrix and gives the measured outcomes.
@@ -36,14 +37,23 @@ def box(lo, hi):
     return {"lo": vec(*lo), "hi": vec(*hi)}
 
 
+SOLID = {"solid_particles": {}}  # the walls: solid particles (boundary: rest-density padding)
+REFLECT = {"reflect": {}}  # the walls: the lecture's clamp-reflect-damp rule (damping 0.3)
+
+
 def block(lo, hi, velocity=(0.0, 0.0), spacing=0.0):
-    b = {"shape": "FLUID_SHAPE_BOX", "box": box(lo, hi), "velocity": vec(*velocity)}
+    b = {"shape": {"box": box(lo, hi)}, "velocity": vec(*velocity)}
     if spacing:
         b["spacing"] = spacing
     return b
 
 
-def dam_break(sound_speed=10 * V_PEAK, gamma=7.0, walls="WALL_KIND_SOLID_PARTICLES"):
+def tait(scene):
+    """The scene's Tait equation-of-state parameters (a dict to change)."""
+    return scene["fluid"]["equation_of_state"]["tait"]
+
+
+def dam_break(sound_speed=10 * V_PEAK, gamma=7.0, walls=SOLID):
     """The coarse 2D dam break every sweep starts from (adaptive step, no viscosity)."""
     return {
         "dimension": 2,
@@ -55,19 +65,19 @@ def dam_break(sound_speed=10 * V_PEAK, gamma=7.0, walls="WALL_KIND_SOLID_PARTICL
         "gravity": vec(0, -G),
         "fluid": {
             "rest_density": 1000,
-            "eos": "EQUATION_OF_STATE_TAIT",
-            "gamma": gamma,
-            "sound_speed": sound_speed,
-            "viscosity": "VISCOSITY_NONE",
+            "equation_of_state": {"tait": {"gamma": gamma, "sound_speed": sound_speed}},
+            "viscosity": {"none": {}},
         },
-        "time_step": {"mode": "TIME_STEP_MODE_ADAPTIVE"},
-        "boundary": {"walls": walls},
+        "time_step": {"adaptive": {}},
+        "walls": copy.deepcopy(walls),
         "fluid_blocks": [block((0, 0), (H, H))],
     }
 
 
-def case(name, group, description, scene, until_time, expect):
-    return {
+def case(name, group, description, scene, until_time, expect, field=None):
+    """One matrix row; a "rejected" case names the `field` its error must start with."""
+    assert (expect == "rejected") == (field is not None), name
+    c = {
         "name": name,
         "group": group,
         "description": description,
@@ -75,6 +85,9 @@ def case(name, group, description, scene, until_time, expect):
         "until_time": until_time,
         "expect": expect,
     }
+    if field is not None:
+        c["field"] = field
+    return c
 
 
 def sound_speed_cases(quick):
@@ -105,14 +118,14 @@ def fixed_dt_cases(quick):
               10: "diverged"}
     for k in factors:
         s = dam_break(c0)
-        s["time_step"] = {"mode": "TIME_STEP_MODE_FIXED", "dt": k * dt_limit}
+        s["time_step"] = {"fixed": {"dt": k * dt_limit}}
         out.append(case(
             f"fixed_dt_{k:g}x", "time_step",
             f"dam break, c0 = {c0:.4g} m/s, fixed dt = {k:g} x l/c0 = {k * dt_limit:.3g} s "
             "(Courant number {k:g}; the adaptive rule takes 0.4)".replace("{k:g}", f"{k:g}"),
             s, 0.4, expect[k]))
     s = dam_break(c0)
-    s["time_step"] = {"mode": "TIME_STEP_MODE_ADAPTIVE", "cfl": 1.0, "force_factor": 1.0}
+    s["time_step"] = {"adaptive": {"cfl": 1.0, "force_factor": 1.0}}
     out.append(case("adaptive_cfl1", "time_step",
                     "dam break, adaptive step with the largest factors allowed (cfl 1, force 1)",
                     s, 0.4, "any"))
@@ -130,7 +143,7 @@ def viscosity_cases(quick):
     nus = (1.0,) if quick else (1e-6, 1e-2, 0.1, 1.0, 10.0)
     for nu in nus:
         s = dam_break(c0)
-        s["fluid"].update({"viscosity": "VISCOSITY_LAMINAR", "kinematic_viscosity": nu})
+        s["fluid"]["viscosity"] = {"laminar": {"kinematic_viscosity": nu}}
         out.append(case(
             f"laminar_nu{nu:g}", "viscosity",
             f"dam break, laminar nu = {nu:g} m^2/s (viscous step {0.125 * L * L / nu:.3g} s "
@@ -138,26 +151,26 @@ def viscosity_cases(quick):
             s, 0.2, "stable"))
     if not quick:
         s = dam_break(c0)
-        s["fluid"].update({"viscosity": "VISCOSITY_LAMINAR", "kinematic_viscosity": 1.0})
-        s["boundary"]["no_slip"] = True
+        s["fluid"]["viscosity"] = {"laminar": {"kinematic_viscosity": 1.0}}
+        s["boundary"] = {"no_slip": True}
         out.append(case("laminar_nu1_no_slip", "viscosity",
                         "dam break, laminar nu = 1 m^2/s with no-slip walls", s, 0.2, "stable"))
         s = dam_break(c0)
-        s["fluid"].update({"viscosity": "VISCOSITY_LAMINAR", "kinematic_viscosity": 1.0})
-        s["time_step"] = {"mode": "TIME_STEP_MODE_FIXED", "dt": 0.4 * L / c0}
+        s["fluid"]["viscosity"] = {"laminar": {"kinematic_viscosity": 1.0}}
+        s["time_step"] = {"fixed": {"dt": 0.4 * L / c0}}
         out.append(case("laminar_nu1_fixed_acoustic_dt", "viscosity",
                         "dam break, laminar nu = 1 m^2/s at a fixed acoustic step 0.4 l/c0, "
                         "20x the viscous limit", s, 0.2, "diverged"))
     alphas = (10.0,) if quick else (0.01, 0.1, 1.0, 10.0)
     for alpha in alphas:
         s = dam_break(c0)
-        s["fluid"].update({"viscosity": "VISCOSITY_ARTIFICIAL", "alpha": alpha})
+        s["fluid"]["viscosity"] = {"artificial": {"alpha": alpha}}
         out.append(case(f"artificial_alpha{alpha:g}", "viscosity",
                         f"dam break, artificial viscosity alpha = {alpha:g}, beta = 0",
                         s, 0.2, "stable"))
     if not quick:
         s = dam_break(c0)
-        s["fluid"].update({"viscosity": "VISCOSITY_ARTIFICIAL", "alpha": 1.0, "beta": 10.0})
+        s["fluid"]["viscosity"] = {"artificial": {"alpha": 1.0, "beta": 10.0}}
         s["fluid_blocks"][0]["velocity"] = vec(10.0, 0.0)
         out.append(case("artificial_alpha1_beta10_thrown", "viscosity",
                         "dam break thrown at 10 m/s into the wall, alpha = 1, beta = 10 (the "
@@ -181,8 +194,7 @@ def impact_cases(quick):
     out = []
     speeds = (20.0,) if quick else (20.0, 50.0)
     for speed in speeds:
-        for walls, tag in (("WALL_KIND_SOLID_PARTICLES", "solid"), ("WALL_KIND_REFLECT",
-                                                                     "reflect")):
+        for walls, tag in ((SOLID, "solid"), (REFLECT, "reflect")):
             if quick and tag == "reflect" and speed != 20.0:
                 continue
             out.append(case(
@@ -198,23 +210,23 @@ def impact_cases(quick):
                 f"c0 = 10 x {speed:g} m/s, adaptive step",
                 impact_scene(speed, walls, True), 0.1, "stable"))
     if not quick:
-        s = impact_scene(50.0, "WALL_KIND_SOLID_PARTICLES", True)
-        s["fluid"]["sound_speed"] = 100.0
+        s = impact_scene(50.0, SOLID, True)
+        tait(s)["sound_speed"] = 100.0
         out.append(case("impact_blocks_50ms_soft", "impact",
                         "two blocks at 50 m/s each with c0 = 100 m/s (Mach 1 closing speed): "
                         "too soft; must stop with a diagnosis or survive", s, 0.1, "any"))
-        s = impact_scene(50.0, "WALL_KIND_SOLID_PARTICLES", True)
-        s["fluid"]["sound_speed"] = 150.0
+        s = impact_scene(50.0, SOLID, True)
+        tait(s)["sound_speed"] = 150.0
         s["monitor"] = {"max_compression": 5.0}
         out.append(case("impact_blocks_50ms_soft_loose", "impact",
                         "two blocks at 50 m/s each, c0 = 150 m/s, compression bound loosened "
                         "to 500%: the step must follow the compressed sound speed", s, 0.1,
                         "any"))
-        s = impact_scene(20.0, "WALL_KIND_SOLID_PARTICLES", False)
-        s["boundary"]["solid_model"] = "SOLID_MODEL_AKINCI"
+        s = impact_scene(20.0, SOLID, False)
+        s["boundary"] = {"model": "SOLID_MODEL_AKINCI"}
         out.append(case("impact_wall_20ms_akinci", "impact",
                         "block at 20 m/s into a single-layer Akinci wall", s, 0.1, "stable"))
-        s = impact_scene(20.0, "WALL_KIND_SOLID_PARTICLES", False)
+        s = impact_scene(20.0, SOLID, False)
         s["obstacles"] = [{"box": box((1.9, 0.2), (2.1, 0.8))}]
         out.append(case("impact_obstacle_20ms", "impact",
                         "block at 20 m/s into a solid obstacle in the tank", s, 0.1, "stable"))
@@ -239,7 +251,7 @@ def degenerate_cases(quick):
     s["fluid_blocks"] = [block((1.0, 0.5), (1.0 + DX, 0.5 + DX))]
     out.append(case("one_particle", "degenerate", "a single fluid particle falling to the floor",
                     s, 0.5, "stable"))
-    s = dam_break(c0, walls="WALL_KIND_REFLECT")
+    s = dam_break(c0, walls=REFLECT)
     s["fluid_blocks"] = [block((1.0, 0.5), (1.0 + DX, 0.5 + DX))]
     out.append(case("one_particle_reflect", "degenerate",
                     "a single fluid particle falling onto a reflect wall", s, 0.5, "stable"))
@@ -256,34 +268,37 @@ def degenerate_cases(quick):
     s = dam_break(c0)
     s["fluid_blocks"] = [block((2.5, 0.1), (2.9, 0.5))]
     out.append(case("block_outside_domain", "degenerate",
-                    "a block entirely outside the domain: rejected, naming fluid_blocks[0].box",
-                    s, 0.1, "rejected"))
+                    "a block entirely outside the domain: rejected, naming "
+                    "fluid_blocks[0].shape.box", s, 0.1, "rejected", "fluid_blocks[0].shape.box"))
     s = dam_break(c0)
-    s["fluid_blocks"] = [{"shape": "FLUID_SHAPE_SPHERE", "center": vec(2.39, 0.6),
-                          "radius": 0.05}]
+    s["fluid_blocks"] = [{"shape": {"sphere": {"center": vec(2.39, 0.6), "radius": 0.05}}}]
     out.append(case("disc_past_wall", "degenerate",
-                    "a disc poking out of the domain: rejected, naming fluid_blocks[0].radius",
-                    s, 0.1, "rejected"))
+                    "a disc poking out of the domain: rejected, naming "
+                    "fluid_blocks[0].shape.sphere.radius", s, 0.1, "rejected",
+                    "fluid_blocks[0].shape.sphere.radius"))
     s = dam_break(c0)
     s["fluid_blocks"] = [block((-0.5, -0.5), (3.0, 2.0))]
     out.append(case("block_larger_than_domain", "degenerate",
-                    "a block larger than the domain: rejected, naming fluid_blocks[0].box",
-                    s, 0.1, "rejected"))
+                    "a block larger than the domain: rejected, naming fluid_blocks[0].shape.box",
+                    s, 0.1, "rejected", "fluid_blocks[0].shape.box"))
     s = dam_break(c0)
-    s["fluid"]["sound_speed"] = "NaN"
+    tait(s)["sound_speed"] = "NaN"
     out.append(case("nan_sound_speed", "degenerate",
-                    "sound_speed NaN: rejected, naming fluid.sound_speed", s, 0.1, "rejected"))
+                    "sound_speed NaN: rejected, naming fluid.equation_of_state.tait.sound_speed",
+                    s, 0.1, "rejected", "fluid.equation_of_state.tait.sound_speed"))
     s = dam_break(c0)
-    s["fluid"]["sound_speed"] = 1e200
+    tait(s)["sound_speed"] = 1e200
     out.append(case("overflowing_sound_speed", "degenerate",
                     "sound_speed 1e200 m/s: B = rho0 c0^2 / gamma overflows to infinity: "
-                    "rejected, naming fluid.sound_speed", s, 0.1, "rejected"))
+                    "rejected, naming fluid.equation_of_state.tait.sound_speed", s, 0.1,
+                    "rejected", "fluid.equation_of_state.tait.sound_speed"))
     s = dam_break(c0)
-    s["fluid"]["sound_speed"] = 0
-    s["fluid"]["tait_stiffness"] = 1e308
+    del tait(s)["sound_speed"]
+    tait(s)["stiffness"] = 1e308
     out.append(case("overflowing_stiffness", "degenerate",
-                    "tait_stiffness 1e308 Pa (gamma B overflows, c0 = inf, a zero step): rejected, "
-                    "naming fluid.tait_stiffness", s, 0.1, "rejected"))
+                    "Tait stiffness 1e308 Pa (gamma B overflows, c0 = inf, a zero step): rejected, "
+                    "naming fluid.equation_of_state.tait.stiffness", s, 0.1, "rejected",
+                    "fluid.equation_of_state.tait.stiffness"))
     s = dam_break(c0)
     s["fluid_blocks"][0]["velocity"] = vec(1e6, 0)
     out.append(case("absurd_speed_adaptive", "degenerate",
@@ -291,7 +306,7 @@ def degenerate_cases(quick):
                     s, 0.1, "diverged"))
     s = dam_break(c0)
     s["fluid_blocks"][0]["velocity"] = vec(1e6, 0)
-    s["time_step"] = {"mode": "TIME_STEP_MODE_FIXED", "dt": 1e-4}
+    s["time_step"] = {"fixed": {"dt": 1e-4}}
     out.append(case("absurd_speed_fixed", "degenerate",
                     "the column thrown at 1e6 m/s with a fixed step: it jumps out of the domain",
                     s, 0.1, "diverged"))
@@ -299,24 +314,24 @@ def degenerate_cases(quick):
     s["particle_spacing"] = 1e-4
     out.append(case("too_many_particles", "degenerate",
                     "dx = 1e-4 m in the dam break: 36 M particles, over the per-session limit: "
-                    "rejected, naming fluid_blocks", s, 0.1, "rejected"))
-    s = dam_break(c0, walls="WALL_KIND_REFLECT")
+                    "rejected, naming fluid_blocks", s, 0.1, "rejected", "fluid_blocks"))
+    s = dam_break(c0, walls=REFLECT)
     s["domain"] = box((0, 0), (1e5, 1e5))
     out.append(case("huge_domain", "degenerate",
                     "a 100 km box at dx = 4 cm: the neighbour grid would need 6e12 cells: "
-                    "rejected, naming domain", s, 0.1, "rejected"))
+                    "rejected, naming domain", s, 0.1, "rejected", "domain"))
     s = dam_break(c0)
     s["obstacles"] = [{"box": box((0, 0), (H + 0.1, H + 0.1))}]
     out.append(case("block_inside_obstacle", "degenerate",
                     "the only fluid block lies inside an obstacle: rejected, naming "
-                    "fluid_blocks[0]", s, 0.1, "rejected"))
+                    "fluid_blocks[0]", s, 0.1, "rejected", "fluid_blocks[0]"))
     s = dam_break(c0)
     s["gravity"] = vec(0, -1e4)
     out.append(case("huge_gravity", "degenerate",
                     "gravity 1e4 m/s^2 on a fluid with c0 = 34 m/s: hydrostatic compression "
                     "g H / c0^2 ~ 5, far past monitor.max_compression", s, 0.1, "diverged"))
     if not quick:
-        s = dam_break(c0, walls="WALL_KIND_REFLECT")
+        s = dam_break(c0, walls=REFLECT)
         s["domain"] = box((0, 0), (60, 60))
         s["fluid_blocks"] = [block((30, 30), (30.4, 30.4), (3, 0))]
         out.append(case("sparse_big_domain", "degenerate",
@@ -336,7 +351,7 @@ def degenerate_cases(quick):
         s = dam_break(c0)
         s["periodic"] = [True, False, False]
         s["fluid_blocks"][0]["velocity"] = vec(1e4, 0)
-        s["time_step"] = {"mode": "TIME_STEP_MODE_FIXED", "dt": 1e-3}
+        s["time_step"] = {"fixed": {"dt": 1e-3}}
         out.append(case("periodic_absurd_jump", "degenerate",
                         "periodic in x, block at 1e4 m/s with a fixed 1 ms step: it jumps "
                         "several periods in one step", s, 0.1, "diverged"))
@@ -352,17 +367,14 @@ def degenerate_cases(quick):
         s["particle_spacing"] = 0.05
         s["gravity"] = vec(0, -G, 0)
         s["fluid_blocks"] = [block((0, 0, 0), (0.4, 0.4, 0.4))]
-        s["fluid_blocks"][0]["box"]["lo"]["z"] = 0
-        s["fluid_blocks"][0]["box"]["hi"]["z"] = 0.4
+        s["fluid_blocks"][0]["shape"]["box"]["lo"]["z"] = 0
+        s["fluid_blocks"][0]["shape"]["box"]["hi"]["z"] = 0.4
         s["domain"]["hi"]["z"] = 0.4
         out.append(case("dam_break_3d_coarse", "degenerate",
                         "a coarse 3D dam break (512 fluid particles)", s, 0.2, "stable"))
         s = dam_break(c0)
-        s["eos"] = "EQUATION_OF_STATE_LINEAR"
-        s["fluid"] = {"rest_density": 1000, "eos": "EQUATION_OF_STATE_LINEAR",
-                      "linear_stiffness": c0 * c0, "allow_negative_pressure": True,
-                      "viscosity": "VISCOSITY_NONE"}
-        del s["eos"]
+        s["fluid"] = {"rest_density": 1000, "equation_of_state": {"linear": {"stiffness": c0 * c0}},
+                      "clamp_negative_pressure": False, "viscosity": {"none": {}}}
         out.append(case("linear_eos_tension", "degenerate",
                         "linear EOS with negative pressure allowed (tensile instability at "
                         "the free surface)", s, 0.4, "any"))
@@ -372,8 +384,8 @@ def degenerate_cases(quick):
         s["domain"] = box((0, 0), (2.0, 1.2))
         s["particle_spacing"] = 1e-3
         s["fluid_blocks"] = [block((0, 0), (1.0, 1.0))]
-        s["fluid"]["sound_speed"] = 10 * math.sqrt(2 * G * 1.0)
-        dt0 = 0.4 * 1e-3 / s["fluid"]["sound_speed"]
+        tait(s)["sound_speed"] = 10 * math.sqrt(2 * G * 1.0)
+        dt0 = 0.4 * 1e-3 / tait(s)["sound_speed"]
         out.append(case("million_particles", "degenerate",
                         "1 000 000 fluid particles (1 m column at dx = 1 mm), three steps",
                         s, 3 * dt0, "stable"))
