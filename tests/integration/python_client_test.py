@@ -1,7 +1,8 @@
 #!/usr/bin/python3
 """A Python client generated from the protos (Debian's python3-grpcio) runs a scene end to end
-against the real sphd: health check, create, step, stream and decode frames, malformed
-messages on every method, delete.
+against the real sphd: health check, the server's scene choices, create, scenes the server
+refuses (each error names its field's path), step, stream and decode frames, malformed messages
+on every method, delete.
 
 usage: python_client_test.py SPHD_BINARY PROTO_DIR
 """
@@ -59,15 +60,92 @@ def main():
         assert b"sph.v1.SimulationService" in listing, listing
 
         stub = rpc.SimulationServiceStub(channel)
+
+        # GetServerInfo lists every choice of the scene (a message holding one oneof, or an
+        # enum) with its options, as a scene names them.
+        info = stub.GetServerInfo(pb.GetServerInfoRequest())
+        choices = {c.field: list(c.options) for c in info.scene_choices}
+        assert len(choices) == len(info.scene_choices), "a choice listed twice"
+        want = {
+            "kernel": ["KERNEL_CUBIC_SPLINE", "KERNEL_WENDLAND_C2"],
+            "fluid.equation_of_state": ["tait", "linear"],
+            "fluid.viscosity": ["none", "laminar", "artificial"],
+            "fluid.density": ["summation", "continuity"],
+            "time_step": ["adaptive", "fixed"],
+            "walls": ["solid_particles", "reflect"],
+            "boundary.model": ["SOLID_MODEL_REST_DENSITY", "SOLID_MODEL_AKINCI"],
+            "fluid_blocks[].shape": ["box", "sphere"],
+            "probes[].kind": ["pressure", "water_height", "front", "kinetic_energy",
+                              "max_density_error", "mean_density_error"],
+        }
+        assert choices == want, choices
+        # The same list from the Python descriptors: each choice's options are the fields of
+        # the oneof `kind` of its message type (or the enum's values but UNSPECIFIED). A proto3
+        # `optional` field has a synthetic oneof of its own ("_name"), which is no choice: a
+        # message of one optional scalar (monitor, fluid.shifting) is not one.
+        def walk(d, path, out):
+            for f in d.fields:
+                p = f"{path}.{f.name}" if path else f.name
+                if f.enum_type is not None:
+                    out[p] = [v.name for v in f.enum_type.values if v.number != 0]
+                elif f.message_type is not None:
+                    m = f.message_type
+                    real = [o for o in m.oneofs if not o.name.startswith("_")]
+                    if len(real) == 1 and len(real[0].fields) == len(m.fields) > 0:
+                        out[p] = [x.name for x in m.fields]
+                    else:
+                        walk(m, p + "[]" if f.label == f.LABEL_REPEATED else p, out)
+            return out
+        assert walk(sc.Scene.DESCRIPTOR, "", {}) == want, walk(sc.Scene.DESCRIPTOR, "", {})
+
+        def box(hi_x, hi_y):
+            return sc.Box(lo=sc.Vec3(), hi=sc.Vec3(x=hi_x, y=hi_y))
+
         scene = sc.Scene(
             dimension=2,
-            domain=sc.Box(lo=sc.Vec3(), hi=sc.Vec3(x=5, y=3)),
+            domain=box(5, 3),
             particle_spacing=0.05,
-            fluid=sc.FluidParams(sound_speed=62.6, viscosity=sc.VISCOSITY_ARTIFICIAL, alpha=0.02),
-            fluid_blocks=[sc.FluidBlock(box=sc.Box(lo=sc.Vec3(), hi=sc.Vec3(x=1, y=2)))])
+            fluid=sc.Fluid(equation_of_state=sc.EquationOfState(tait=sc.TaitEos(sound_speed=62.6)),
+                           viscosity=sc.Viscosity(artificial=sc.ArtificialViscosity(alpha=0.02))),
+            fluid_blocks=[sc.FluidBlock(shape=sc.Shape(box=box(1, 2)))])
+
+        # Scenes the server refuses: INVALID_ARGUMENT naming the field's path in the new layout.
+        # A scalar that is set is the client's value, 0 included; one not set is the default.
+        def refused(change, message):
+            bad = sc.Scene()
+            bad.CopyFrom(scene)
+            change(bad)
+            try:
+                stub.CreateSession(pb.CreateSessionRequest(scene=bad))
+                raise AssertionError(f"accepted a scene that should fail with {message}")
+            except grpc.RpcError as e:
+                assert e.code() == grpc.StatusCode.INVALID_ARGUMENT, (e.code(), e.details())
+                assert e.details().startswith(message), (e.details(), message)
+        refused(lambda s: setattr(s.fluid.equation_of_state.tait, "sound_speed", -5),
+                "fluid.equation_of_state.tait.sound_speed: must be >= 0 and finite, got -5")
+        refused(lambda s: setattr(s.fluid.equation_of_state.tait, "gamma", 0),
+                "fluid.equation_of_state.tait.gamma: must be in [1, 10], got 0")
+        refused(lambda s: s.time_step.fixed.SetInParent(), "time_step.fixed.dt: required")
+        refused(lambda s: s.time_step.SetInParent(), "time_step: name one of adaptive, fixed")
+        refused(lambda s: setattr(s.time_step.fixed, "dt", 0),
+                "time_step.fixed.dt: must be > 0 and finite, got 0")
+        refused(lambda s: setattr(s.walls.reflect, "damping", 1.5),
+                "walls.reflect.damping: must be in [0, 1], got 1.5")
+        refused(lambda s: s.probes.add(name="p"),
+                "probes[0].kind: required: one of pressure, water_height, front, kinetic_energy, "
+                "max_density_error, mean_density_error")
+        refused(lambda s: s.probes.add(name="f").kind.front.direction.SetInParent(),
+                "probes[0].kind.front.direction: must be non-zero")
+        refused(lambda s: setattr(s, "dimension", 4), "dimension: must be in [2, 3], got 4")
+        refused(lambda s: setattr(s.fluid_blocks[0].shape.box.hi, "x", 6),
+                "fluid_blocks[0].shape.box: must lie inside the domain")
+
         session = stub.CreateSession(pb.CreateSessionRequest(scene=scene)).session
         assert session.name.startswith("sessions/"), session.name
         assert session.facts.num_fluid == 800, session.facts.num_fluid
+        # Not set: the defaults (gamma 7, and B = rho0 c0^2 / gamma from the sound speed).
+        assert not session.scene.fluid.equation_of_state.tait.HasField("gamma")
+        assert session.scene.fluid.equation_of_state.tait.sound_speed == 62.6
 
         r = stub.StepSession(pb.StepSessionRequest(name=session.name, until_time=0.1))
         assert abs(r.diagnostics.time - 0.1) < 1e-12 and r.steps_taken > 0
