@@ -99,15 +99,16 @@ def header_classes():
     for d in ("sph", "sph/v1"):
         open(os.path.join(gen, d, "__init__.py"), "a").close()
     sys.path.insert(0, gen)
-    from sph.v1 import checkpoint_pb2
-    return checkpoint_pb2
+    from google.protobuf import json_format
+    from sph.v1 import checkpoint_pb2, scene_pb2
+    return checkpoint_pb2, scene_pb2, json_format
 
 
 def read_checkpoint(path, pb):
     """The file as the README describes it: (header, {section name: numpy array})."""
     b = open(path, "rb").read()
     magic, version, crc, hlen = struct.unpack("<8sIIQ", b[:24])
-    check(magic == b"SPHCKPT\0" and version == 1, f"preamble: {magic} {version}")
+    check(magic == b"SPHCKPT\0" and version == 2, f"preamble: {magic} {version}")
     hbytes = b[24:24 + hlen]
     check(zlib.crc32(hbytes) == crc, "header CRC-32")
     h = pb.CheckpointHeader()
@@ -128,7 +129,7 @@ def read_checkpoint(path, pb):
 
 
 def main():
-    pb = header_classes()
+    pb, scene_pb, json_format = header_classes()
     scene = os.path.join(SCENES, "dam_break_2d.json")  # probes every 10 steps
     a = Server("--threads_per_session", "1")
 
@@ -167,6 +168,17 @@ def main():
     check(arr["probe_step"].tolist() == [0, 10, 20, 30], f"probe steps {arr['probe_step']}")
     check(arr["probe_value"].shape == (4, 4), "probe values")
     check(h.scene.particle_spacing == 0.02, "the scene inside")
+    # Format version 2: the header holds the scene in the current layout, as the file gives it.
+    tait = h.scene.fluid.equation_of_state.tait
+    check(h.scene.fluid.equation_of_state.WhichOneof("kind") == "tait" and tait.sound_speed == 62.64
+          and tait.gamma == 7 and not tait.HasField("stiffness") and
+          h.scene.fluid.viscosity.artificial.alpha == 0.02 and
+          h.scene.walls.WhichOneof("kind") == "solid_particles" and
+          [p.kind.WhichOneof("kind") for p in h.scene.probes] ==
+          ["front", "water_height", "pressure", "kinetic_energy"],
+          f"the header's scene: {h.scene}")
+    given = json_format.Parse(open(scene).read(), scene_pb.Scene())
+    check(h.scene == given, "the header's scene is the scene file's")
     print(f"checkpoint of {n} fluid + {h.num_solid} solid particles: {os.path.getsize(ck)} bytes, "
           f"{(os.path.getsize(ck) - h.ByteSize()) / n:.1f} per fluid particle")
 
@@ -229,7 +241,11 @@ def main():
         "half": (good[:len(good) // 2], b"truncated"),
         "header": (good[:24 + hlen // 2], b"the preamble and header need"),
         "flipped": (good[:-20] + bytes([good[-20] ^ 1]) + good[-19:], b"is corrupt: its CRC-32"),
-        "version": (good[:8] + struct.pack("<I", 2) + good[12:], b"format version 2"),
+        # A file of the first format (scene of the first layout), and one from a newer sphd.
+        "version1": (good[:8] + struct.pack("<I", 1) + good[12:],
+                     b"format version 1; this server reads version 2"),
+        "version3": (good[:8] + struct.pack("<I", 3) + good[12:],
+                     b"format version 3; this server reads version 2 (written by a newer sphd?)"),
         "longer": (good + b"\0" * 8, b"past the end"),
     }
     for what, (content, message) in cases.items():
@@ -256,7 +272,7 @@ def main():
     r = ctl(b, "info", json_out=True)
     info = json_lines(r)[0]
     check(int(info["limits"]["max_session_bytes"]) == 2 << 30 and
-          int(info["checkpoint_format_version"]) == 1 and int(info["total_bytes"]) > 0,
+          int(info["checkpoint_format_version"]) == 2 and int(info["total_bytes"]) > 0,
           f"info: {info.get('limits')}")
     b.stop()
 

@@ -104,6 +104,12 @@ def main():
     info = json_lines(r)[0]
     check(r.returncode == 0 and info["version"] and info["limits"]["max_sessions"] == 64,
           f"info: {r.stdout}")
+    choices = {c["field"]: c["options"] for c in info.get("scene_choices", [])}
+    check(choices.get("fluid.viscosity") == ["none", "laminar", "artificial"] and
+          choices.get("kernel") == ["KERNEL_CUBIC_SPLINE", "KERNEL_WENDLAND_C2"] and
+          choices.get("walls") == ["solid_particles", "reflect"] and
+          not {"kernels", "viscosities", "equations_of_state", "wall_kinds"} & set(info),
+          f"info scene_choices: {info.get('scene_choices')}")
 
     r = ctl(srv, "create", scene, json_out=True)
     s = json_lines(r)[0]
@@ -230,11 +236,22 @@ def main():
     check(r.returncode == 4 and bad.encode() in r.stderr, f"bad json: {r.returncode} {r.stderr}")
     wrong = os.path.join(WORK, "wrong.json")
     doc = json.load(open(scene))
-    doc["fluid"]["sound_speed"] = -5
+    doc["fluid"]["equation_of_state"]["tait"]["sound_speed"] = -5
     json.dump(doc, open(wrong, "w"))
     r = ctl(srv, "create", wrong)
-    check(r.returncode == 4 and wrong.encode() in r.stderr and b"fluid.sound_speed" in r.stderr,
+    check(r.returncode == 4 and wrong.encode() in r.stderr and
+          b"fluid.equation_of_state.tait.sound_speed: must be >= 0 and finite, got -5" in r.stderr,
           f"bad field: {r.returncode} {r.stderr}")
+    # A scene file in the first layout is refused, naming a field the scene no longer has
+    # (client/migrate_scene.py converts it).
+    old = os.path.join(WORK, "old_layout.json")
+    doc = json.load(open(scene))
+    doc["fluid"] = {"rest_density": 1000, "eos": "EQUATION_OF_STATE_TAIT"}
+    json.dump(doc, open(old, "w"))
+    r = ctl(srv, "create", old)
+    check(r.returncode == 4 and old.encode() in r.stderr and
+          b"(fluid) eos: Cannot find field" in r.stderr,
+          f"old-layout field: {r.returncode} {r.stderr}")
     r = ctl(srv, "create", os.path.join(WORK, "missing.json"))
     check(r.returncode == 3, f"missing file: {r.returncode}")
     r = ctl(srv, "step", "sessions/abc", "--stepz", "3")
@@ -247,7 +264,7 @@ def main():
     check(r.returncode == 2 and b"--format" in r.stderr, "bad format")
     diverging = os.path.join(WORK, "diverging.json")
     doc = json.load(open(scene))
-    doc["time_step"] = {"mode": "TIME_STEP_MODE_FIXED", "dt": 0.01}
+    doc["time_step"] = {"fixed": {"dt": 0.01}}
     json.dump(doc, open(diverging, "w"))
     r = ctl(srv, "run", diverging, "--until", "1", "--every", "0.1", "--out",
             os.path.join(WORK, "div"))
