@@ -28,7 +28,7 @@ RUN bash /tmp/install_deps.sh runtime \
     && useradd --system --uid 10001 --gid 10001 --no-create-home --home-dir /nonexistent \
        --shell /usr/sbin/nologin sphd
 COPY --from=build /src/build/bin/sphd /src/build/bin/sphctl /usr/local/bin/
-COPY client/scenes/*.json /usr/local/share/sphd/scenes/
+COPY scenes/*.json /usr/local/share/sphd/scenes/
 # Fail the build if a shared library is missing from the runtime package list.
 RUN ! ldd /usr/local/bin/sphd /usr/local/bin/sphctl | grep 'not found'
 

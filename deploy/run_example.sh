@@ -3,10 +3,10 @@
 # write its frames (VTK .vtp + a .pvd time series for ParaView), and stop the server.
 #
 #   deploy/run_example.sh [SCENE.json] [UNTIL_S] [EVERY_S] [OUT_DIR]
-#   (defaults: client/scenes/dam_break_2d.json 1.0 0.05 frames)
+#   (defaults: scenes/dam_break_2d.json 1.0 0.05 frames)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-scene=${1:-client/scenes/dam_break_2d.json}
+scene=${1:-scenes/dam_break_2d.json}
 until=${2:-1.0}
 every=${3:-0.05}
 out=${4:-frames}

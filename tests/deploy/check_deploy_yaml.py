@@ -258,10 +258,10 @@ class Checker:
         scene = words[1] if len(words) > 1 else ""
         m = re.fullmatch(r"/usr/local/share/sphd/scenes/(\w+\.json)", scene)
         copies = " ".join(d["dockerfile"].all("COPY", d["dockerfile"].final))
-        if not m or not os.path.exists(os.path.join(d["root"], "client/scenes", m.group(1))):
-            bad(f"scene {scene} is not one of client/scenes/*.json in the image")
-        elif "client/scenes/*.json /usr/local/share/sphd/scenes/" not in copies:
-            bad("the image does not carry client/scenes/ in /usr/local/share/sphd/scenes/")
+        if not m or not os.path.exists(os.path.join(d["root"], "scenes", m.group(1))):
+            bad(f"scene {scene} is not one of scenes/*.json in the image")
+        elif not re.search(r"(^| )scenes/\*\.json /usr/local/share/sphd/scenes/", copies):
+            bad("the image does not carry scenes/ in /usr/local/share/sphd/scenes/")
         addr = dc.flag_value(argv, "--server") or SPHCTL_DEFAULT_SERVER
         if addr != f"sphd:{d.get('port')}":
             bad(f"--server {addr}: want sphd:{d.get('port')} (the service and its port)")
@@ -504,6 +504,8 @@ def self_test(checker, d):
          lambda m: dockerfile(m, 'ENTRYPOINT ["/usr/local/bin/sphd", "--listen=0.0.0.0:50051"]',
                               "ENTRYPOINT /usr/local/bin/sphd --listen=0.0.0.0:50051")),
         ("root user", "non-root uid", lambda m: dockerfile(m, "USER 10001:10001", "USER 0")),
+        ("scenes from before the move", "the image does not carry scenes/",
+         lambda m: dockerfile(m, "COPY scenes/*.json", "COPY client/scenes/*.json")),
         ("core budget", "differs from the CPU limit",
          lambda m: k8s_container(m)["resources"]["limits"].update(cpu="8")),
         ("job on the wrong port", "want sphd:50051",
