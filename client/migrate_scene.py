@@ -46,6 +46,9 @@ def enum_name(value, prefix, default):
     """'VISCOSITY_LAMINAR' (or 2, or missing) -> 'laminar'."""
     if value is None or value == 0 or value == prefix + "UNSPECIFIED":
         return default
+    if isinstance(value, dict):
+        raise ValueError(f"{prefix}: a message {sorted(value)} where the first layout has an enum "
+                         "(a scene of both layouts?)")
     if isinstance(value, int):
         raise ValueError(f"{prefix}: give the enum by name, not the number {value}")
     if not value.startswith(prefix):
@@ -177,11 +180,26 @@ def migrate_probe(p):
     return out
 
 
+def is_current_layout(s):
+    """Whether the (snake_case) scene dict `s` has a field only the current layout has: one is
+    enough, since a scene may leave out every other choice."""
+    fluid, time_step = s.get("fluid") or {}, s.get("time_step") or {}
+    return ("walls" in s
+            or any(k in fluid for k in ("equation_of_state", "clamp_negative_pressure", "shifting"))
+            or isinstance(fluid.get("viscosity"), dict) or isinstance(fluid.get("density"), dict)
+            or "adaptive" in time_step or "fixed" in time_step
+            or "model" in (s.get("boundary") or {})
+            or any(isinstance(b.get("shape"), dict) or "taylor_green" in b
+                   for b in s.get("fluid_blocks") or [])
+            or any(isinstance(p.get("kind"), dict) for p in s.get("probes") or []))
+
+
 def migrate(scene):
-    """The old-layout scene dict `scene` in the current layout (a new dict)."""
+    """The old-layout scene dict `scene` in the current layout (a new dict); a scene already in
+    the current layout comes back unchanged (with snake_case names)."""
     s = snake_keys(scene)
-    if "walls" in s or "equation_of_state" in s.get("fluid", {}):
-        return s  # already the current layout
+    if is_current_layout(s):
+        return s
     out = {}
     for k in ("dimension", "domain", "periodic", "particle_spacing"):
         if k in s:
