@@ -9,3 +9,8 @@ sph_target_defaults(write_sample_frames)
 target_link_libraries(write_sample_frames PRIVATE sph_client_output)
 add_test(NAME vtk_readback_test COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/vtk_readback_test.py $<TARGET_FILE:write_sample_frames>)
 set_tests_properties(vtk_readback_test PROPERTIES LABELS unit TIMEOUT 120)
+# client/migrate_scene.py: the old example scenes (legacy_scenes/, from 740c6e8) migrate to
+# scenes/, the mappings one by one, the current layout unchanged, unknown fields named.
+add_test(NAME migrate_scene_test
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/migrate_scene_test.py ${PROJECT_SOURCE_DIR})
+set_tests_properties(migrate_scene_test PROPERTIES LABELS unit TIMEOUT 120)
