@@ -8,7 +8,7 @@
 namespace sph::scenes {
 
 struct EmbeddedScene {
-  std::string_view name;  // the file's name without ".json"
+  std::string_view name;  // the file's path under scenes/ without ".json"
   std::string_view json;  // its text
 };
 

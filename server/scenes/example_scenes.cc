@@ -16,7 +16,10 @@ Scene with_options(Scene s, const DamBreakOptions& o) {
   if (o.sound_speed > 0) std::get<TaitParams>(s.fluid.equation_of_state).sound_speed = o.sound_speed;
   s.fluid.viscosity = o.viscosity;
   s.walls = o.walls;
-  if (!o.probes) s.probes.clear();
+  if (!o.probes) {
+    s.probes.clear();
+    s.probe_every_steps = 1;
+  }
   return s;
 }
 
@@ -74,12 +77,13 @@ Scene hydrostatic_tank_2d(Real spacing) {
   Scene s = example("hydrostatic_tank");
   s.particle_spacing = spacing;
   s.probes.clear();
+  s.probe_every_steps = 1;
   return s;
 }
 
 Scene lecture_demo() { return example("lecture_demo"); }
 
-Scene benchmark_dam_break_2d(Real r, Real nu) { return benchmark("benchmark_dam_break_2d", r, nu); }
-Scene benchmark_dam_break_3d(Real r, Real nu) { return benchmark("benchmark_dam_break_3d", r, nu); }
+Scene benchmark_dam_break_2d(Real r, Real nu) { return benchmark("benchmarks/dam_break_2d", r, nu); }
+Scene benchmark_dam_break_3d(Real r, Real nu) { return benchmark("benchmarks/dam_break_3d", r, nu); }
 
 }  // namespace sph::scenes

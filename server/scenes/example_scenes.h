@@ -11,7 +11,8 @@
 
 namespace sph::scenes {
 
-// The example names (file names without ".json"), in a stable order.
+// The example names (paths under scenes/ without ".json", e.g. "dam_break_2d",
+// "benchmarks/dam_break_3d"), in a stable order.
 std::vector<std::string> names();
 
 // The example `name` as its file has it, or NOT_FOUND listing the names.
@@ -46,7 +47,7 @@ Scene hydrostatic_tank_2d(Real spacing = 0.02);
 // lecture_demo.json: the lecture's demo, two blocks of water thrown into a 10.24 m square box.
 Scene lecture_demo();
 
-// benchmark_dam_break_{2d,3d}.json, SPlisHSPlasH's WCSPH comparison scenes, at particle radius
+// benchmarks/dam_break_{2d,3d}.json, SPlisHSPlasH's WCSPH comparison scenes, at particle radius
 // r (spacing 2r, support 4r) and laminar viscosity nu (0 = none).
 Scene benchmark_dam_break_2d(Real r, Real nu = 0.01);
 Scene benchmark_dam_break_3d(Real r, Real nu = 0.01);

@@ -79,7 +79,7 @@ grpc::Status checkpoint(Stub* stub, const std::string& name, std::string* file,
     *file += msg.data();
     big = std::max(big, msg.data().size());
     if (n == 0) {
-      EXPECT_EQ(msg.format_version(), 1);
+      EXPECT_EQ(msg.format_version(), 2);
     }
     ++n;
     EXPECT_LE(static_cast<int64_t>(file->size()), msg.total_bytes());
@@ -341,7 +341,7 @@ TEST(CheckpointService, BadFilesAreRefusedNamingWhatIsWrong) {
       {"truncated", file.substr(0, file.size() - 100), "truncated"},
       {"trailing bytes", file + std::string(5, 'x'), "bytes past the end its header announces"},
       {"corrupt section", flipped, "is corrupt: its CRC-32"},
-      {"another version", version, "format version 9; this server reads version 1"},
+      {"another version", version, "format version 9; this server reads version 2"},
   };
   for (const Case& c : cases) {
     for (bool whole : {false, true}) {
@@ -389,7 +389,7 @@ TEST(CheckpointService, LimitsHoldForRestoreAndFork) {
     EXPECT_EQ(info.limits().max_session_bytes(), int64_t{2} << 30);
     EXPECT_GT(info.limits().max_total_bytes(), 0);
     EXPECT_EQ(info.total_bytes(), bytes);
-    EXPECT_EQ(info.checkpoint_format_version(), 1);
+    EXPECT_EQ(info.checkpoint_format_version(), 2);
   }
   {  // One session at most: restore and fork are refused once it exists.
     SphdProcess sphd({"--max_sessions", "1"});

@@ -386,7 +386,7 @@ TEST_F(CheckpointFileTest, LayoutAsDocumented) {
   EXPECT_EQ(std::memcmp(file_.data(), "SPHCKPT\0", 8), 0);
   uint32_t version;
   std::memcpy(&version, file_.data() + 8, 4);
-  EXPECT_EQ(version, 1u);
+  EXPECT_EQ(version, 2u);
   auto f = read_checkpoint_file(file_);
   ASSERT_TRUE(f.ok()) << f.status();
   const v1::CheckpointHeader& h = f->header;
@@ -450,9 +450,9 @@ TEST_F(CheckpointFileTest, CorruptionNamesWhereItIs) {
     EXPECT_TRUE(RefusedWith(restore(b), "(\"" + s.name() + "\") (bytes "));
   }
   std::string version = file_;
-  version[8] = 2;
+  version[8] = 3;
   EXPECT_TRUE(RefusedWith(restore(version),
-                          "format version 2; this server reads version 1 (written by a newer"));
+                          "format version 3; this server reads version 2 (written by a newer"));
 }
 
 TEST_F(CheckpointFileTest, TruncationAndTrailingBytes) {
