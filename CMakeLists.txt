@@ -15,7 +15,7 @@ option(SPH_BUILD_BENCHMARKS "Build the benchmark programs" ON)
 # for; "native" tunes for the building machine; "" keeps the compiler's default (any x86-64).
 # sphd and sph_bench check at start that the CPU has what the build needs.
 set(SPH_ARCH "x86-64-v3" CACHE STRING "CPU the build targets (-march value; empty = compiler default)")
-# Hardening builds (README "Hardening"): sanitizers for every project target, e.g.
+# Hardening builds (docs/hardening.md): sanitizers for every project target, e.g.
 # -DSPH_SANITIZE=address,undefined or -DSPH_SANITIZE=thread, and the libFuzzer targets in fuzz/
 # (clang only; the project's code then also gets coverage instrumentation).
 set(SPH_SANITIZE "" CACHE STRING "Sanitizers for the project's targets (-fsanitize=...), empty = none")

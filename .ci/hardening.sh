@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# CI's hardening stage (issue 8; README "Hardening"): sanitizer builds and bounded fuzzing.
+# CI's hardening stage (issue 8; docs/hardening.md): sanitizer builds and bounded fuzzing.
 #
 #   .ci/hardening.sh [asan] [tsan] [fuzz]     (default: all three, in this order)
 #

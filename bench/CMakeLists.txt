@@ -15,7 +15,7 @@ target_link_libraries(sph_bench PRIVATE sph_engine sph_scenes)
 add_dependencies(sph_bench sph_stream_bench)
 
 # The benchmark command itself must keep working: one small scene, one repetition (a smoke test,
-# not a timing: the figures are for people, in the README).
+# not a timing: the figures are for people, in docs/benchmarks.md).
 if(SPH_BUILD_TESTS)
   add_test(NAME sph_bench_smoke
            COMMAND $<TARGET_FILE:sph_bench> --quick --only ref_2d_r0.005 --reps 1 --steps 5)

@@ -13,7 +13,8 @@
 # Existing files are kept. The folder is 0700; the files are 0644 because compose and podman
 # bind-mount secret files with their host permissions and sphd runs as uid 10001 in the
 # container. These are for a development machine: in production the token and certificate come
-# from your secret store (Kubernetes Secrets, see deploy/k8s/README.md).
+# from your secret store (Kubernetes Secrets: the commands at the top of
+# deploy/k8s/deployment.yaml; docs/deployment.md).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 dir=${1:-deploy/secrets}

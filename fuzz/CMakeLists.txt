@@ -1,6 +1,6 @@
 # libFuzzer targets (SPH_FUZZ=ON, clang), each a <name>.cc defining LLVMFuzzerTestOneInput, and
 # fuzz_seeds, which writes their seed corpora. Built with the sanitizers of SPH_SANITIZE
-# (address,undefined in CI). README "Hardening" has the commands; .ci/hardening.sh runs them.
+# (address,undefined in CI). docs/hardening.md has the commands; .ci/hardening.sh runs them.
 add_library(sph_fuzz_scene scene_exercise.cc)
 sph_target_defaults(sph_fuzz_scene)
 target_link_libraries(sph_fuzz_scene PUBLIC sph_service sph_client_core)

@@ -216,7 +216,7 @@ if __name__ == "__main__":
 
 
 def compact_table(cases, rows):
-    """One line per run with the case's metrics, for the README."""
+    """One line per run with the case's metrics, for docs/validation.md's table of every run."""
     L = ["| case | resolution | setting | particles | run s | errors |", "|---|---|---|---|---|---|"]
     for case in cases:
         rs = [r for r in rows if r["case"] == case.name]

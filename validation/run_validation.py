@@ -32,7 +32,7 @@ def parse_args(argv):
     p.add_argument("--out", required=True, help="folder for the report, CSVs and plots")
     mode = p.add_mutually_exclusive_group()
     mode.add_argument("--quick", action="store_true", help="coarse resolutions, < 3 min (default)")
-    mode.add_argument("--full", action="store_true", help="the README's resolutions, < 30 min")
+    mode.add_argument("--full", action="store_true", help="the full resolutions (docs/validation.md), < 30 min")
     p.add_argument("--cases", default="", help="comma-separated case names (default all): "
                    + ",".join(c.name for c in case_defs.CASES))
     p.add_argument("--bounds", help="JSON {case: {metric: upper bound}}; exceeding one fails")

@@ -53,8 +53,8 @@ spec:
             - --shutdown_grace=10
           ports:
             - {name: grpc, containerPort: 50051, protocol: TCP}
-          # About 350 bytes per particle at most (README, Benchmark) plus frame buffers:
-          # 8 M particles fit in 6 GiB.
+          # About 350 bytes per particle (docs/benchmarks.md measured at most 290 from 100k
+          # particles on) plus frame buffers: 8 M particles fit in 6 GiB.
           resources:
             requests: {cpu: "4", memory: 6Gi}
             limits: {cpu: "4", memory: 6Gi}

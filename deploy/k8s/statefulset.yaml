@@ -12,7 +12,8 @@
 # session name), e.g. "sphd-1.sphd-replicas.sim.svc.cluster.local:50051 sessions/0123abcdef01",
 # as its handle; every later call goes to that address. When a replica goes away its sessions
 # are gone: calls fail UNAVAILABLE while it is down and NOT_FOUND once it is back (empty, under
-# the same name); the client creates the session again from its scene (README, Scaling out).
+# the same name); the client creates the session again from its scene
+# (docs/deployment.md, Scaling out).
 # The pod template is the same as deployment.yaml's (tests/deploy/check_deploy_yaml.py
 # checks that, and checks both against sphd's real flags).
 apiVersion: v1

@@ -1,6 +1,6 @@
 // Checkpoints: a session's complete state as one file, and back. The format (a preamble, a
-// sph.v1.CheckpointHeader, then little-endian arrays each with its CRC-32) is documented in
-// proto/sph/v1/checkpoint.proto and the README's "Checkpoint format".
+// sph.v1.CheckpointHeader, then little-endian arrays each with its CRC-32) is defined in
+// proto/sph/v1/checkpoint.proto; docs/service.md describes checkpoints as behaviour.
 //
 // What makes a restored run continue bit for bit: the scene is compiled again (compilation is
 // deterministic; model_crc32 proves the result is the model the checkpoint was taken with), the

@@ -1,6 +1,6 @@
 // The example scene files in client/scenes/ (SPH_SCENES_DIR): every *.json parses as the proto
 // JSON mapping of sph.v1.Scene, compiles, and steps without diverging; and each named scene has
-// the geometry and initial state its README entry promises.
+// the geometry and initial state its entry in client/scenes/README.md promises.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -32,7 +32,7 @@ namespace fs = std::filesystem;
 
 const fs::path kScenesDir{SPH_SCENES_DIR};
 
-// The scene files the README documents.
+// The scene files client/scenes/README.md documents.
 const std::vector<std::string> kExpectedScenes = {
     "lecture_demo",    "dam_break_2d", "dam_break_3d", "hydrostatic_tank",
     "elliptical_drop", "taylor_green", "poiseuille",   "drop_into_pool"};

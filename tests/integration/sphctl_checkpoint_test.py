@@ -4,10 +4,11 @@
 A scene run N steps, checkpointed with `sphctl checkpoint`, the server stopped, a new server
 started, `sphctl restore`d and stepped M more gives the same raw frame (every field, byte for
 byte) and probe table as the run that never stopped; `sphctl fork` branches a run bitwise. The
-checkpoint file is read independently here, from the README's description of the format (magic,
-version, CRC-32s with zlib, the header with protoc-generated Python classes, 8-byte aligned
-little-endian sections viewed with numpy). Malformed, truncated, wrong-version and missing files,
-names in use, the limits and wrong tokens give the documented exit codes and messages.
+checkpoint file is read independently here, from the format's definition in the comments of
+proto/sph/v1/checkpoint.proto (magic, version, CRC-32s with zlib, the header with
+protoc-generated Python classes, 8-byte aligned little-endian sections viewed with numpy).
+Malformed, truncated, wrong-version and missing files, names in use, the limits and wrong tokens
+give the documented exit codes and messages.
 
 usage: sphctl_checkpoint_test.py SPHD SPHCTL SCENES_DIR PROTO_DIR
 """
@@ -104,7 +105,7 @@ def header_classes():
 
 
 def read_checkpoint(path, pb):
-    """The file as the README describes it: (header, {section name: numpy array})."""
+    """The file as checkpoint.proto defines it: (header, {section name: numpy array})."""
     b = open(path, "rb").read()
     magic, version, crc, hlen = struct.unpack("<8sIIQ", b[:24])
     check(magic == b"SPHCKPT\0" and version == 1, f"preamble: {magic} {version}")
