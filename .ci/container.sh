@@ -235,7 +235,7 @@ frames_ok() { test -s "$1/frame_000002.vtp" && test -s "$1/frames.pvd" || die "n
 run_container sphd-ci-image --
 build/bin/sphctl --server "127.0.0.1:$port" health > /dev/null
 rm -rf build/ci-container-frames
-build/bin/sphctl -q --server "127.0.0.1:$port" run client/scenes/dam_break_2d.json --until 0.1 \
+build/bin/sphctl -q --server "127.0.0.1:$port" run scenes/dam_break_2d.json --until 0.1 \
   --every 0.05 --format vtp --fields position,velocity --out build/ci-container-frames > /dev/null
 frames_ok build/ci-container-frames
 stop_container sphd-ci-image
@@ -268,7 +268,7 @@ for target in compose k8s:deployment.yaml; do
   [ "$rc" = 7 ] || die "$name: a call without the token gave exit $rc, want 7"
   out=build/ci-container-frames-${name#sphd-ci-}
   rm -rf "$out"
-  "${c[@]}" -q --token-file "$secrets/sphd_token" run client/scenes/dam_break_2d.json --until 0.1 \
+  "${c[@]}" -q --token-file "$secrets/sphd_token" run scenes/dam_break_2d.json --until 0.1 \
     --every 0.05 --format vtp --out "$out" > /dev/null
   frames_ok "$out"
   log "$name ($target_name): probes ${probe_names[*]} pass in the container; TLS + token from the host"

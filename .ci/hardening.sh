@@ -13,7 +13,7 @@
 #         checks (ignore_noninstrumented_modules): the tests call the service classes
 #         in-process, never through a socket.
 #   fuzz  every fuzzer of build-asan for $SPH_FUZZ_SECONDS seconds (default 60), two at a time,
-#         from its seeds (fuzz_seeds, client/scenes) and its regression inputs; any crash, leak,
+#         from its seeds (fuzz_seeds, scenes) and its regression inputs; any crash, leak,
 #         timeout (25 s per input) or RSS over 2 GiB fails the stage. Corpora and crashers go to
 #         build-asan/fuzz-out/<fuzzer>/.
 #
@@ -95,10 +95,10 @@ run_fuzz() {
   local t=$(date +%s)
   [ -x build-asan/fuzz/fuzz_seeds ] || run_asan
   rm -rf build-asan/fuzz-seeds
-  build-asan/fuzz/fuzz_seeds build-asan/fuzz-seeds client/scenes
+  build-asan/fuzz/fuzz_seeds build-asan/fuzz-seeds scenes
   local s=build-asan/fuzz-seeds
   local specs=(
-    "scene_json_fuzzer 8192 $s/scene_json client/scenes"
+    "scene_json_fuzzer 8192 $s/scene_json scenes"
     "scene_proto_fuzzer 4096 $s/scene_proto"
     "frame_stream_fuzzer 16384 $s/frame_stream"
     "frame_encode_fuzzer 8192"

@@ -1,6 +1,6 @@
 // Scene files: the bytes of a scene JSON file, read as sphctl reads it (the protobuf JSON
 // mapping, unknown fields refused), then what the server does with the scene
-// (scene_exercise.h). Seeds: client/scenes/*.json.
+// (scene_exercise.h). Seeds: scenes/*.json.
 #include <google/protobuf/util/json_util.h>
 
 #include <cstddef>

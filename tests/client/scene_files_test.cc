@@ -1,6 +1,6 @@
-// The example scene files in client/scenes/ (SPH_SCENES_DIR): every *.json parses as the proto
+// The example scene files in scenes/ (SPH_SCENES_DIR): every *.json parses as the proto
 // JSON mapping of sph.v1.Scene, compiles, and steps without diverging; and each named scene has
-// the geometry and initial state its entry in client/scenes/README.md promises.
+// the geometry and initial state its entry in scenes/README.md promises.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -22,7 +22,7 @@
 #include "server/convert/convert.h"
 
 #ifndef SPH_SCENES_DIR
-#error "SPH_SCENES_DIR must name the client/scenes directory"
+#error "SPH_SCENES_DIR must name the scenes directory"
 #endif
 
 namespace sph {
@@ -32,7 +32,7 @@ namespace fs = std::filesystem;
 
 const fs::path kScenesDir{SPH_SCENES_DIR};
 
-// The scene files client/scenes/README.md documents.
+// The scene files scenes/README.md documents.
 const std::vector<std::string> kExpectedScenes = {
     "lecture_demo",    "dam_break_2d", "dam_break_3d", "hydrostatic_tank",
     "elliptical_drop", "taylor_green", "poiseuille",   "drop_into_pool"};
@@ -311,7 +311,7 @@ TEST(SceneFiles, TaylorGreenStartsWithAQuarterJoule) {
   EXPECT_NEAR(umax, 1, 0.01);
   // Viscous decay KE = 0.25 exp(2 b t), b = -8 pi^2 nu / L^2 (refdata taylor_green_2d_re100.csv),
   // over the first 0.1 s, before plain WCSPH's particle disorder sets in
-  // (client/scenes/README.md).
+  // (scenes/README.md).
   auto s = make_initial_state(*m);
   step_until(*m, &s, 0.1, kTwoThreads);
   ASSERT_FALSE(s.diverged()) << s.diagnosis.message;
