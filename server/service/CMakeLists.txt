@@ -2,6 +2,7 @@
 find_package(ZLIB REQUIRED)
 
 add_library(sph_service
+  call_signals.cc
   checkpoint.cc
   frame_encoder.cc
   frame_hub.cc
@@ -12,6 +13,7 @@ add_library(sph_service
   session_manager.cc
   simulation_service.cc
   step_pool.cc
+  step_session.cc
 )
 sph_target_defaults(sph_service)
 target_link_libraries(sph_service PUBLIC sph_engine sph_proto gRPC::grpc++ PRIVATE spdlog::spdlog ZLIB::ZLIB)
