@@ -6,6 +6,7 @@ add_library(sph_service
   checkpoint.cc
   frame_encoder.cc
   frame_hub.cc
+  frame_stream.cc
   memory_estimate.cc
   probe_log.cc
   scene_convert.cc

@@ -7,3 +7,4 @@ sph_add_test(service_concurrency_test SOURCES concurrency_test.cc LIBS sph_servi
 sph_add_test(checkpoint_test SOURCES checkpoint_test.cc LIBS sph_service sph_scenes LABELS unit)
 sph_add_test(probe_log_test SOURCES probe_log_test.cc LIBS sph_service LABELS unit)
 sph_add_test(step_session_test SOURCES step_session_test.cc LIBS sph_service sph_scenes LABELS unit)
+sph_add_test(frame_stream_test SOURCES frame_stream_test.cc LIBS sph_service sph_scenes LABELS unit)

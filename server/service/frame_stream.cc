@@ -1,0 +1,154 @@
+#include "server/service/frame_stream.h"
+
+#include <algorithm>
+#include <cmath>
+#include <future>
+
+#include "absl/strings/str_format.h"
+#include "server/service/frame_encoder.h"
+#include "server/service/step_session.h"
+#include "spdlog/spdlog.h"
+
+namespace sph::service {
+namespace {
+
+using std::chrono::milliseconds;
+
+// Publishes a snapshot, advances one interval (every_time of simulated time after the stream's
+// start, or every_steps steps), repeats; until the stop signal, max_frames, until_time or a
+// divergence.
+void drive(Session* s, const StopSignal& stop, double until, int64_t max_frames, double every_time,
+           int64_t every_steps) {
+  const double t0 = s->time();
+  int64_t frames = 0;
+  while (!stop()) {
+    if (!s->hub().publish(s->snapshot(s->hub().wanted(), SnapshotProbes::kSinceLastFrame),
+                          std::ref(stop))) {
+      break;
+    }
+    ++frames;
+    if (frames >= max_frames || s->diverged()) break;
+    if (s->time() >= until - 1e-12 * std::max(1.0, std::abs(until))) break;
+    AdvanceResult r;
+    if (every_time > 0) {
+      r = s->advance(INT64_MAX, std::min(until, t0 + frames * every_time), std::ref(stop));
+    } else {
+      r = s->advance(every_steps, until, std::ref(stop));
+    }
+    if (r.reason == StopReason::kStopped) break;
+  }
+}
+
+}  // namespace
+
+FrameStream::FrameStream(StepPool* pool, int64_t max_steps_per_call, int64_t chunk_bytes)
+    : pool_(pool), max_steps_per_call_(max_steps_per_call), chunk_bytes_(chunk_bytes) {}
+
+absl::Status FrameStream::check(const Session& s, const v1::StreamFramesRequest& req) const {
+  if (absl::Status st = validate_frame_options(req.frame(), "frame."); !st.ok()) return st;
+  const bool watch = req.watch();
+  const double every_time = req.every_time();
+  const int64_t every_steps = req.every_steps();
+  if (!(every_time >= 0) || !std::isfinite(every_time) || every_steps < 0) {
+    return absl::InvalidArgumentError("every_time, every_steps: must be >= 0");
+  }
+  if (!watch && (every_time > 0) == (every_steps > 0)) {
+    return absl::InvalidArgumentError("every_time, every_steps: give exactly one of them > 0");
+  }
+  if (every_steps > max_steps_per_call_) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "every_steps: at most %d (max_steps_per_call), got %d", max_steps_per_call_, every_steps));
+  }
+  if (!(req.until_time() >= 0) || !std::isfinite(req.until_time()) || req.max_frames() < 0) {
+    return absl::InvalidArgumentError("until_time, max_frames: must be >= 0");
+  }
+  if (!watch && req.until_time() == 0 && req.max_frames() == 0) {
+    return absl::InvalidArgumentError("until_time, max_frames: give at least one");
+  }
+  if (!watch && req.until_time() > 0 && req.until_time() < s.time()) {
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "until_time: %g s is before the session's time %g s", req.until_time(), s.time()));
+  }
+  if (!watch && s.diverged()) return diverged_error(s);
+  return absl::OkStatus();
+}
+
+absl::Status FrameStream::run(const std::shared_ptr<Session>& session,
+                              const v1::StreamFramesRequest& req, const CallSignals& call,
+                              const Sink& sink) const {
+  Session& s = *session;
+  const bool watch = req.watch();
+  const bool lossless = req.delivery() != v1::DELIVERY_LATEST_ONLY;
+  std::shared_ptr<Subscriber> sub = s.hub().subscribe(FieldMask::of(req.frame()), lossless);
+
+  auto stop = std::make_shared<StopSignal>();
+  stop->stop_at = call.stop_time();
+  auto driver_done = std::make_shared<std::atomic<bool>>(watch);
+  std::future<void> driver;
+  if (!watch) {
+    const double until = req.until_time() > 0 ? req.until_time() : INFINITY;
+    const int64_t max_frames = req.max_frames() > 0 ? req.max_frames() : INT64_MAX;
+    driver = pool_->submit([session, stop, driver_done, until, max_frames,
+                            every_time = req.every_time(), every_steps = req.every_steps()] {
+      drive(session.get(), *stop, until, max_frames, every_time, every_steps);
+      *driver_done = true;
+    });
+  }
+
+  // The writer: sends what reaches the mailbox; between frames, looks for a reason to end.
+  absl::Status status;
+  int64_t index = 0;
+  const int64_t watch_max = watch && req.max_frames() > 0 ? req.max_frames() : INT64_MAX;
+  const double watch_until = watch && req.until_time() > 0 ? req.until_time() : INFINITY;
+  v1::StreamFramesResponse msg;
+  while (true) {
+    std::optional<Subscriber::Item> item = sub->pop(milliseconds(50));
+    if (!item) {
+      if (call.cancelled()) {
+        status = absl::CancelledError("call cancelled");
+        break;
+      }
+      if (call.shutting_down()) {
+        status = absl::UnavailableError("server shutting down");
+        break;
+      }
+      if (sub->closed()) {
+        status = absl::AbortedError("session " + s.name() + " was deleted");
+        break;
+      }
+      if (stop->deadline_hit()) {
+        status = absl::DeadlineExceededError("deadline reached while streaming");
+        break;
+      }
+      if (*driver_done && !watch) break;
+      continue;
+    }
+    std::shared_ptr<const FrameData> frame = item->frame;
+    if (!sub->wants_solids() && frame->num_particles > frame->num_fluid) {
+      frame = fluid_only(*frame);
+    }
+    const bool sent = encode_frame(*frame, req.frame(), index, item->missed, chunk_bytes_,
+                                   [&](v1::FrameChunk&& chunk) {
+                                     *msg.mutable_chunk() = std::move(chunk);
+                                     return sink(msg);
+                                   });
+    if (!sent) {
+      status = absl::CancelledError("client went away");
+      break;
+    }
+    ++index;
+    if (index >= watch_max || frame->time >= watch_until) break;
+  }
+  stop->stop = true;
+  s.hub().unsubscribe(sub);
+  if (driver.valid()) driver.wait();
+  if (status.ok() && s.diverged()) {
+    v1::StreamFramesResponse last;
+    *last.mutable_diagnosis() = s.diagnosis();
+    sink(last);
+    spdlog::warn("{} diverged: {}", s.name(), s.diagnosis().message());
+  }
+  return status;
+}
+
+}  // namespace sph::service
