@@ -4,6 +4,8 @@ find_package(ZLIB REQUIRED)
 add_library(sph_service
   call_signals.cc
   checkpoint.cc
+  checkpoint_chunks.cc
+  checkpoint_upload.cc
   frame_encoder.cc
   frame_hub.cc
   frame_stream.cc

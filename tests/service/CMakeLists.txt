@@ -8,3 +8,7 @@ sph_add_test(checkpoint_test SOURCES checkpoint_test.cc LIBS sph_service sph_sce
 sph_add_test(probe_log_test SOURCES probe_log_test.cc LIBS sph_service LABELS unit)
 sph_add_test(step_session_test SOURCES step_session_test.cc LIBS sph_service sph_scenes LABELS unit)
 sph_add_test(frame_stream_test SOURCES frame_stream_test.cc LIBS sph_service sph_scenes LABELS unit)
+sph_add_test(checkpoint_chunks_test SOURCES checkpoint_chunks_test.cc LIBS sph_service sph_scenes
+             LABELS unit)
+sph_add_test(checkpoint_upload_test SOURCES checkpoint_upload_test.cc LIBS sph_service sph_scenes
+             LABELS unit)
