@@ -1,42 +1,20 @@
 #include "server/service/simulation_service.h"
 
 #include <chrono>
-#include <cmath>
-#include <future>
 #include <memory>
+#include <type_traits>
 
 #include "absl/strings/str_format.h"
 #include "server/service/checkpoint.h"
+#include "server/service/checkpoint_chunks.h"
+#include "server/service/checkpoint_upload.h"
 #include "server/service/frame_encoder.h"
+#include "server/service/frame_stream.h"
+#include "server/service/step_session.h"
 #include "spdlog/spdlog.h"
 
 namespace sph::service {
 namespace {
-
-using Clock = std::chrono::system_clock;
-using std::chrono::milliseconds;
-
-// A stop flag shared between a waiting gRPC thread and the job it waits for.
-struct StopSignal {
-  std::atomic<bool> stop{false};
-  Clock::time_point stop_at = Clock::time_point::max();
-  bool deadline_hit() const { return Clock::now() >= stop_at; }
-  bool operator()() const { return stop.load() || deadline_hit(); }
-};
-
-// Stop stepping a little before the call's deadline so the reply still arrives in time.
-Clock::time_point stop_time(grpc::ServerContext* ctx) {
-  const Clock::time_point d = ctx->deadline();
-  if (d == Clock::time_point::max()) return d;
-  const auto left = d - Clock::now();
-  const auto margin = std::min<Clock::duration>(milliseconds(100), left / 10);
-  return d - margin;
-}
-
-grpc::Status diverged_status(const Session& s) {
-  return {grpc::StatusCode::FAILED_PRECONDITION,
-          "session diverged: " + s.diagnosis().message() + " (ResetSession starts it over)"};
-}
 
 double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -49,17 +27,41 @@ bool constant_time_equal(const std::string& a, const std::string& b) {
   return diff == 0;
 }
 
-}  // namespace
-
 // Counts a call in flight for the whole of its handler.
 class CallScope {
  public:
-  explicit CallScope(SimulationServiceImpl* s) : s_(s) { ++s_->calls_in_flight_; }
-  ~CallScope() { --s_->calls_in_flight_; }
+  explicit CallScope(std::atomic<int>* calls) : calls_(calls) { ++*calls_; }
+  ~CallScope() { --*calls_; }
+  CallScope(const CallScope&) = delete;
+  CallScope& operator=(const CallScope&) = delete;
 
  private:
-  SimulationServiceImpl* s_;
+  std::atomic<int>* calls_;
 };
+
+void log_created(const Session& s, double ms) {
+  const v1::CompiledFacts& f = s.facts();
+  spdlog::info(
+      "{} created: {}D, {} fluid + {} solid particles, h = {} m, dt = {:.3g} s ({:.1f} ms)",
+      s.name(), f.dimension(), f.num_fluid(), f.num_solid(), f.support_radius(), f.initial_dt(),
+      ms);
+}
+
+void log_restored(const Session& s, size_t file_bytes, double ms) {
+  const v1::Session d = s.describe(false);
+  spdlog::info("{} restored: {} at step {}, {} fluid + {} solid particles ({} bytes, {:.1f} ms)",
+               s.name(), d.parent(), d.parent_step(), s.facts().num_fluid(), s.facts().num_solid(),
+               file_bytes, ms);
+}
+
+// GetProbes' samples per reply: at most 10 bytes of step, 8 of time and 8 per value, plus field
+// tags, per sample; 2 MiB of them keeps the reply well under the 4 MiB default message limit.
+int64_t probe_reply_cap(size_t num_probes) {
+  constexpr int64_t kReplySampleBytes = 2 << 20;
+  return std::max<int64_t>(1, kReplySampleBytes / static_cast<int64_t>(20 + 9 * num_probes));
+}
+
+}  // namespace
 
 grpc::Status to_grpc(const absl::Status& s) {
   if (s.ok()) return grpc::Status::OK;
@@ -70,459 +72,235 @@ SimulationServiceImpl::SimulationServiceImpl(SessionManager* sessions, StepPool*
                                              ServiceOptions options)
     : sessions_(sessions), pool_(pool), options_(std::move(options)) {}
 
-grpc::Status SimulationServiceImpl::check_call(grpc::ServerContext* ctx) const {
-  if (shutting_down_) return {grpc::StatusCode::UNAVAILABLE, "server shutting down"};
-  if (options_.auth_token.empty()) return grpc::Status::OK;
+absl::Status SimulationServiceImpl::check_call(grpc::ServerContext* ctx) const {
+  if (shutting_down_) return absl::UnavailableError("server shutting down");
+  if (options_.auth_token.empty()) return absl::OkStatus();
   const auto& md = ctx->client_metadata();
   auto it = md.find("authorization");
   if (it == md.end()) {
-    return {grpc::StatusCode::UNAUTHENTICATED,
-            "missing bearer token: send metadata 'authorization: Bearer <token>'"};
+    return absl::UnauthenticatedError(
+        "missing bearer token: send metadata 'authorization: Bearer <token>'");
   }
   const std::string got(it->second.data(), it->second.size());
   if (!constant_time_equal(got, "Bearer " + options_.auth_token)) {
-    return {grpc::StatusCode::UNAUTHENTICATED, "wrong bearer token"};
+    return absl::UnauthenticatedError("wrong bearer token");
   }
-  return grpc::Status::OK;
+  return absl::OkStatus();
+}
+
+CallSignals SimulationServiceImpl::signals(grpc::ServerContext* ctx) const {
+  CallSignals call;
+  call.cancelled = [ctx] { return ctx->IsCancelled(); };
+  call.shutting_down = [this] { return shutting_down_.load(); };
+  call.deadline = ctx->deadline();
+  return call;
+}
+
+template <typename Fn>
+grpc::Status SimulationServiceImpl::serve(grpc::ServerContext* ctx, Fn&& fn) {
+  CallScope scope(&calls_in_flight_);
+  if (absl::Status st = check_call(ctx); !st.ok()) return to_grpc(st);
+  return to_grpc(fn());
+}
+
+template <typename LookFn, typename UseFn>
+grpc::Status SimulationServiceImpl::with_session(grpc::ServerContext* ctx, const std::string& name,
+                                                 LookFn&& look, UseFn&& use) {
+  return serve(ctx, [&]() -> absl::Status {
+    absl::StatusOr<std::shared_ptr<Session>> s = sessions_->get(name);
+    if (!s.ok()) return s.status();
+    if constexpr (!std::is_null_pointer_v<std::decay_t<LookFn>>) {
+      if (absl::Status st = look(static_cast<const Session&>(**s)); !st.ok()) return st;
+    }
+    if constexpr (std::is_null_pointer_v<std::decay_t<UseFn>>) {
+      return absl::OkStatus();
+    } else {
+      Session::Use in_use(s->get());
+      return use(*s);
+    }
+  });
 }
 
 grpc::Status SimulationServiceImpl::CreateSession(grpc::ServerContext* ctx,
                                                   const v1::CreateSessionRequest* req,
                                                   v1::CreateSessionResponse* resp) {
-  CallScope scope(this);
-  if (grpc::Status st = check_call(ctx); !st.ok()) return st;
-  absl::StatusOr<std::shared_ptr<Session>> s;
-  const auto t0 = std::chrono::steady_clock::now();
-  switch (req->source_case()) {
-    case v1::CreateSessionRequest::kScene:
-      s = sessions_->create(req->scene(), req->session_id());
-      break;
-    case v1::CreateSessionRequest::kCheckpoint:
-      s = sessions_->restore(req->checkpoint(), req->session_id());
-      break;
-    default:
-      return {grpc::StatusCode::INVALID_ARGUMENT, "scene: required (or a checkpoint)"};
-  }
-  if (!s.ok()) {
-    spdlog::debug("create refused: {}", s.status().ToString());
-    return to_grpc(s.status());
-  }
-  const v1::CompiledFacts& f = (*s)->facts();
-  if (req->has_scene()) {
-    spdlog::info(
-        "{} created: {}D, {} fluid + {} solid particles, h = {} m, dt = {:.3g} s ({:.1f} ms)",
-        (*s)->name(), f.dimension(), f.num_fluid(), f.num_solid(), f.support_radius(),
-        f.initial_dt(), ms_since(t0));
-  } else {
-    const v1::Session d = (*s)->describe(false);
-    spdlog::info("{} restored: {} at step {}, {} fluid + {} solid particles ({} bytes, {:.1f} ms)",
-                 (*s)->name(), d.parent(), d.parent_step(), f.num_fluid(), f.num_solid(),
-                 req->checkpoint().size(), ms_since(t0));
-  }
-  *resp->mutable_session() = (*s)->describe(true);
-  return grpc::Status::OK;
+  return serve(ctx, [&]() -> absl::Status {
+    if (req->source_case() == v1::CreateSessionRequest::SOURCE_NOT_SET) {
+      return absl::InvalidArgumentError("scene: required (or a checkpoint)");
+    }
+    const auto t0 = std::chrono::steady_clock::now();
+    absl::StatusOr<std::shared_ptr<Session>> s =
+        req->has_scene() ? sessions_->create(req->scene(), req->session_id())
+                         : sessions_->restore(req->checkpoint(), req->session_id());
+    if (!s.ok()) {
+      spdlog::debug("create refused: {}", s.status().ToString());
+      return s.status();
+    }
+    if (req->has_scene()) {
+      log_created(**s, ms_since(t0));
+    } else {
+      log_restored(**s, req->checkpoint().size(), ms_since(t0));
+    }
+    *resp->mutable_session() = (*s)->describe(true);
+    return absl::OkStatus();
+  });
 }
 
 grpc::Status SimulationServiceImpl::GetSession(grpc::ServerContext* ctx,
                                                const v1::GetSessionRequest* req,
                                                v1::GetSessionResponse* resp) {
-  CallScope scope(this);
-  if (grpc::Status st = check_call(ctx); !st.ok()) return st;
-  auto s = sessions_->get(req->name());
-  if (!s.ok()) return to_grpc(s.status());
-  *resp->mutable_session() = (*s)->describe(true);
-  return grpc::Status::OK;
+  // A description is no use of the session: it does not keep it from expiring.
+  const auto describe = [&](const Session& s) {
+    *resp->mutable_session() = s.describe(true);
+    return absl::OkStatus();
+  };
+  return with_session(ctx, req->name(), describe, nullptr);
 }
 
 grpc::Status SimulationServiceImpl::ListSessions(grpc::ServerContext* ctx,
                                                  const v1::ListSessionsRequest*,
                                                  v1::ListSessionsResponse* resp) {
-  CallScope scope(this);
-  if (grpc::Status st = check_call(ctx); !st.ok()) return st;
-  for (const auto& s : sessions_->list()) *resp->add_sessions() = s->describe(false);
-  return grpc::Status::OK;
+  return serve(ctx, [&] {
+    for (const auto& s : sessions_->list()) *resp->add_sessions() = s->describe(false);
+    return absl::OkStatus();
+  });
 }
 
 grpc::Status SimulationServiceImpl::DeleteSession(grpc::ServerContext* ctx,
                                                   const v1::DeleteSessionRequest* req,
                                                   v1::DeleteSessionResponse*) {
-  CallScope scope(this);
-  if (grpc::Status st = check_call(ctx); !st.ok()) return st;
-  if (absl::Status st = sessions_->remove(req->name()); !st.ok()) return to_grpc(st);
-  spdlog::info("{} deleted", req->name());
-  return grpc::Status::OK;
+  return serve(ctx, [&] {
+    absl::Status st = sessions_->remove(req->name());
+    if (st.ok()) spdlog::info("{} deleted", req->name());
+    return st;
+  });
 }
 
 grpc::Status SimulationServiceImpl::ResetSession(grpc::ServerContext* ctx,
                                                  const v1::ResetSessionRequest* req,
                                                  v1::ResetSessionResponse* resp) {
-  CallScope scope(this);
-  if (grpc::Status st = check_call(ctx); !st.ok()) return st;
-  auto s = sessions_->get(req->name());
-  if (!s.ok()) return to_grpc(s.status());
-  Session::Use use(s->get());
-  (*s)->reset();
-  spdlog::info("{} reset", (*s)->name());
-  *resp->mutable_session() = (*s)->describe(true);
-  return grpc::Status::OK;
+  return with_session(ctx, req->name(), [&](const std::shared_ptr<Session>& s) {
+    s->reset();
+    spdlog::info("{} reset", s->name());
+    *resp->mutable_session() = s->describe(true);
+    return absl::OkStatus();
+  });
 }
 
 grpc::Status SimulationServiceImpl::StepSession(grpc::ServerContext* ctx,
                                                 const v1::StepSessionRequest* req,
                                                 v1::StepSessionResponse* resp) {
-  CallScope scope(this);
-  if (grpc::Status st = check_call(ctx); !st.ok()) return st;
-  auto found = sessions_->get(req->name());
-  if (!found.ok()) return to_grpc(found.status());
-  std::shared_ptr<Session> s = *found;
-  Session::Use use(s.get());
-  const int64_t max_steps = sessions_->limits().max_steps_per_call;
-  int64_t steps = max_steps;
-  double until = INFINITY;
-  switch (req->until_case()) {
-    case v1::StepSessionRequest::kSteps:
-      if (req->steps() <= 0 || req->steps() > max_steps) {
-        return {grpc::StatusCode::INVALID_ARGUMENT,
-                absl::StrFormat("steps: must be in [1, %d] (max_steps_per_call), got %d", max_steps,
-                                req->steps())};
-      }
-      steps = req->steps();
-      break;
-    case v1::StepSessionRequest::kUntilTime:
-      if (!std::isfinite(req->until_time()) || req->until_time() <= s->time()) {
-        return {grpc::StatusCode::INVALID_ARGUMENT,
-                absl::StrFormat("until_time: must be finite and after the session's time %g s, "
-                                "got %g",
-                                s->time(), req->until_time())};
-      }
-      until = req->until_time();
-      break;
-    default:
-      return {grpc::StatusCode::INVALID_ARGUMENT, "until: give steps or until_time"};
-  }
-  if (s->diverged()) {
-    return diverged_status(*s);
-  }
-  auto stop = std::make_shared<StopSignal>();
-  stop->stop_at = stop_time(ctx);
-  auto result = std::make_shared<AdvanceResult>();
-  std::future<void> done = pool_->submit(
-      [s, stop, result, steps, until] { *result = s->advance(steps, until, std::ref(*stop)); });
-  while (done.wait_for(milliseconds(10)) != std::future_status::ready) {
-    if (ctx->IsCancelled() || shutting_down_) stop->stop = true;
-  }
-  done.get();
-  if (ctx->IsCancelled()) return {grpc::StatusCode::CANCELLED, "call cancelled"};
-  resp->set_steps_taken(result->steps);
-  const v1::Session d = s->describe(false);
-  *resp->mutable_diagnostics() = d.diagnostics();
-  resp->set_state(d.state());
-  if (d.has_diagnosis()) *resp->mutable_diagnosis() = d.diagnosis();
-  resp->set_wall_seconds(result->wall_seconds);
-  resp->set_truncated(result->reason == StopReason::kStopped ||
-                      result->reason == StopReason::kStepLimit);
-  if (s->has_probes()) *resp->mutable_probes() = s->newest_probe_sample();
-  if (result->reason == StopReason::kDiverged) {
-    spdlog::warn("{} diverged: {}", s->name(), d.diagnosis().message());
-  }
-  if (Clock::now() >= ctx->deadline()) {
-    return {grpc::StatusCode::DEADLINE_EXCEEDED, "deadline passed while stepping"};
-  }
-  return grpc::Status::OK;
+  return with_session(ctx, req->name(), [&](const std::shared_ptr<Session>& s) {
+    return step_session(pool_, s, *req, sessions_->limits().max_steps_per_call, signals(ctx), resp);
+  });
 }
 
 grpc::Status SimulationServiceImpl::StreamFrames(
     grpc::ServerContext* ctx, const v1::StreamFramesRequest* req,
     grpc::ServerWriter<v1::StreamFramesResponse>* writer) {
-  CallScope scope(this);
-  if (grpc::Status st = check_call(ctx); !st.ok()) return st;
-  auto found = sessions_->get(req->name());
-  if (!found.ok()) return to_grpc(found.status());
-  std::shared_ptr<Session> s = *found;
-  if (absl::Status st = validate_frame_options(req->frame(), "frame."); !st.ok()) {
-    return to_grpc(st);
-  }
-  const bool watch = req->watch();
-  const double every_time = req->every_time();
-  const int64_t every_steps = req->every_steps();
-  const int64_t max_steps = sessions_->limits().max_steps_per_call;
-  if (!(every_time >= 0) || !std::isfinite(every_time) || every_steps < 0) {
-    return {grpc::StatusCode::INVALID_ARGUMENT, "every_time, every_steps: must be >= 0"};
-  }
-  if (!watch && (every_time > 0) == (every_steps > 0)) {
-    return {grpc::StatusCode::INVALID_ARGUMENT,
-            "every_time, every_steps: give exactly one of them > 0"};
-  }
-  if (every_steps > max_steps) {
-    return {grpc::StatusCode::INVALID_ARGUMENT,
-            absl::StrFormat("every_steps: at most %d (max_steps_per_call), got %d", max_steps,
-                            every_steps)};
-  }
-  if (!(req->until_time() >= 0) || !std::isfinite(req->until_time()) || req->max_frames() < 0) {
-    return {grpc::StatusCode::INVALID_ARGUMENT, "until_time, max_frames: must be >= 0"};
-  }
-  if (!watch && req->until_time() == 0 && req->max_frames() == 0) {
-    return {grpc::StatusCode::INVALID_ARGUMENT, "until_time, max_frames: give at least one"};
-  }
-  if (!watch && req->until_time() > 0 && req->until_time() < s->time()) {
-    return {grpc::StatusCode::INVALID_ARGUMENT,
-            absl::StrFormat("until_time: %g s is before the session's time %g s", req->until_time(),
-                            s->time())};
-  }
-  if (!watch && s->diverged()) {
-    return diverged_status(*s);
-  }
-  Session::Use use(s.get());
-  const bool lossless = req->delivery() != v1::DELIVERY_LATEST_ONLY;
-  std::shared_ptr<Subscriber> sub = s->hub().subscribe(FieldMask::of(req->frame()), lossless);
-
-  // The driver: advances the session frame by frame on a worker and publishes snapshots.
-  auto stop = std::make_shared<StopSignal>();
-  stop->stop_at = stop_time(ctx);
-  auto driver_done = std::make_shared<std::atomic<bool>>(watch);
-  std::future<void> driver;
-  if (!watch) {
-    const double until = req->until_time() > 0 ? req->until_time() : INFINITY;
-    const int64_t max_frames = req->max_frames() > 0 ? req->max_frames() : INT64_MAX;
-    driver = pool_->submit([s, stop, driver_done, until, max_frames, every_time, every_steps] {
-      const double t0 = s->time();
-      int64_t frames = 0;
-      while (!(*stop)()) {
-        if (!s->hub().publish(s->snapshot(s->hub().wanted(), SnapshotProbes::kSinceLastFrame),
-                              std::ref(*stop))) {
-          break;
-        }
-        ++frames;
-        if (frames >= max_frames || s->diverged()) break;
-        if (s->time() >= until - 1e-12 * std::max(1.0, std::abs(until))) break;
-        AdvanceResult r;
-        if (every_time > 0) {
-          r = s->advance(INT64_MAX, std::min(until, t0 + frames * every_time), std::ref(*stop));
-        } else {
-          r = s->advance(every_steps, until, std::ref(*stop));
-        }
-        if (r.reason == StopReason::kStopped) break;
-      }
-      *driver_done = true;
-    });
-  }
-
-  // The writer: this gRPC thread encodes and sends what reaches the mailbox.
-  grpc::Status status = grpc::Status::OK;
-  int64_t index = 0;
-  const int64_t watch_max = watch && req->max_frames() > 0 ? req->max_frames() : INT64_MAX;
-  const double watch_until = watch && req->until_time() > 0 ? req->until_time() : INFINITY;
-  while (true) {
-    std::optional<Subscriber::Item> item = sub->pop(milliseconds(50));
-    if (!item) {
-      if (ctx->IsCancelled()) {
-        status = {grpc::StatusCode::CANCELLED, "call cancelled"};
-        break;
-      }
-      if (shutting_down_) {
-        status = {grpc::StatusCode::UNAVAILABLE, "server shutting down"};
-        break;
-      }
-      if (sub->closed()) {
-        status = {grpc::StatusCode::ABORTED, "session " + s->name() + " was deleted"};
-        break;
-      }
-      if (stop->deadline_hit()) {
-        status = {grpc::StatusCode::DEADLINE_EXCEEDED, "deadline reached while streaming"};
-        break;
-      }
-      if (*driver_done && !watch) break;
-      continue;
-    }
-    std::shared_ptr<const FrameData> frame = item->frame;
-    if (!sub->wants_solids() && frame->num_particles > frame->num_fluid) {
-      frame = fluid_only(*frame);
-    }
-    v1::StreamFramesResponse msg;
-    const bool sent = encode_frame(*frame, req->frame(), index, item->missed,
-                                   options_.frame_chunk_bytes, [&](v1::FrameChunk&& chunk) {
-                                     *msg.mutable_chunk() = std::move(chunk);
-                                     return writer->Write(msg);
-                                   });
-    if (!sent) {
-      status = {grpc::StatusCode::CANCELLED, "client went away"};
-      break;
-    }
-    ++index;
-    if (index >= watch_max || frame->time >= watch_until) break;
-  }
-  stop->stop = true;
-  s->hub().unsubscribe(sub);
-  if (driver.valid()) driver.wait();
-  if (status.ok() && s->diverged()) {
-    v1::StreamFramesResponse last;
-    *last.mutable_diagnosis() = s->diagnosis();
-    writer->Write(last);
-    spdlog::warn("{} diverged: {}", s->name(), s->diagnosis().message());
-  }
-  return status;
+  const FrameStream stream(pool_, sessions_->limits().max_steps_per_call,
+                           options_.frame_chunk_bytes);
+  return with_session(
+      ctx, req->name(), [&](const Session& s) { return stream.check(s, *req); },
+      [&](const std::shared_ptr<Session>& s) {
+        return stream.run(s, *req, signals(ctx),
+                          [&](const v1::StreamFramesResponse& msg) { return writer->Write(msg); });
+      });
 }
 
 grpc::Status SimulationServiceImpl::GetFrame(grpc::ServerContext* ctx,
                                              const v1::GetFrameRequest* req,
                                              grpc::ServerWriter<v1::GetFrameResponse>* writer) {
-  CallScope scope(this);
-  if (grpc::Status st = check_call(ctx); !st.ok()) return st;
-  auto found = sessions_->get(req->name());
-  if (!found.ok()) return to_grpc(found.status());
-  if (absl::Status st = validate_frame_options(req->frame(), "frame."); !st.ok()) {
-    return to_grpc(st);
-  }
-  std::shared_ptr<Session> s = *found;
-  Session::Use use(s.get());
-  std::shared_ptr<const FrameData> frame = s->snapshot(FieldMask::of(req->frame()));
-  v1::GetFrameResponse msg;
-  const bool sent = encode_frame(*frame, req->frame(), 0, 0, options_.frame_chunk_bytes,
-                                 [&](v1::FrameChunk&& chunk) {
-                                   *msg.mutable_chunk() = std::move(chunk);
-                                   return writer->Write(msg);
-                                 });
-  if (!sent) return {grpc::StatusCode::CANCELLED, "client went away"};
-  return grpc::Status::OK;
+  return with_session(
+      ctx, req->name(),
+      [&](const Session&) { return validate_frame_options(req->frame(), "frame."); },
+      [&](const std::shared_ptr<Session>& s) {
+        std::shared_ptr<const FrameData> frame = s->snapshot(FieldMask::of(req->frame()));
+        v1::GetFrameResponse msg;
+        const bool sent = encode_frame(*frame, req->frame(), 0, 0, options_.frame_chunk_bytes,
+                                       [&](v1::FrameChunk&& chunk) {
+                                         *msg.mutable_chunk() = std::move(chunk);
+                                         return writer->Write(msg);
+                                       });
+        return sent ? absl::OkStatus() : absl::CancelledError("client went away");
+      });
 }
 
 grpc::Status SimulationServiceImpl::GetProbes(grpc::ServerContext* ctx,
                                               const v1::GetProbesRequest* req,
                                               v1::GetProbesResponse* resp) {
-  CallScope scope(this);
-  if (grpc::Status st = check_call(ctx); !st.ok()) return st;
-  auto found = sessions_->get(req->name());
-  if (!found.ok()) return to_grpc(found.status());
-  if (req->since_sample() < 0 || req->max_samples() < 0) {
-    return {grpc::StatusCode::INVALID_ARGUMENT,
-            absl::StrFormat("since_sample, max_samples: must be >= 0, got %d and %d",
-                            req->since_sample(), req->max_samples())};
-  }
-  std::shared_ptr<Session> s = *found;
-  Session::Use use(s.get());
-  // Per sample at most 10 bytes of step, 8 of time and 8 per value, plus field tags: a cap of
-  // 2 MiB of samples keeps the reply well under the 4 MiB default message limit.
-  constexpr int64_t kReplySampleBytes = 2 << 20;
-  const int64_t cap =
-      std::max<int64_t>(1, kReplySampleBytes / static_cast<int64_t>(20 + 9 * s->num_probes()));
-  const int64_t want = req->max_samples() > 0 ? std::min(req->max_samples(), cap) : cap;
-  resp->set_next_sample(s->probe_samples(req->since_sample(), want, resp->mutable_samples()));
-  return grpc::Status::OK;
+  const auto check = [&](const Session&) {
+    if (req->since_sample() >= 0 && req->max_samples() >= 0) return absl::OkStatus();
+    return absl::InvalidArgumentError(
+        absl::StrFormat("since_sample, max_samples: must be >= 0, got %d and %d",
+                        req->since_sample(), req->max_samples()));
+  };
+  return with_session(ctx, req->name(), check, [&](const std::shared_ptr<Session>& s) {
+    const int64_t cap = probe_reply_cap(s->num_probes());
+    const int64_t want = req->max_samples() > 0 ? std::min(req->max_samples(), cap) : cap;
+    resp->set_next_sample(s->probe_samples(req->since_sample(), want, resp->mutable_samples()));
+    return absl::OkStatus();
+  });
 }
 
 grpc::Status SimulationServiceImpl::CheckpointSession(
     grpc::ServerContext* ctx, const v1::CheckpointSessionRequest* req,
     grpc::ServerWriter<v1::CheckpointSessionResponse>* writer) {
-  CallScope scope(this);
-  if (grpc::Status st = check_call(ctx); !st.ok()) return st;
-  auto found = sessions_->get(req->name());
-  if (!found.ok()) return to_grpc(found.status());
-  std::shared_ptr<Session> s = *found;
-  Session::Use use(s.get());
-  const auto t0 = std::chrono::steady_clock::now();
-  const std::string file = s->checkpoint(options_.version);
-  const double written_ms = ms_since(t0);
-  auto header = read_checkpoint_header(file);
-  if (!header.ok() || !*header) {
-    return {grpc::StatusCode::INTERNAL, "checkpoint: the server wrote a file it cannot read"};
-  }
-  const int64_t total = static_cast<int64_t>(file.size());
-  spdlog::info("{} checkpointed: step {}, {} bytes written in {:.1f} ms", s->name(),
-               (*header)->header.step(), total, written_ms);
-  v1::CheckpointSessionResponse msg;
-  for (int64_t offset = 0; offset < total; offset += options_.frame_chunk_bytes) {
-    msg.Clear();
-    if (offset == 0) {
-      msg.set_step((*header)->header.step());
-      msg.set_time((*header)->header.time());
-      msg.set_format_version(static_cast<int32_t>(kCheckpointFormatVersion));
-    }
-    msg.set_offset(offset);
-    msg.set_total_bytes(total);
-    msg.set_data(file.data() + offset,
-                 static_cast<size_t>(std::min(options_.frame_chunk_bytes, total - offset)));
-    if (!writer->Write(msg)) return {grpc::StatusCode::CANCELLED, "client went away"};
-  }
-  return grpc::Status::OK;
+  return with_session(ctx, req->name(), [&](const std::shared_ptr<Session>& s) {
+    return send_checkpoint(
+        s.get(), options_.version, options_.frame_chunk_bytes,
+        [&](const v1::CheckpointSessionResponse& msg) { return writer->Write(msg); });
+  });
 }
 
 grpc::Status SimulationServiceImpl::RestoreSession(
     grpc::ServerContext* ctx, grpc::ServerReader<v1::RestoreSessionRequest>* reader,
     v1::RestoreSessionResponse* resp) {
-  CallScope scope(this);
-  if (grpc::Status st = check_call(ctx); !st.ok()) return st;
-  std::string file, session_id;
-  std::optional<uint64_t> expected;  // the file's length, once its header is in
-  // Counts the session (and its upload) against the limits from the header on.
-  std::unique_ptr<SessionManager::Reservation> reserved;
-  v1::RestoreSessionRequest msg;
-  for (bool first = true; reader->Read(&msg); first = false) {
-    if (first) {
-      session_id = msg.session_id();
-    } else if (!msg.session_id().empty() && msg.session_id() != session_id) {
-      return {grpc::StatusCode::INVALID_ARGUMENT, "session_id: give it in the first message only"};
+  return serve(ctx, [&]() -> absl::Status {
+    absl::StatusOr<CheckpointUpload> up = receive_checkpoint(
+        sessions_, [&](v1::RestoreSessionRequest* msg) { return reader->Read(msg); }, signals(ctx));
+    if (!up.ok()) return up.status();
+    const auto t0 = std::chrono::steady_clock::now();
+    absl::StatusOr<std::shared_ptr<Session>> s =
+        sessions_->restore(up->file, up->session_id, std::move(up->reservation));
+    if (!s.ok()) {
+      spdlog::debug("restore refused: {}", s.status().ToString());
+      return s.status();
     }
-    file += msg.data();
-    if (!expected) {
-      auto header = read_checkpoint_header(file);
-      if (!header.ok()) return to_grpc(header.status());
-      if (*header) {
-        expected = (*header)->file_bytes;
-        auto reservation = sessions_->reserve_restore((*header)->header, *expected, session_id);
-        if (!reservation.ok()) {
-          spdlog::debug("restore refused: {}", reservation.status().ToString());
-          return to_grpc(reservation.status());
-        }
-        reserved = *std::move(reservation);
-        file.reserve(*expected);
-      }
-    }
-    if (expected && file.size() > *expected) {
-      return {grpc::StatusCode::INVALID_ARGUMENT,
-              absl::StrFormat("checkpoint: bytes past the end its header announces (%d bytes)",
-                              *expected)};
-    }
-    if (ctx->IsCancelled()) return {grpc::StatusCode::CANCELLED, "call cancelled"};
-    if (shutting_down_) return {grpc::StatusCode::UNAVAILABLE, "server shutting down"};
-  }
-  const auto t0 = std::chrono::steady_clock::now();
-  absl::StatusOr<std::shared_ptr<Session>> s =
-      sessions_->restore(file, session_id, std::move(reserved));
-  if (!s.ok()) {
-    spdlog::debug("restore refused: {}", s.status().ToString());
-    return to_grpc(s.status());
-  }
-  const v1::Session d = (*s)->describe(true);
-  spdlog::info("{} restored: {} at step {}, {} fluid + {} solid particles ({} bytes, {:.1f} ms)",
-               (*s)->name(), d.parent(), d.parent_step(), d.facts().num_fluid(),
-               d.facts().num_solid(), file.size(), ms_since(t0));
-  *resp->mutable_session() = d;
-  return grpc::Status::OK;
+    log_restored(**s, up->file.size(), ms_since(t0));
+    *resp->mutable_session() = (*s)->describe(true);
+    return absl::OkStatus();
+  });
 }
 
 grpc::Status SimulationServiceImpl::ForkSession(grpc::ServerContext* ctx,
                                                 const v1::ForkSessionRequest* req,
                                                 v1::ForkSessionResponse* resp) {
-  CallScope scope(this);
-  if (grpc::Status st = check_call(ctx); !st.ok()) return st;
-  const auto t0 = std::chrono::steady_clock::now();
-  absl::StatusOr<std::shared_ptr<Session>> s = sessions_->fork(req->name(), req->session_id());
-  if (!s.ok()) {
-    spdlog::debug("fork refused: {}", s.status().ToString());
-    return to_grpc(s.status());
-  }
-  const v1::Session d = (*s)->describe(true);
-  spdlog::info("{} forked: {} at step {} ({:.1f} ms)", d.name(), d.parent(), d.parent_step(),
-               ms_since(t0));
-  *resp->mutable_session() = d;
-  return grpc::Status::OK;
+  return serve(ctx, [&]() -> absl::Status {
+    const auto t0 = std::chrono::steady_clock::now();
+    absl::StatusOr<std::shared_ptr<Session>> s = sessions_->fork(req->name(), req->session_id());
+    if (!s.ok()) {
+      spdlog::debug("fork refused: {}", s.status().ToString());
+      return s.status();
+    }
+    const v1::Session d = (*s)->describe(true);
+    spdlog::info("{} forked: {} at step {} ({:.1f} ms)", d.name(), d.parent(), d.parent_step(),
+                 ms_since(t0));
+    *resp->mutable_session() = d;
+    return absl::OkStatus();
+  });
 }
 
 grpc::Status SimulationServiceImpl::GetServerInfo(grpc::ServerContext* ctx,
                                                   const v1::GetServerInfoRequest*,
                                                   v1::GetServerInfoResponse* resp) {
-  CallScope scope(this);
-  if (grpc::Status st = check_call(ctx); !st.ok()) return st;
+  return serve(ctx, [&] {
+    fill_server_info(resp);
+    return absl::OkStatus();
+  });
+}
+
+void SimulationServiceImpl::fill_server_info(v1::GetServerInfoResponse* resp) const {
   resp->set_version(options_.version);
   resp->add_dimensions(2);
   resp->add_dimensions(3);
@@ -560,7 +338,6 @@ grpc::Status SimulationServiceImpl::GetServerInfo(grpc::ServerContext* ctx,
   resp->set_total_bytes(sessions_->total_bytes());
   resp->set_auth_required(!options_.auth_token.empty());
   resp->set_checkpoint_format_version(static_cast<int32_t>(kCheckpointFormatVersion));
-  return grpc::Status::OK;
 }
 
 }  // namespace sph::service

@@ -1,15 +1,17 @@
-// gRPC adapter of sph.v1.SimulationService: checks the caller, converts requests, delegates to
-// the SessionManager and the Session (transport-free), and converts results back. Stepping runs
-// on the StepPool's workers; the gRPC thread only waits, turning the call's cancellation and
-// deadline into a stop request that takes effect before the next step.
+// gRPC adapter of sph.v1.SimulationService: checks the caller, finds the session, and delegates
+// to transport-free functions (the SessionManager, the Session, step_session.h, frame_stream.h,
+// checkpoint_chunks.h, checkpoint_upload.h), handing them the call as CallSignals and the
+// writer or reader as a function; their absl::Status becomes the call's.
 #pragma once
 
 #include <atomic>
 #include <cstdint>
 #include <string>
+#include <utility>
 
 #include "absl/status/status.h"
 #include "grpcpp/grpcpp.h"
+#include "server/service/call_signals.h"
 #include "server/service/session_manager.h"
 #include "server/service/step_pool.h"
 #include "sph/v1/simulation_service.grpc.pb.h"
@@ -72,14 +74,31 @@ class SimulationServiceImpl final : public v1::SimulationService::Service {
                            v1::ForkSessionResponse* resp) override;
 
  private:
-  grpc::Status check_call(grpc::ServerContext* ctx) const;
+  // Runs `fn` (returning absl::Status) as one call: counted in flight, refused while shutting
+  // down or without the bearer token; its status becomes the call's.
+  template <typename Fn>
+  grpc::Status serve(grpc::ServerContext* ctx, Fn&& fn);
+  // A call on session `name`, through serve(): finds the session, runs `look(const Session&)`,
+  // which reads it without using it (a request refused there, or a description, does not keep
+  // the session from expiring), then, if that gave OK, `use(const std::shared_ptr<Session>&)`
+  // under a Session::Use. Either may be nullptr (skipped).
+  template <typename LookFn, typename UseFn>
+  grpc::Status with_session(grpc::ServerContext* ctx, const std::string& name, LookFn&& look,
+                            UseFn&& use);
+  template <typename UseFn>
+  grpc::Status with_session(grpc::ServerContext* ctx, const std::string& name, UseFn&& use) {
+    return with_session(ctx, name, nullptr, std::forward<UseFn>(use));
+  }
+  absl::Status check_call(grpc::ServerContext* ctx) const;
+  // The call as the transport-free handlers see it.
+  CallSignals signals(grpc::ServerContext* ctx) const;
+  void fill_server_info(v1::GetServerInfoResponse* resp) const;
 
   SessionManager* const sessions_;
   StepPool* const pool_;
   const ServiceOptions options_;
   std::atomic<bool> shutting_down_{false};
   std::atomic<int> calls_in_flight_{0};
-  friend class CallScope;
 };
 
 }  // namespace sph::service
