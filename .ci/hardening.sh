@@ -8,7 +8,8 @@
 #         validation or benchmark programs: label selection; nor SceneFiles.EverySceneFile).
 #   tsan  build-tsan: clang, SPH_SANITIZE=thread, OpenMP through LLVM's libomp with its Archer
 #         tool (which tells ThreadSanitizer about OpenMP's own synchronisation); runs the
-#         concurrency tests (suites *Concurrency and Determinism). Debian's libraries (gRPC,
+#         concurrency tests (suites *Concurrency and Determinism) and the handlers that wait on
+#         step workers (FrameStreamTest, StepSessionTest). Debian's libraries (gRPC,
 #         protobuf, spdlog, libomp's runtime) are not instrumented and are left out of the
 #         checks (ignore_noninstrumented_modules): the tests call the service classes
 #         in-process, never through a socket.
@@ -56,12 +57,13 @@ run_tsan() {
   local t=$(date +%s)
   cmake -S . -B build-tsan "${common[@]}" -DSPH_SANITIZE=thread >/dev/null
   cmake --build build-tsan -j"$jobs" --target service_concurrency_test engine_concurrency_test \
-    determinism_test
+    determinism_test frame_stream_test step_session_test
   log "tsan: built in $(elapsed "$t") s"
   t=$(date +%s)
   OMP_TOOL_LIBRARIES=/usr/lib/llvm-14/lib/libarcher.so \
     TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 ignore_noninstrumented_modules=1" \
-    ctest --test-dir build-tsan --output-on-failure -R 'Concurrency\.|^Determinism\.'
+    ctest --test-dir build-tsan --output-on-failure \
+      -R 'Concurrency\.|^Determinism\.|^FrameStreamTest\.|^StepSessionTest\.'
   log "tsan: tests passed in $(elapsed "$t") s"
 }
 
