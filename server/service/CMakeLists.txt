@@ -2,15 +2,20 @@
 find_package(ZLIB REQUIRED)
 
 add_library(sph_service
+  call_signals.cc
   checkpoint.cc
+  checkpoint_chunks.cc
+  checkpoint_upload.cc
   frame_encoder.cc
   frame_hub.cc
+  frame_stream.cc
   memory_estimate.cc
   probe_log.cc
   session.cc
   session_manager.cc
   simulation_service.cc
   step_pool.cc
+  step_session.cc
 )
 sph_target_defaults(sph_service)
 target_link_libraries(sph_service PUBLIC sph_engine sph_convert sph_proto gRPC::grpc++ PRIVATE spdlog::spdlog ZLIB::ZLIB)
