@@ -10,7 +10,7 @@
 
 #include "server/scenes/example_scenes.h"
 #include "server/service/checkpoint.h"
-#include "server/service/scene_convert.h"
+#include "server/convert/convert.h"
 #include "server/service/session_manager.h"
 
 namespace sph::service {
@@ -19,7 +19,7 @@ namespace {
 v1::Scene small_dam_break() {
   scenes::DamBreakOptions o;
   o.spacing = 0.1;
-  return scene_to_proto(scenes::dam_break_2d(o));
+  return convert::scene_to_proto(scenes::dam_break_2d(o));
 }
 
 TEST(CheckpointChunks, PiecesBackToBackMakeACheckpointThatRestores) {

@@ -12,7 +12,7 @@
 #include <string>
 
 #include "server/scenes/example_scenes.h"
-#include "server/service/scene_convert.h"
+#include "server/convert/convert.h"
 
 namespace sph::service {
 namespace {
@@ -49,7 +49,7 @@ class FakeUpload {
 v1::Scene small_dam_break() {
   scenes::DamBreakOptions o;
   o.spacing = 0.1;
-  return scene_to_proto(scenes::dam_break_2d(o));
+  return convert::scene_to_proto(scenes::dam_break_2d(o));
 }
 
 class CheckpointUploadTest : public ::testing::Test {

@@ -17,7 +17,7 @@
 #include <vector>
 
 #include "server/scenes/example_scenes.h"
-#include "server/service/scene_convert.h"
+#include "server/convert/convert.h"
 #include "server/service/session_manager.h"
 
 namespace sph::service {
@@ -29,14 +29,13 @@ using std::chrono::milliseconds;
 v1::Scene small_dam_break() {
   scenes::DamBreakOptions o;
   o.spacing = 0.1;
-  return scene_to_proto(scenes::dam_break_2d(o));
+  return convert::scene_to_proto(scenes::dam_break_2d(o));
 }
 
 // The same with a time step ~40 times the acoustic limit: it diverges within a few steps.
 v1::Scene exploding_dam_break() {
   v1::Scene sc = small_dam_break();
-  sc.mutable_time_step()->set_mode(v1::TIME_STEP_MODE_FIXED);
-  sc.mutable_time_step()->set_dt(0.01);
+  sc.mutable_time_step()->mutable_fixed()->set_dt(0.01);
   return sc;
 }
 

@@ -14,7 +14,7 @@
 #include <thread>
 
 #include "server/scenes/example_scenes.h"
-#include "server/service/scene_convert.h"
+#include "server/convert/convert.h"
 #include "server/service/session_manager.h"
 
 namespace sph::service {
@@ -27,7 +27,7 @@ using Clock = CallSignals::Clock;
 v1::Scene dam_break(double spacing) {
   scenes::DamBreakOptions o;
   o.spacing = spacing;
-  return scene_to_proto(scenes::dam_break_2d(o));
+  return convert::scene_to_proto(scenes::dam_break_2d(o));
 }
 
 class StepSessionTest : public ::testing::Test {
@@ -112,8 +112,7 @@ TEST_F(StepSessionTest, RefusesBadRequestsNamingTheField) {
 
 TEST_F(StepSessionTest, ADivergedSessionReportsItsDiagnosisThenRefusesToStep) {
   v1::Scene sc = dam_break(0.1);
-  sc.mutable_time_step()->set_mode(v1::TIME_STEP_MODE_FIXED);
-  sc.mutable_time_step()->set_dt(0.01);  // ~40x the acoustic limit
+  sc.mutable_time_step()->mutable_fixed()->set_dt(0.01);  // ~40x the acoustic limit
   auto s = make(sc);
   v1::StepSessionResponse resp;
   ASSERT_TRUE(step(s, steps(1000), &resp).ok());
