@@ -5,7 +5,8 @@ Usage: migrate_scene_test.py REPO_ROOT
 
 tests/client/legacy_scenes/ holds the example scenes of the first layout as they were at
 740c6e8 (client/scenes/*.json there); scenes/ holds them in the current layout, made by this
-script (the two benchmark_*.json were written by hand afterwards and have no old version).
+script (the two SPlisHSPlasH set-ups in scenes/benchmarks/ were written by hand afterwards and
+have no old version; only scenes/*.json is compared here).
 Checked here:
   (a) each legacy file migrates to its scenes/ file (as parsed JSON, and the command line writes
       the file's text byte for byte, to stdout and with --in-place);
