@@ -1,11 +1,11 @@
 #include "server/engine/forces.h"
 
 #include <cmath>
-#include <cstdio>
-#include <cstdlib>
 #include <numbers>
 #include <span>
 #include <type_traits>
+
+#include "server/engine/check.h"
 
 namespace sph {
 namespace {
@@ -175,11 +175,8 @@ void force_loop(const Model<Dim>& model, const K& kernel, const Visc& visc, cons
   const bool periodic = grid.any_periodic();
   const NeighborLists& lists = s->neighbors;
   const int64_t n = static_cast<int64_t>(s->x.size());
-  if (lists.size() != n) {
-    std::fprintf(stderr, "compute_forces: neighbour lists for %lld particles, state has %lld\n",
-                 static_cast<long long>(lists.size()), static_cast<long long>(n));
-    std::abort();
-  }
+  SPH_CHECK(lists.size() == n, "compute_forces: neighbour lists for ", lists.size(),
+            " particles, the state has ", n, " (build_neighbor_lists() did not run)");
   const Real* x = n > 0 ? s->x[0].data() : nullptr;
   const Real* v = n > 0 ? s->v[0].data() : nullptr;
   const Real* mass = s->m.data();

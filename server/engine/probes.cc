@@ -2,11 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
-#include <cstdlib>
 #include <limits>
 #include <tuple>
 
+#include "server/engine/check.h"
 #include "server/engine/density.h"
 #include "server/engine/pressure.h"
 #include "server/engine/sort_particles.h"
@@ -172,11 +171,8 @@ bool has_derived_fields(const Model<Dim>& model, const State<Dim>& s) {
 template <int Dim>
 void evaluate_probes(const Model<Dim>& model, const State<Dim>& state, const Parallel& par,
                      ProbeScratch<Dim>* scratch, std::span<Real> values) {
-  if (values.size() != model.probes.size()) {
-    std::fprintf(stderr, "evaluate_probes: %zu values for %zu probes\n", values.size(),
-                 model.probes.size());
-    std::abort();
-  }
+  SPH_CHECK(values.size() == model.probes.size(), "evaluate_probes: ", values.size(),
+            " values for ", model.probes.size(), " probes");
   const State<Dim>* s = &state;
   if (!has_derived_fields(model, state)) {
     // An unstepped state: sort a copy and give it the density and pressure of its positions.

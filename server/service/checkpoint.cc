@@ -11,6 +11,7 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "google/protobuf/util/time_util.h"
+#include "server/engine/check.h"
 #include "server/service/session.h"
 
 namespace sph::service {
@@ -106,12 +107,8 @@ std::string assemble_checkpoint(v1::CheckpointHeader header,
   for (const SectionBytes& s : sections) {
     const size_t value_bytes = section_dtype_bytes(s.dtype);
     const uint64_t length = static_cast<uint64_t>(s.rows) * s.components * value_bytes;
-    if (value_bytes == 0 || s.bytes.size() != length) {
-      std::fprintf(stderr, "assemble_checkpoint: section %s: %zu bytes for %ld x %d %s\n",
-                   s.name.c_str(), s.bytes.size(), static_cast<long>(s.rows), s.components,
-                   s.dtype.c_str());
-      std::abort();
-    }
+    SPH_CHECK(value_bytes != 0 && s.bytes.size() == length, "assemble_checkpoint: section ", s.name,
+              ": ", s.bytes.size(), " bytes for ", s.rows, " x ", s.components, " ", s.dtype);
     v1::CheckpointSection* info = header.add_sections();
     info->set_name(s.name);
     info->set_dtype(s.dtype);

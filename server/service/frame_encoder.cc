@@ -2,25 +2,12 @@
 
 #include <algorithm>
 #include <bit>
-#include <cstdio>
-#include <cstdlib>
 #include <cstring>
 #include <limits>
 #include <utility>
 
 #include "absl/strings/str_cat.h"
-
-// Aborts with the condition, the place and a message (absl::StrCat arguments) when `cond` fails.
-// For broken preconditions of the encoder, never for bad client input.
-#define SPH_ENCODER_CHECK(cond, ...)                                                   \
-  do {                                                                                 \
-    if (!(cond)) {                                                                     \
-      std::fprintf(stderr, "%s:%d: check failed: %s: %s\n", __FILE__, __LINE__, #cond, \
-                   absl::StrCat(__VA_ARGS__).c_str());                                 \
-      std::fflush(stderr);                                                             \
-      std::abort();                                                                    \
-    }                                                                                  \
-  } while (false)
+#include "server/engine/check.h"
 
 namespace sph::service {
 
@@ -192,10 +179,10 @@ void encode_block_bytes(const Block& b, int64_t begin, int64_t end, char* out) {
 template <typename T>
 const T* field_source(const std::vector<T>& values, int64_t expected, v1::Field field,
                       const char* member) {
-  SPH_ENCODER_CHECK(static_cast<int64_t>(values.size()) == expected,
-                    "encode_frame: ", v1::Field_Name(field), " requested but FrameData.", member,
-                    " has ", values.size(), " values, expected ", expected,
-                    values.empty() ? " (the snapshot did not take it)" : "");
+  SPH_CHECK(static_cast<int64_t>(values.size()) == expected,
+            "encode_frame: ", v1::Field_Name(field), " requested but FrameData.", member, " has ",
+            values.size(), " values, expected ", expected,
+            values.empty() ? " (the snapshot did not take it)" : "");
   return values.data();
 }
 
@@ -287,17 +274,16 @@ std::vector<v1::Field> effective_fields(const v1::FrameRequestOptions& options) 
 bool encode_frame(const FrameData& data, const v1::FrameRequestOptions& options,
                   int64_t frame_index, int64_t frames_missed, int64_t chunk_bytes,
                   const std::function<bool(v1::FrameChunk&&)>& sink) {
-  SPH_ENCODER_CHECK(chunk_bytes >= 1024, "encode_frame: chunk_bytes ", chunk_bytes, " < 1024");
-  SPH_ENCODER_CHECK(data.dimension == 2 || data.dimension == 3, "encode_frame: dimension ",
-                    data.dimension);
-  SPH_ENCODER_CHECK(data.num_particles >= 0, "encode_frame: num_particles ", data.num_particles);
+  SPH_CHECK(chunk_bytes >= 1024, "encode_frame: chunk_bytes ", chunk_bytes, " < 1024");
+  SPH_CHECK(data.dimension == 2 || data.dimension == 3, "encode_frame: dimension ", data.dimension);
+  SPH_CHECK(data.num_particles >= 0, "encode_frame: num_particles ", data.num_particles);
   const int dim = data.dimension;
   const int64_t n = data.num_particles;
   const v1::Encoding encoding = options.encoding();
   const bool half = encoding == v1::ENCODING_FLOAT16;
   const bool quantized = encoding == v1::ENCODING_QUANTIZED16;
-  SPH_ENCODER_CHECK(v1::Encoding_IsValid(encoding), "encode_frame: unvalidated encoding ",
-                    static_cast<int>(encoding));
+  SPH_CHECK(v1::Encoding_IsValid(encoding), "encode_frame: unvalidated encoding ",
+            static_cast<int>(encoding));
 
   // Plan the blocks.
   const std::vector<v1::Field> fields = effective_fields(options);
@@ -342,7 +328,7 @@ bool encode_frame(const FrameData& data, const v1::FrameRequestOptions& options,
         b.dtype = Dtype::kU32;
         break;
       default:
-        SPH_ENCODER_CHECK(false, "encode_frame: unvalidated field ", static_cast<int>(field));
+        SPH_CHECK(false, "encode_frame: unvalidated field ", static_cast<int>(field));
     }
     b.esize = dtype_size(b.dtype);
     b.offset = payload;
@@ -352,8 +338,8 @@ bool encode_frame(const FrameData& data, const v1::FrameRequestOptions& options,
   }
 
   const int64_t num_chunks = std::max<int64_t>(1, (payload + chunk_bytes - 1) / chunk_bytes);
-  SPH_ENCODER_CHECK(num_chunks <= std::numeric_limits<int32_t>::max(), "encode_frame: ", num_chunks,
-                    " chunks");
+  SPH_CHECK(num_chunks <= std::numeric_limits<int32_t>::max(), "encode_frame: ", num_chunks,
+            " chunks");
 
   for (int64_t k = 0; k < num_chunks; ++k) {
     v1::FrameChunk chunk;

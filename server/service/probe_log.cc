@@ -1,8 +1,8 @@
 #include "server/service/probe_log.h"
 
 #include <algorithm>
-#include <cstdio>
-#include <cstdlib>
+
+#include "server/engine/check.h"
 
 namespace sph::service {
 
@@ -11,10 +11,7 @@ ProbeLog::ProbeLog(std::vector<std::string> names, int64_t capacity)
 
 void ProbeLog::append(int64_t step, double time, std::span<const double> values) {
   const size_t k = names_.size();
-  if (values.size() != k) {
-    std::fprintf(stderr, "ProbeLog::append: %zu values for %zu probes\n", values.size(), k);
-    std::abort();
-  }
+  SPH_CHECK(values.size() == k, "ProbeLog::append: ", values.size(), " values for ", k, " probes");
   if (kept() < capacity_) {
     steps_.push_back(step);
     times_.push_back(time);
@@ -79,11 +76,10 @@ ProbeLog::Samples ProbeLog::kept_samples() const {
 void ProbeLog::restore(const Samples& s) {
   const size_t k = names_.size();
   const int64_t n = static_cast<int64_t>(s.steps.size());
-  if (s.times.size() != s.steps.size() || s.values.size() != s.steps.size() * k || n > s.total) {
-    std::fprintf(stderr, "ProbeLog::restore: %zu steps, %zu times, %zu values, total %ld\n",
-                 s.steps.size(), s.times.size(), s.values.size(), static_cast<long>(s.total));
-    std::abort();
-  }
+  SPH_CHECK(
+      s.times.size() == s.steps.size() && s.values.size() == s.steps.size() * k && n <= s.total,
+      "ProbeLog::restore: ", s.steps.size(), " steps, ", s.times.size(), " times, ",
+      s.values.size(), " values, total ", s.total);
   clear();
   // The newest capacity() samples, appended from index s.total - keep on.
   const int64_t keep = std::min(n, capacity_);

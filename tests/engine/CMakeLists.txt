@@ -1,5 +1,6 @@
 include(GoogleTest)
 sph_add_test(hydrostatic_test SOURCES hydrostatic_test.cc LIBS sph_engine sph_scenes LABELS physics)
+sph_add_test(check_test SOURCES check_test.cc LIBS sph_engine LABELS unit)
 sph_add_test(kernels_test SOURCES kernels_test.cc LIBS sph_engine LABELS unit)
 sph_add_test(neighbor_grid_test SOURCES neighbor_grid_test.cc LIBS sph_engine LABELS unit)
 sph_add_test(neighbor_list_test SOURCES neighbor_list_test.cc LIBS sph_engine LABELS unit)
