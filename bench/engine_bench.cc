@@ -59,7 +59,8 @@ void run_scene(benchmark::State& bs, const sph::Scene& scene) {
   bs.counters["psteps_per_s"] =
       benchmark::Counter(n, benchmark::Counter::kIsIterationInvariantRate);
   const double total = stages.total() > 0 ? stages.total() : 1;
-  bs.counters["grid%"] = 100 * stages.grid / total;
+  bs.counters["sort%"] = 100 * stages.sort / total;
+  bs.counters["neighbors%"] = 100 * stages.neighbors / total;
   bs.counters["density%"] = 100 * stages.density / total;
   bs.counters["pressure%"] = 100 * stages.pressure / total;
   bs.counters["forces%"] = 100 * stages.forces / total;

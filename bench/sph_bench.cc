@@ -8,7 +8,8 @@
 //      benchmark_dam_break_2d/3d, nu = 0.01, at r = 0.0025, 0.005 (2D), 0.0125, 0.01 (3D)):
 //      particles, steps timed, ns per fluid particle-step (median, min, max of K repetitions),
 //      the ratio to SPlisHSPlasH's ns per fluid particle-step, peak RSS per particle, and the
-//      time per stage (State::last.stages) in ms per step and %.
+//      time per stage (State::last.stages: sort, neighbors, density, pressure, forces,
+//      time_step, integrate, monitor) in ms per step and %.
 //   2. scaling series: ns per fluid particle-step against the ~10k scene of the same dimension.
 //   3. thread series: 1 vs N threads on the two ~100k reference scenes.
 //   4. (--bandwidth, and always in the full run) a STREAM-like triad a[i] = b[i] + s c[i].
@@ -134,13 +135,8 @@ Result run_scene(const sph::Scene& scene, const Options& opt, int threads) {
   const double total_steps = static_cast<double>(r.steps) * r.reps;
   r.ms_per_step = 1e3 * total_s / total_steps;
   const double f = 1e3 / total_steps;
-  r.stages.grid = stages.grid * f;
-  r.stages.density = stages.density * f;
-  r.stages.pressure = stages.pressure * f;
-  r.stages.forces = stages.forces * f;
-  r.stages.time_step = stages.time_step * f;
-  r.stages.integrate = stages.integrate * f;
-  r.stages.monitor = stages.monitor * f;
+  r.stages = stages;
+  r.stages *= f;
   r.pairs_per_particle = r.fluid > 0 ? static_cast<double>(s.neighbors.entries()) / r.fluid : 0;
   r.rss_peak_bytes = proc_status_kb("VmHWM:") * 1024;
   if (r.rss_peak_bytes == 0) {
@@ -264,8 +260,8 @@ void print_stage_table_header() {
 std::string stage_line(const Result& r, char sep) {
   const double t = std::max(1e-12, r.stages.total());
   char buf[400];
-  const double v[] = {r.stages.grid,      r.stages.density,   r.stages.pressure, r.stages.forces,
-                      r.stages.time_step, r.stages.integrate, r.stages.monitor};
+  const double v[] = {r.stages.sort,   r.stages.neighbors, r.stages.density,   r.stages.pressure,
+                      r.stages.forces, r.stages.time_step, r.stages.integrate, r.stages.monitor};
   std::string s;
   for (double x : v) {
     std::snprintf(buf, sizeof buf, "%8.3f %5.1f%%%c", x, 100 * x / t, sep);
@@ -288,20 +284,22 @@ void record(const char* section, const Case& c, const Result& r, double base_ns 
   const double parts = static_cast<double>(r.fluid + r.solid);
   std::snprintf(
       buf, sizeof buf,
-      "RESULT section=%s,scene=%s,dim=%d,r=%.6g,fluid=%lld,solid=%lld,ref_fluid=%lld,ref_solid=%lld,"
+      "RESULT "
+      "section=%s,scene=%s,dim=%d,r=%.6g,fluid=%lld,solid=%lld,ref_fluid=%lld,ref_solid=%lld,"
       "threads=%d,steps=%d,reps=%d,ns_median=%.2f,ns_min=%.2f,ns_max=%.2f,ref_ns=%.0f,ratio=%.4f,"
-      "ratio_to_10k=%.4f,ms_per_step=%.3f,grid_ms=%.4f,density_ms=%.4f,pressure_ms=%.4f,forces_ms=%.4f,"
-      "time_step_ms=%.4f,integrate_ms=%.4f,monitor_ms=%.4f,rss_peak_mib=%.1f,rss_delta_mib=%.1f,"
+      "ratio_to_10k=%.4f,ms_per_step=%.3f,sort_ms=%.4f,neighbors_ms=%.4f,density_ms=%.4f,"
+      "pressure_ms=%.4f,forces_ms=%.4f,time_step_ms=%.4f,integrate_ms=%.4f,monitor_ms=%.4f,rss_"
+      "peak_mib=%.1f,rss_delta_mib=%.1f,"
       "bytes_per_particle=%.1f,compile_s=%.2f,pairs_per_particle=%.1f,load1=%s",
       section, c.name.c_str(), c.dim, c.r, static_cast<long long>(r.fluid),
       static_cast<long long>(r.solid), static_cast<long long>(c.ref_fluid),
       static_cast<long long>(c.ref_solid), r.threads, r.steps, r.reps, r.ns_median, r.ns_min,
       r.ns_max, c.ref_ns, c.ref_ns > 0 ? r.ns_median / c.ref_ns : 0.0,
-      base_ns > 0 ? r.ns_median / base_ns : 0.0, r.ms_per_step,
-      r.stages.grid, r.stages.density, r.stages.pressure, r.stages.forces, r.stages.time_step,
-      r.stages.integrate, r.stages.monitor, r.rss_peak_bytes / 1048576.0,
-      r.rss_delta_bytes / 1048576.0, parts > 0 ? r.rss_delta_bytes / parts : 0.0, r.compile_s,
-      r.pairs_per_particle, load_now().c_str());
+      base_ns > 0 ? r.ns_median / base_ns : 0.0, r.ms_per_step, r.stages.sort, r.stages.neighbors,
+      r.stages.density, r.stages.pressure, r.stages.forces, r.stages.time_step, r.stages.integrate,
+      r.stages.monitor, r.rss_peak_bytes / 1048576.0, r.rss_delta_bytes / 1048576.0,
+      parts > 0 ? r.rss_delta_bytes / parts : 0.0, r.compile_s, r.pairs_per_particle,
+      load_now().c_str());
   g_results.push_back(buf);
 }
 
@@ -405,8 +403,8 @@ int main(int argc, char** argv) {
                 ref_results[i].pairs_per_particle);
   }
   std::printf("\n== stages (ms per step and share of the staged time) ==\n");
-  std::printf("%-18s %15s %15s %15s %15s %15s %15s %15s\n", "scene", "grid/sort", "density",
-              "pressure", "forces", "time_step", "integrate", "monitor");
+  std::printf("%-18s %15s %15s %15s %15s %15s %15s %15s %15s\n", "scene", "sort", "neighbors",
+              "density", "pressure", "forces", "time_step", "integrate", "monitor");
   for (size_t i = 0; i < refs.size(); ++i) {
     if (!ref_results[i].ok) continue;
     std::printf("%-18s %s\n", refs[i].name.c_str(), stage_line(ref_results[i], ' ').c_str());

@@ -8,6 +8,7 @@ add_library(sph_engine
   monitor.cc
   names.cc
   neighbor_grid.cc
+  neighbor_search.cc
   pressure.cc
   probes.cc
   sampling.cc

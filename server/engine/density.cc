@@ -1,9 +1,10 @@
 #include "server/engine/density.h"
 
-#include <algorithm>
 #include <cmath>
+#include <span>
 #include <utility>
-#include <vector>
+
+#include "server/engine/check.h"
 
 namespace sph {
 namespace {
@@ -77,50 +78,32 @@ inline Real continuity_solid_sum(const K& kernel, const PeriodicShift& ps, const
   return div;
 }
 
-// Both density loops build the step's neighbour lists (neighbor_list.h) as they go: for each
-// particle, the cell walk appends its neighbours, and the density sum then runs over them.
-template <int Dim, class K, bool kSolids>
+// rho_i over particle i's neighbour lists, fluid then solid.
+template <int Dim, class K, bool kSolids, bool kPeriodic>
 void density_loop(const Model<Dim>& model, const K& kernel, const Parallel& par, State<Dim>* s) {
-  const VecArray<Dim>& x = s->x;
-  const RealArray& mass = s->m;
   const SolidParticles<Dim>& solids = model.solids;
-  const int64_t n = static_cast<int64_t>(x.size());
-  NeighborLists& lists = s->neighbors;
-  lists.resize(n);
+  const NeighborLists& lists = s->neighbors;
+  const int64_t n = static_cast<int64_t>(s->num_fluid());
+  SPH_CHECK(lists.size() == n, "compute_density: neighbour lists for ", lists.size(),
+            " particles, the state has ", n, " (build_neighbor_lists() did not run)");
   s->rho.resize(n);
-  const GridGeometry<Dim>& grid = model.grid;
-  const bool periodic = grid.any_periodic();
-  const PeriodicShift ps(grid);
-  const float h2f = candidate_radius2(grid, model.h);
-  const Real* xall = n > 0 ? x[0].data() : nullptr;
+  const PeriodicShift ps(model.grid);
+  const Real* xall = n > 0 ? s->x[0].data() : nullptr;
   const Real* xsol = solids.size() > 0 ? solids.x[0].data() : nullptr;
-  const int64_t blocks = lists.num_blocks();
-#pragma omp parallel num_threads(par.threads)
-  {
-#pragma omp for schedule(static)
-    for (int64_t blk = 0; blk < blocks; ++blk) {
-      NeighborLists::BlockWriter<Dim> w(&lists, blk);
-      const int64_t end = std::min(n, (blk + 1) * NeighborLists::kBlock);
-      for (int64_t i = blk * NeighborLists::kBlock; i < end; ++i) {
-        const Vec<Dim> xi = x[i];
-        Real rho = 0;
-        const uint32_t nf = w.add_fluid(grid, s->cells, s->x_axes, xi, h2f);
-        const Real* xp = x[i].data();
-        rho += periodic ? weighted_kernel_sum<Dim, K, true>(kernel, ps, w.fluid_tail(nf), nf,
-                                                            xall, mass.data(), xp)
-                        : weighted_kernel_sum<Dim, K, false>(kernel, ps, w.fluid_tail(nf), nf,
-                                                             xall, mass.data(), xp);
-        if constexpr (kSolids) {
-          const uint32_t nb = w.add_solid(grid, solids.cells, solids.x_axes, xi, h2f);
-          rho += periodic ? weighted_kernel_sum<Dim, K, true>(kernel, ps, w.solid_tail(nb), nb,
-                                                              xsol, solids.psi.data(), xp)
-                          : weighted_kernel_sum<Dim, K, false>(kernel, ps, w.solid_tail(nb), nb,
-                                                               xsol, solids.psi.data(), xp);
-        }
-        s->rho[i] = rho;
-        w.finish();
-      }
+  const Real* mass = s->m.data();
+#pragma omp parallel for num_threads(par.threads) schedule(static)
+  for (int64_t i = 0; i < n; ++i) {
+    const Real* xp = xall + Dim * i;
+    const std::span<const uint32_t> fluid = lists.fluid(i);
+    Real rho = weighted_kernel_sum<Dim, K, kPeriodic>(
+        kernel, ps, fluid.data(), static_cast<uint32_t>(fluid.size()), xall, mass, xp);
+    if constexpr (kSolids) {
+      const std::span<const uint32_t> solid = lists.solid(i);
+      rho += weighted_kernel_sum<Dim, K, kPeriodic>(kernel, ps, solid.data(),
+                                                    static_cast<uint32_t>(solid.size()), xsol,
+                                                    solids.psi.data(), xp);
     }
+    s->rho[i] = rho;
   }
 }
 
@@ -130,65 +113,42 @@ void density_loop(const Model<Dim>& model, const K& kernel, const Parallel& par,
 //              + 2 delta l c0 sum_j V_j (rho_j - rho_i - rho0 g . x_ij / c0^2) x_ji . grad W_ij
 //                / |x_ij|^2
 // With grad W_ij = F x_ij the last factor is -F.
-template <int Dim, class K, bool kSolids, bool kDiffusion>
-void continuity_loop(const Model<Dim>& model, const K& kernel, const Parallel& par,
-                     State<Dim>* s) {
-  const VecArray<Dim>& x = s->x;
-  const VecArray<Dim>& v = s->v;
-  const RealArray& mass = s->m;
-  const RealArray& rho = s->rho;
+template <int Dim, class K, bool kSolids, bool kDiffusion, bool kPeriodic>
+void continuity_loop(const Model<Dim>& model, const K& kernel, const Parallel& par, State<Dim>* s) {
   const SolidParticles<Dim>& solids = model.solids;
-  const GridGeometry<Dim>& grid = model.grid;
-  const bool periodic = grid.any_periodic();
-  const PeriodicShift ps(grid);
-  const Real* xall = x.size() > 0 ? x[0].data() : nullptr;
-  const Real* vall = v.size() > 0 ? v[0].data() : nullptr;
+  const NeighborLists& lists = s->neighbors;
+  const int64_t n = static_cast<int64_t>(s->num_fluid());
+  SPH_CHECK(lists.size() == n, "compute_density: neighbour lists for ", lists.size(),
+            " particles, the state has ", n, " (build_neighbor_lists() did not run)");
+  const PeriodicShift ps(model.grid);
+  const Real* xall = n > 0 ? s->x[0].data() : nullptr;
+  const Real* vall = n > 0 ? s->v[0].data() : nullptr;
   const Real* xsol = solids.size() > 0 ? solids.x[0].data() : nullptr;
+  const Real* mass = s->m.data();
+  const Real* rho = s->rho.data();
   [[maybe_unused]] const Real dcoef = model.diffusion_coef;
   [[maybe_unused]] const Vec<Dim> ghyd = model.hydrostatic_density_gradient;
-  const int64_t n = static_cast<int64_t>(x.size());
-  NeighborLists& lists = s->neighbors;
-  lists.resize(n);
   s->drho.resize(n);
-  const float h2f = candidate_radius2(grid, model.h);
-  const int64_t blocks = lists.num_blocks();
-#pragma omp parallel num_threads(par.threads)
-  {
-#pragma omp for schedule(static)
-    for (int64_t blk = 0; blk < blocks; ++blk) {
-      NeighborLists::BlockWriter<Dim> w(&lists, blk);
-      const int64_t end = std::min(n, (blk + 1) * NeighborLists::kBlock);
-      for (int64_t i = blk * NeighborLists::kBlock; i < end; ++i) {
-        const Vec<Dim> xi = x[i];
-        const Real rhoi = rho[i];
-        Real div = 0;
-        Real diff = 0;
-        const uint32_t nf = w.add_fluid(grid, s->cells, s->x_axes, xi, h2f);
-        const Real* xp = x[i].data();
-        const Real* vp = v[i].data();
-        if (periodic) {
-          continuity_fluid_sums<Dim, K, true, kDiffusion>(kernel, ps, w.fluid_tail(nf), nf, xall,
-                                                          vall, mass.data(), rho.data(), xp, vp,
-                                                          rhoi, ghyd.data(), &div, &diff);
-        } else {
-          continuity_fluid_sums<Dim, K, false, kDiffusion>(kernel, ps, w.fluid_tail(nf), nf, xall,
-                                                           vall, mass.data(), rho.data(), xp, vp,
-                                                           rhoi, ghyd.data(), &div, &diff);
-        }
-        if constexpr (kSolids) {
-          const uint32_t nb = w.add_solid(grid, solids.cells, solids.x_axes, xi, h2f);
-          div += periodic ? continuity_solid_sum<Dim, K, true>(kernel, ps, w.solid_tail(nb), nb,
-                                                               xsol, solids.psi.data(), xp, vp)
-                          : continuity_solid_sum<Dim, K, false>(kernel, ps, w.solid_tail(nb), nb,
-                                                                xsol, solids.psi.data(), xp, vp);
-        }
-        if constexpr (kDiffusion) {
-          s->drho[i] = div + dcoef * diff;
-        } else {
-          s->drho[i] = div;
-        }
-        w.finish();
-      }
+#pragma omp parallel for num_threads(par.threads) schedule(static)
+  for (int64_t i = 0; i < n; ++i) {
+    const Real* xp = xall + Dim * i;
+    const Real* vp = vall + Dim * i;
+    Real div = 0;
+    Real diff = 0;
+    const std::span<const uint32_t> fluid = lists.fluid(i);
+    continuity_fluid_sums<Dim, K, kPeriodic, kDiffusion>(
+        kernel, ps, fluid.data(), static_cast<uint32_t>(fluid.size()), xall, vall, mass, rho, xp,
+        vp, rho[i], ghyd.data(), &div, &diff);
+    if constexpr (kSolids) {
+      const std::span<const uint32_t> solid = lists.solid(i);
+      div += continuity_solid_sum<Dim, K, kPeriodic>(kernel, ps, solid.data(),
+                                                     static_cast<uint32_t>(solid.size()), xsol,
+                                                     solids.psi.data(), xp, vp);
+    }
+    if constexpr (kDiffusion) {
+      s->drho[i] = div + dcoef * diff;
+    } else {
+      s->drho[i] = div;
     }
   }
   // The pending update, applied only now so every pair above saw the same densities. It is
@@ -200,13 +160,26 @@ void continuity_loop(const Model<Dim>& model, const K& kernel, const Parallel& p
   std::swap(s->rho, s->drho);
 }
 
-template <int Dim, class K, bool kSolids>
-void continuity_dispatch(const Model<Dim>& model, const K& kernel, const Parallel& par,
-                         State<Dim>* s) {
-  if (model.terms.density_diffusion) {
-    continuity_loop<Dim, K, kSolids, true>(model, kernel, par, s);
+// Turns the runtime terms into template arguments: a term the scene does not have is not in the
+// loop that runs.
+template <int Dim, class K, bool kSolids, bool kPeriodic>
+void dispatch_method(const Model<Dim>& model, const K& kernel, const Parallel& par, State<Dim>* s) {
+  if (!model.terms.continuity) {
+    density_loop<Dim, K, kSolids, kPeriodic>(model, kernel, par, s);
+  } else if (model.terms.density_diffusion) {
+    continuity_loop<Dim, K, kSolids, true, kPeriodic>(model, kernel, par, s);
   } else {
-    continuity_loop<Dim, K, kSolids, false>(model, kernel, par, s);
+    continuity_loop<Dim, K, kSolids, false, kPeriodic>(model, kernel, par, s);
+  }
+}
+
+template <int Dim, class K, bool kSolids>
+void dispatch_periodic(const Model<Dim>& model, const K& kernel, const Parallel& par,
+                       State<Dim>* s) {
+  if (model.grid.any_periodic()) {
+    dispatch_method<Dim, K, kSolids, true>(model, kernel, par, s);
+  } else {
+    dispatch_method<Dim, K, kSolids, false>(model, kernel, par, s);
   }
 }
 
@@ -214,22 +187,13 @@ void continuity_dispatch(const Model<Dim>& model, const K& kernel, const Paralle
 
 template <int Dim>
 void compute_density(const Model<Dim>& model, const Parallel& par, State<Dim>* state) {
-  split_axes_f(state->x, model.grid.origin, kAxisPadding, &state->x_axes);
   std::visit(
       [&](const auto& kernel) {
         using K = std::decay_t<decltype(kernel)>;
-        if (model.terms.continuity) {
-          if (model.terms.solids) {
-            continuity_dispatch<Dim, K, true>(model, kernel, par, state);
-          } else {
-            continuity_dispatch<Dim, K, false>(model, kernel, par, state);
-          }
-          return;
-        }
         if (model.terms.solids) {
-          density_loop<Dim, std::decay_t<decltype(kernel)>, true>(model, kernel, par, state);
+          dispatch_periodic<Dim, K, true>(model, kernel, par, state);
         } else {
-          density_loop<Dim, std::decay_t<decltype(kernel)>, false>(model, kernel, par, state);
+          dispatch_periodic<Dim, K, false>(model, kernel, par, state);
         }
       },
       model.kernel);

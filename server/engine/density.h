@@ -1,4 +1,4 @@
-// Stage 2: summation density (the lecture's rho_i = sum_j m_j W_ij, self-contribution included),
+// Stage 3: summation density (the lecture's rho_i = sum_j m_j W_ij, self-contribution included),
 // with the solid particles' weights psi_b (Akinci et al. 2012) where the scene has them:
 //   rho_i = sum_{j fluid} m_j W(x_i - x_j) + sum_{b solid} psi_b W(x_i - x_b)
 //
@@ -20,7 +20,7 @@ namespace sph {
 // the densities from before that update (undo_density_update puts them back). Pairing the density
 // with the velocities that moved the particles keeps the scheme symplectic; using the
 // velocities from before the kick (explicit Euler for the acoustic pair rho, v) grows every
-// sound wave. Needs state->cells from sort_particles_by_cell().
+// sound wave. Needs this step's neighbour lists (build_neighbor_lists()).
 template <int Dim>
 void compute_density(const Model<Dim>& model, const Parallel& par, State<Dim>* state);
 

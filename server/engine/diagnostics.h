@@ -37,20 +37,31 @@ struct Diagnosis {
   std::string message;    // one line for a human
 };
 
-// Wall-clock seconds per stage of one step.
+// Wall-clock seconds per stage of one step (step.h names the stages).
 struct StageTimes {
-  double grid = 0, density = 0, pressure = 0, forces = 0, time_step = 0, integrate = 0, monitor = 0;
+  double sort = 0;       // sort_particles_by_cell()
+  double neighbors = 0;  // build_neighbor_lists()
+  double density = 0, pressure = 0, forces = 0, time_step = 0, integrate = 0;
+  double monitor = 0;  // the stability checks, the commit and the step's diagnostics
   double total() const {
-    return grid + density + pressure + forces + time_step + integrate + monitor;
+    return sort + neighbors + density + pressure + forces + time_step + integrate + monitor;
   }
   StageTimes& operator+=(const StageTimes& o) {
-    grid += o.grid;
+    sort += o.sort;
+    neighbors += o.neighbors;
     density += o.density;
     pressure += o.pressure;
     forces += o.forces;
     time_step += o.time_step;
     integrate += o.integrate;
     monitor += o.monitor;
+    return *this;
+  }
+  StageTimes& operator*=(double f) {
+    for (double* t :
+         {&sort, &neighbors, &density, &pressure, &forces, &time_step, &integrate, &monitor}) {
+      *t *= f;
+    }
     return *this;
   }
 };

@@ -1,4 +1,4 @@
-// Stage 4: accelerations from the momentum equation (the lecture's
+// Stage 5: accelerations from the momentum equation (the lecture's
 // dv_i/dt = g - (1/rho_i) grad p_i + nu laplacian v_i).
 //
 // Pressure, the symmetric form (Monaghan 1992), which conserves linear momentum:
@@ -23,7 +23,7 @@ template <int Dim>
 Vec<Dim> body_force_at(const Model<Dim>& model, Real t);
 
 // Fills state->a (and state->shift with particle shifting). Needs rho, p_over_rho2 and the
-// neighbour lists of this step (compute_density() builds them).
+// neighbour lists of this step (build_neighbor_lists()).
 template <int Dim>
 void compute_forces(const Model<Dim>& model, const Parallel& par, State<Dim>* state);
 

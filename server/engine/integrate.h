@@ -1,4 +1,4 @@
-// Stage 6: symplectic Euler (the lecture's "v_i += dt a_i; x_i += dt v_i"), then the domain:
+// Stage 7: symplectic Euler (the lecture's "v_i += dt a_i; x_i += dt v_i"), then the domain:
 // wrap along periodic axes; on kReflect walls the lecture's rule (clamp to the wall, reverse the
 // normal velocity and keep reflect_damping of it). With particle shifting, each position then
 // moves by -A l |v|max dt state->shift[i] (at most 0.1 l), before the domain rules.

@@ -1,4 +1,4 @@
-// Stage 7: the stability monitor, run on the step's result before it is committed.
+// Stage 8: the stability monitor, run on the step's result before it is committed.
 //
 // Checks, per fluid particle and in this order: finite density, acceleration, velocity and
 // position; position inside the domain box (past a solid wall's face by at most

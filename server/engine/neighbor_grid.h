@@ -2,10 +2,12 @@
 // 27 in 3D").
 //
 // Particles are kept sorted by cell, so the particles of one cell are a contiguous index range
-// [start[c], start[c+1]) of the particle arrays: a neighbour loop walks 3^d ranges, with no
-// stored neighbour list and no indirection. Along a periodic axis the grid wraps, and the
-// candidate particles of a wrapped cell are seen through the periodic image of the query point,
-// so the pair loops never compute a minimum image per pair.
+// [start[c], start[c+1]) of the particle arrays. The neighbour search (neighbor_search.h) walks
+// the 3^d ranges around each particle once per step and stores what it finds as the step's
+// neighbour lists (neighbor_list.h); the pair stages walk those lists, not the grid. Along a
+// periodic axis the grid wraps, and the candidates of a wrapped cell are tested against the
+// periodic image of the query point, so the cell walk computes no minimum image per candidate
+// (the pair loops over the lists take one per pair, min_image()).
 #pragma once
 
 #include <array>

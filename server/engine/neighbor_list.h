@@ -1,11 +1,12 @@
 // Compact per-step neighbour lists.
 //
-// The density stage walks the 3^d grid cells around each fluid particle once per step and keeps
-// the fluid and solid particles that lie within the support radius (self included); the later
-// pair stages of the same step (forces, shifting, the artificial-viscosity time-step term) walk
-// these lists instead of the cells. The cells hold about 3 candidates per neighbour in 2D and
-// 6.4 in 3D (27 h^3 against 4/3 pi h^3), and a rejected candidate in a branchy loop is a likely
-// branch miss, so the cell walk is the costly part of a pair loop; the lists pay it once.
+// The neighbour search (neighbor_search.h, the stage after the sort) walks the 3^d grid cells
+// around each fluid particle once per step and keeps the fluid and solid particles that lie
+// within the support radius (self included); the pair stages of the same step (density, forces,
+// shifting, the artificial-viscosity time-step term) walk these lists instead of the cells. The
+// cells hold about 3 candidates per neighbour in 2D and 6.4 in 3D (27 h^3 against 4/3 pi h^3), and
+// a rejected candidate in a branchy loop is a likely branch miss, so the cell walk is the costly
+// part of a pair loop; the lists pay it once.
 //
 // Lists are kept per block of kBlock consecutive (cell-sorted) particles, each block's lists
 // concatenated in one buffer: blocks are built in parallel with no prefix pass, and the buffers

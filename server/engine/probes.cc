@@ -7,6 +7,7 @@
 
 #include "server/engine/check.h"
 #include "server/engine/density.h"
+#include "server/engine/neighbor_search.h"
 #include "server/engine/pressure.h"
 #include "server/engine/sort_particles.h"
 
@@ -179,6 +180,7 @@ void evaluate_probes(const Model<Dim>& model, const State<Dim>& state, const Par
     State<Dim>& f = scratch->fresh;
     f = state;
     sort_particles_by_cell(model, par, &f);
+    build_neighbor_lists(model, par, &f);
     compute_density(model, par, &f);
     compute_pressure(model, par, &f);
     s = &f;

@@ -43,7 +43,7 @@ struct State {
   VecArray<Dim> shift;
   VecArray<Dim> a;   // acceleration, m/s^2
   CellRanges cells;  // fluid particles per grid cell
-  NeighborLists neighbors;  // built by compute_density(), walked by the later pair stages
+  NeighborLists neighbors;  // built by build_neighbor_lists(), walked by the later pair stages
   AxisArraysF<Dim> x_axes;  // x in single precision relative to the grid origin, by axis (for
                             // the neighbour lists' candidate test)
 

@@ -10,6 +10,7 @@
 #include "server/engine/forces.h"
 #include "server/engine/integrate.h"
 #include "server/engine/monitor.h"
+#include "server/engine/neighbor_search.h"
 #include "server/engine/pressure.h"
 #include "server/engine/sort_particles.h"
 #include "server/engine/time_step.h"
@@ -80,7 +81,9 @@ bool step(const Model<Dim>& model, State<Dim>* s, const StepOptions& options) {
   StageTimes t;
   Lap lap;
   sort_particles_by_cell(model, par, s);
-  t.grid = lap.next();
+  t.sort = lap.next();
+  build_neighbor_lists(model, par, s);
+  t.neighbors = lap.next();
   compute_density(model, par, s);
   t.density = lap.next();
   compute_pressure(model, par, s);

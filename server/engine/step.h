@@ -1,5 +1,6 @@
 // One WCSPH step, composed of the named stages (each in its own file):
-//   sort by cell -> density -> pressure -> forces -> time step -> integrate -> check -> commit
+//   sort by cell -> neighbour lists -> density -> pressure -> forces -> time step -> integrate
+//   -> check -> commit
 // and helpers that take many steps.
 #pragma once
 

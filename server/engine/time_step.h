@@ -1,4 +1,4 @@
-// Stage 5: choose the time step (criteria from ../shared/refdata/wcsph_timestep_criteria.csv,
+// Stage 6: choose the time step (criteria from ../shared/refdata/wcsph_timestep_criteria.csv,
 // with l = h/2 the smoothing length):
 //   acoustic  dt <= cfl * l / (c_max + |v|max + 0.6 (alpha c0 + beta max_ij mu_ij))
 //             (Monaghan 1992; alpha, beta only with artificial viscosity), where c_max is the

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <vector>
@@ -35,14 +36,19 @@ struct AxisArraysF {
   const std::vector<float>& operator[](int d) const { return axis[d]; }
 };
 
-// x - origin in single precision by axis, with `padding` zeros after the last particle.
+// x - origin in single precision by axis, with `padding` zeros after the last particle, on
+// `threads` OpenMP threads. The arrays keep their capacity from call to call.
 template <int Dim>
 void split_axes_f(const VecArray<Dim>& x, const Eigen::Matrix<Real, Dim, 1>& origin, int padding,
-                  AxisArraysF<Dim>* out) {
+                  AxisArraysF<Dim>* out, int threads = 1) {
+  const int64_t n = static_cast<int64_t>(x.size());
   for (int d = 0; d < Dim; ++d) {
-    std::vector<float>& a = (*out)[d];
-    a.assign(x.size() + padding, 0.0f);
-    for (size_t i = 0; i < x.size(); ++i) a[i] = static_cast<float>(x[i][d] - origin[d]);
+    (*out)[d].resize(n + padding);
+    std::fill((*out)[d].begin() + n, (*out)[d].end(), 0.0f);
+  }
+#pragma omp parallel for num_threads(threads) schedule(static)
+  for (int64_t i = 0; i < n; ++i) {
+    for (int d = 0; d < Dim; ++d) (*out)[d][i] = static_cast<float>(x[i][d] - origin[d]);
   }
 }
 

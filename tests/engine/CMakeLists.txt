@@ -4,6 +4,8 @@ sph_add_test(check_test SOURCES check_test.cc LIBS sph_engine LABELS unit)
 sph_add_test(kernels_test SOURCES kernels_test.cc LIBS sph_engine LABELS unit)
 sph_add_test(neighbor_grid_test SOURCES neighbor_grid_test.cc LIBS sph_engine LABELS unit)
 sph_add_test(neighbor_list_test SOURCES neighbor_list_test.cc LIBS sph_engine LABELS unit)
+sph_add_test(neighbor_search_test SOURCES neighbor_search_test.cc LIBS sph_engine sph_scenes
+             LABELS unit)
 sph_add_test(compile_scene_test SOURCES compile_scene_test.cc LIBS sph_engine LABELS unit)
 sph_add_test(momentum_test SOURCES momentum_test.cc LIBS sph_engine LABELS physics)
 sph_add_test(dam_break_test SOURCES dam_break_test.cc LIBS sph_engine sph_scenes LABELS physics)
