@@ -94,7 +94,50 @@ Diagnosis check_state(const Model<Dim>& model, const Parallel& par, const State<
   return d;
 }
 
+template <int Dim>
+Diagnosis check_time_step(const Model<Dim>& model, const State<Dim>& s, const TimeStepChoice& dt) {
+  Diagnosis d;
+  // The floor guards the adaptive rule only; a fixed step is the user's choice.
+  const bool adaptive = model.time_step.mode == TimeStepMode::kAdaptive;
+  if (adaptive && dt.reason != DtReason::kLimit && !(dt.dt >= model.dt_floor)) {
+    d.check = DivergenceCheck::kTimeStepFloor;
+    d.step = s.step;
+    d.time = s.time;
+    const int64_t k = limiting_particle(model, s, dt.reason);
+    std::string who = "no particle";
+    if (k >= 0) {
+      d.particle = s.id[k];
+      const Vec<Dim>& x = s.x[k];
+      who = absl::StrFormat(
+          "particle %d at (%g, %g, %g), |v| = %g m/s, |a| = %g m/s^2, "
+          "rho = %g",
+          d.particle, x[0], x[1], Dim > 2 ? x[2 % Dim] : 0, s.v[k].norm(), s.a[k].norm(), s.rho[k]);
+    }
+    d.message = absl::StrFormat(
+        "TIME_STEP_FLOOR: time step %g s (set by the %s criterion, |v|max = %g m/s, |a|max = "
+        "%g m/s^2, c_max = %g m/s) fell below the floor %g s in step %d (t = %g s); the limiting "
+        "%s",
+        dt.dt, to_string(dt.reason), dt.max_speed, dt.max_accel, dt.max_sound_speed, model.dt_floor,
+        s.step, s.time, who);
+    return d;
+  }
+  // A step the clock cannot register (zero, negative, NaN, or below the resolution of t) would
+  // repeat forever without reaching any end time; whatever set it, the run cannot go on.
+  if (!(s.time + dt.dt > s.time)) {
+    d.check = DivergenceCheck::kTimeStepFloor;
+    d.step = s.step;
+    d.time = s.time;
+    d.message = absl::StrFormat(
+        "TIME_STEP_FLOOR: time step %g s (set by the %s criterion, |v|max = %g m/s, |a|max = %g "
+        "m/s^2) does not advance the time t = %g s in step %d",
+        dt.dt, to_string(dt.reason), dt.max_speed, dt.max_accel, s.time, s.step);
+  }
+  return d;
+}
+
 template Diagnosis check_state<2>(const Model<2>&, const Parallel&, const State<2>&, Real);
 template Diagnosis check_state<3>(const Model<3>&, const Parallel&, const State<3>&, Real);
+template Diagnosis check_time_step<2>(const Model<2>&, const State<2>&, const TimeStepChoice&);
+template Diagnosis check_time_step<3>(const Model<3>&, const State<3>&, const TimeStepChoice&);
 
 }  // namespace sph

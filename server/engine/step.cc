@@ -2,10 +2,9 @@
 
 #include <algorithm>
 #include <chrono>
-#include <string>
+#include <cmath>
 #include <utility>
 
-#include "absl/strings/str_format.h"
 #include "server/engine/density.h"
 #include "server/engine/forces.h"
 #include "server/engine/integrate.h"
@@ -18,18 +17,27 @@
 namespace sph {
 namespace {
 
-class Lap {
+// Adds the wall-clock time from its construction to its destruction to *seconds.
+class StageTimer {
  public:
-  double next() {
-    const auto now = std::chrono::steady_clock::now();
-    const double s = std::chrono::duration<double>(now - last_).count();
-    last_ = now;
-    return s;
+  explicit StageTimer(double* seconds) : seconds_(seconds) {}
+  StageTimer(const StageTimer&) = delete;
+  StageTimer& operator=(const StageTimer&) = delete;
+  ~StageTimer() {
+    *seconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
   }
 
  private:
-  std::chrono::steady_clock::time_point last_ = std::chrono::steady_clock::now();
+  double* seconds_;
+  const std::chrono::steady_clock::time_point start_ = std::chrono::steady_clock::now();
 };
+
+// Runs one stage under a StageTimer and returns what the stage returns.
+template <class Stage>
+auto timed(double* seconds, Stage&& stage) {
+  const StageTimer timer(seconds);
+  return stage();
+}
 
 template <int Dim>
 void fill_diagnostics(const Model<Dim>& model, const Parallel& par, Real dt, DtReason reason,
@@ -63,13 +71,26 @@ void fill_diagnostics(const Model<Dim>& model, const Parallel& par, Real dt, DtR
 // Stops the run in a step that failed after its density stage: the state goes back to what the
 // last successful step left (positions and velocities were never replaced; the continuity
 // update is undone and the pressures follow), so a diverged session hands out no value the
-// failed step made, NaN included.
+// failed step made, NaN included. Returns false, what step() returns for a failed step.
 template <int Dim>
-void diverge(const Model<Dim>& model, const Parallel& par, State<Dim>* s, Diagnosis d) {
+bool diverge(const Model<Dim>& model, const Parallel& par, Diagnosis d, State<Dim>* s) {
   undo_density_update(model, s);
   if (model.terms.continuity) compute_pressure(model, par, s);
   s->status = RunStatus::kDiverged;
   s->diagnosis = std::move(d);
+  return false;
+}
+
+// The commit: the proposed positions and velocities become the state, the clock advances, and
+// the diagnostics describe the new state.
+template <int Dim>
+void commit(const Model<Dim>& model, const Parallel& par, const TimeStepChoice& dt, State<Dim>* s) {
+  std::swap(s->x, s->x_next);
+  std::swap(s->v, s->v_next);
+  s->rho_dt = dt.dt;
+  s->step += 1;
+  s->time += dt.dt;
+  fill_diagnostics(model, par, dt.dt, dt.reason, s);
 }
 
 }  // namespace
@@ -79,75 +100,19 @@ bool step(const Model<Dim>& model, State<Dim>* s, const StepOptions& options) {
   if (s->diverged()) return false;
   const Parallel& par = options.parallel;
   StageTimes t;
-  Lap lap;
-  sort_particles_by_cell(model, par, s);
-  t.sort = lap.next();
-  build_neighbor_lists(model, par, s);
-  t.neighbors = lap.next();
-  compute_density(model, par, s);
-  t.density = lap.next();
-  compute_pressure(model, par, s);
-  t.pressure = lap.next();
-  compute_forces(model, par, s);
-  t.forces = lap.next();
-  const TimeStepChoice dt = choose_time_step(model, par, *s, options.dt_limit);
-  t.time_step = lap.next();
-  // The floor guards the adaptive rule only; a fixed step is the user's choice.
-  const bool adaptive = model.time_step.mode == TimeStepMode::kAdaptive;
-  if (adaptive && dt.reason != DtReason::kLimit && !(dt.dt >= model.dt_floor)) {
-    Diagnosis d;
-    d.check = DivergenceCheck::kTimeStepFloor;
-    d.step = s->step;
-    d.time = s->time;
-    const int64_t k = limiting_particle(model, *s, dt.reason);
-    std::string who = "no particle";
-    if (k >= 0) {
-      d.particle = s->id[k];
-      const Vec<Dim>& x = s->x[k];
-      who = absl::StrFormat(
-          "particle %d at (%g, %g, %g), |v| = %g m/s, |a| = %g m/s^2, "
-          "rho = %g",
-          d.particle, x[0], x[1], Dim > 2 ? x[2 % Dim] : 0, s->v[k].norm(), s->a[k].norm(),
-          s->rho[k]);
-    }
-    d.message = absl::StrFormat(
-        "TIME_STEP_FLOOR: time step %g s (set by the %s criterion, |v|max = %g m/s, |a|max = "
-        "%g m/s^2, c_max = %g m/s) fell below the floor %g s in step %d (t = %g s); the limiting "
-        "%s",
-        dt.dt, to_string(dt.reason), dt.max_speed, dt.max_accel, dt.max_sound_speed, model.dt_floor,
-        s->step, s->time, who);
-    diverge(model, par, s, std::move(d));
-    return false;
-  }
-  // A step the clock cannot register (zero, negative, NaN, or below the resolution of t) would
-  // repeat forever without reaching any end time; whatever set it, the run cannot go on.
-  if (!(s->time + dt.dt > s->time)) {
-    Diagnosis d;
-    d.check = DivergenceCheck::kTimeStepFloor;
-    d.step = s->step;
-    d.time = s->time;
-    d.message = absl::StrFormat(
-        "TIME_STEP_FLOOR: time step %g s (set by the %s criterion, |v|max = %g m/s, |a|max = %g "
-        "m/s^2) does not advance the time t = %g s in step %d",
-        dt.dt, to_string(dt.reason), dt.max_speed, dt.max_accel, s->time, s->step);
-    diverge(model, par, s, std::move(d));
-    return false;
-  }
-  integrate(model, par, dt.dt, dt.max_speed, s);
-  t.integrate = lap.next();
-  Diagnosis d = check_state(model, par, *s, dt.dt);
-  t.monitor = lap.next();
-  if (d.check != DivergenceCheck::kNone) {
-    diverge(model, par, s, std::move(d));
-    return false;
-  }
-  std::swap(s->x, s->x_next);
-  std::swap(s->v, s->v_next);
-  s->rho_dt = dt.dt;
-  s->step += 1;
-  s->time += dt.dt;
-  fill_diagnostics(model, par, dt.dt, dt.reason, s);
-  t.monitor += lap.next();
+  timed(&t.sort, [&] { sort_particles_by_cell(model, par, s); });
+  timed(&t.neighbors, [&] { build_neighbor_lists(model, par, s); });
+  timed(&t.density, [&] { compute_density(model, par, s); });
+  timed(&t.pressure, [&] { compute_pressure(model, par, s); });
+  timed(&t.forces, [&] { compute_forces(model, par, s); });
+  const TimeStepChoice dt =
+      timed(&t.time_step, [&] { return choose_time_step(model, par, *s, options.dt_limit); });
+  Diagnosis d = timed(&t.monitor, [&] { return check_time_step(model, *s, dt); });
+  if (d.check != DivergenceCheck::kNone) return diverge(model, par, std::move(d), s);
+  timed(&t.integrate, [&] { integrate(model, par, dt.dt, dt.max_speed, s); });
+  d = timed(&t.monitor, [&] { return check_state(model, par, *s, dt.dt); });
+  if (d.check != DivergenceCheck::kNone) return diverge(model, par, std::move(d), s);
+  timed(&t.monitor, [&] { commit(model, par, dt, s); });
   s->last.stages = t;
   s->last.wall_seconds = t.total();
   return true;

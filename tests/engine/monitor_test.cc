@@ -1,11 +1,14 @@
 // A run that cannot be integrated stops with a diagnosis, leaves a finite state, and refuses
 // further steps; it never throws and never hands out NaN.
+#include "server/engine/monitor.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <map>
 #include <tuple>
 
+#include "absl/strings/str_format.h"
 #include "server/scenes/example_scenes.h"
 #include "tests/support/sph_test_util.h"
 
@@ -173,6 +176,50 @@ TEST(Monitor, StableRunReportsDiagnostics) {
   EXPECT_GE(d.max_density_error, d.mean_density_error);
   EXPECT_LT(d.max_density_error, 0.05);  // c0 = 10 sqrt(2 g H) keeps it to a few per cent
   EXPECT_GT(d.wall_seconds, 0);
+  // Every stage is timed, and the step's wall time is theirs.
+  const StageTimes& t = d.stages;
+  for (const double stage : {t.sort, t.neighbors, t.density, t.pressure, t.forces, t.time_step,
+                             t.integrate, t.monitor}) {
+    EXPECT_GT(stage, 0);
+  }
+  EXPECT_EQ(d.wall_seconds, t.total());
+}
+
+TEST(Monitor, TimeStepChecksBuildTheirMessages) {
+  scenes::DamBreakOptions opt;
+  opt.spacing = 0.05;
+  auto model = testing::compile_or_die<2>(scenes::dam_break_2d(opt));
+  State<2> s = make_initial_state(*model);
+  ASSERT_EQ(step_n(*model, &s, 3), 3) << s.diagnosis.message;
+  TimeStepChoice dt;
+  dt.dt = model->dt_initial;
+  dt.reason = DtReason::kAcoustic;
+  EXPECT_EQ(check_time_step(*model, s, dt).check, DivergenceCheck::kNone);
+  // The caller's limit is not held to the floor, but a step the clock cannot register stops the
+  // run whatever set it.
+  dt = {.dt = 1e-30, .reason = DtReason::kLimit, .max_speed = 1.5, .max_accel = 2.5};
+  s.time = 2;
+  Diagnosis d = check_time_step(*model, s, dt);
+  EXPECT_EQ(d.check, DivergenceCheck::kTimeStepFloor);
+  EXPECT_EQ(d.step, 3);
+  EXPECT_EQ(d.particle, -1);
+  EXPECT_EQ(d.message,
+            "TIME_STEP_FLOOR: time step 1e-30 s (set by the limit criterion, |v|max = 1.5 m/s, "
+            "|a|max = 2.5 m/s^2) does not advance the time t = 2 s in step 3");
+  // Below the floor: the criterion and the particle that set it are named.
+  dt = {.dt = 0.25 * model->dt_floor, .reason = DtReason::kForce, .max_accel = 9.81};
+  d = check_time_step(*model, s, dt);
+  EXPECT_EQ(d.check, DivergenceCheck::kTimeStepFloor);
+  ASSERT_GE(d.particle, 0);
+  EXPECT_EQ(d.message.rfind("TIME_STEP_FLOOR: time step ", 0), 0u) << d.message;
+  EXPECT_NE(d.message.find("(set by the force criterion, |v|max = 0 m/s, |a|max = 9.81 m/s^2, "
+                           "c_max = 0 m/s) fell below the floor"),
+            std::string::npos)
+      << d.message;
+  EXPECT_NE(d.message.find(
+                absl::StrFormat("in step 3 (t = 2 s); the limiting particle %d at (", d.particle)),
+            std::string::npos)
+      << d.message;
 }
 
 }  // namespace
