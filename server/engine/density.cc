@@ -128,7 +128,9 @@ void continuity_loop(const Model<Dim>& model, const K& kernel, const Parallel& p
   const Real* rho = s->rho.data();
   [[maybe_unused]] const Real dcoef = model.diffusion_coef;
   [[maybe_unused]] const Vec<Dim> ghyd = model.hydrostatic_density_gradient;
-  s->drho.resize(n);
+  // d rho/dt first (see State::rho_before_update).
+  RealArray& rate = s->rho_before_update;
+  rate.resize(n);
 #pragma omp parallel for num_threads(par.threads) schedule(static)
   for (int64_t i = 0; i < n; ++i) {
     const Real* xp = xall + Dim * i;
@@ -146,18 +148,21 @@ void continuity_loop(const Model<Dim>& model, const K& kernel, const Parallel& p
                                                      solids.psi.data(), xp, vp);
     }
     if constexpr (kDiffusion) {
-      s->drho[i] = div + dcoef * diff;
+      rate[i] = div + dcoef * diff;
     } else {
-      s->drho[i] = div;
+      rate[i] = div;
     }
   }
-  // The pending update, applied only now so every pair above saw the same densities. It is
-  // written over drho, which then trades places with rho: drho keeps the densities from before
-  // the update, for a step that fails to put back (undo_density_update).
-  const Real dt = s->rho_dt;
+  // The pending update, applied only now so every pair above saw the same densities; each
+  // particle's rate, once spent, makes room for its density from before the update.
+  const Real dt = s->pending_rho_dt;
+  RealArray& before = s->rho_before_update;  // (the same array as rate)
 #pragma omp parallel for num_threads(par.threads) schedule(static)
-  for (int64_t i = 0; i < n; ++i) s->drho[i] = s->rho[i] + dt * s->drho[i];
-  std::swap(s->rho, s->drho);
+  for (int64_t i = 0; i < n; ++i) {
+    const Real old = s->rho[i];
+    s->rho[i] = old + dt * rate[i];
+    before[i] = old;
+  }
 }
 
 // Turns the runtime terms into template arguments: a term the scene does not have is not in the

@@ -15,12 +15,12 @@
 namespace sph {
 
 // Summation density: fills state->rho. Continuity density (model.terms.continuity): state->rho
-// is state; this evaluates d rho/dt (density.cc) at the current positions and velocities into
-// state->drho and advances rho by the previous step's dt (state->rho_dt); afterwards drho holds
-// the densities from before that update (undo_density_update puts them back). Pairing the density
-// with the velocities that moved the particles keeps the scheme symplectic; using the
-// velocities from before the kick (explicit Euler for the acoustic pair rho, v) grows every
-// sound wave. Needs this step's neighbour lists (build_neighbor_lists()).
+// is state; this evaluates d rho/dt (density.cc) at the current positions and velocities and
+// advances rho by the previous step's dt (state->pending_rho_dt); afterwards
+// state->rho_before_update holds the densities from before that update (undo_density_update puts
+// them back). Pairing the density with the velocities that moved the particles keeps the scheme
+// symplectic; using the velocities from before the kick (explicit Euler for the acoustic pair
+// rho, v) grows every sound wave. Needs this step's neighbour lists (build_neighbor_lists()).
 template <int Dim>
 void compute_density(const Model<Dim>& model, const Parallel& par, State<Dim>* state);
 
@@ -29,7 +29,7 @@ void compute_density(const Model<Dim>& model, const Parallel& par, State<Dim>* s
 // (summation densities need nothing: they follow from the unchanged positions).
 template <int Dim>
 void undo_density_update(const Model<Dim>& model, State<Dim>* state) {
-  if (model.terms.continuity) std::swap(state->rho, state->drho);
+  if (model.terms.continuity) std::swap(state->rho, state->rho_before_update);
 }
 
 }  // namespace sph

@@ -39,7 +39,7 @@ State<Dim> copy_state_proper(const State<Dim>& s) {
   c.m = s.m;
   c.id = s.id;
   c.rho = s.rho;
-  c.rho_dt = s.rho_dt;
+  c.pending_rho_dt = s.pending_rho_dt;
   c.status = s.status;
   c.diagnosis = s.diagnosis;
   c.last = s.last;
@@ -74,8 +74,9 @@ absl::Status complete_restored_state(const Model<Dim>& model, bool has_pressure,
   if (!std::isfinite(s->time) || s->time < 0) {
     return bad("time", absl::StrFormat("must be finite and >= 0, got %g", s->time));
   }
-  if (!std::isfinite(s->rho_dt) || s->rho_dt < 0) {
-    return bad("rho_dt", absl::StrFormat("must be finite and >= 0, got %g", s->rho_dt));
+  // Named as the checkpoint names it.
+  if (!std::isfinite(s->pending_rho_dt) || s->pending_rho_dt < 0) {
+    return bad("rho_dt", absl::StrFormat("must be finite and >= 0, got %g", s->pending_rho_dt));
   }
   std::vector<bool> seen(n, false);
   for (size_t k = 0; k < n; ++k) {

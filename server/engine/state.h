@@ -28,31 +28,41 @@ struct State {
   VecArray<Dim> v;           // velocities, m/s
   RealArray m;               // masses, kg (constant per particle; carried along by the re-sort)
   std::vector<uint32_t> id;  // original particle index
-  RealArray rho;             // density, kg/m^d (state with continuity density, else derived)
-  // Continuity density: the last step's dt, by which compute_density() still has to advance rho
-  // (so the update uses the velocities that moved the particles); 0 at t = 0. s
-  Real rho_dt = 0;
+  // Density, kg/m^d. Continuity density: state, advanced by the density stage. Summation
+  // density: derived, recomputed from x by the density stage.
+  RealArray rho;
+  // Continuity density: the time step by which the density stage still has to advance rho, s:
+  // the dt of the last committed step (0 at t = 0). The update waits for the next step so that
+  // it uses the velocities that moved the particles (density.h).
+  Real pending_rho_dt = 0;
   RunStatus status = RunStatus::kRunning;
   Diagnosis diagnosis;  // set when status == kDiverged
-  Diagnostics last;     // diagnostics of the last successful step
+  Diagnostics last;     // diagnostics of the last successful step (set by its commit)
 
-  // --- Derived each step from the above. ---
-  RealArray p;     // pressure, Pa
-  RealArray drho;  // continuity density: d rho/dt, kg/(m^d s); after the update, the old rho
-  // Particle shifting: sum_j V_j (1 + 0.2 (W_ij/W(dx))^4) grad W_ij, 1/m; zero at free surfaces.
+  // --- Derived each step from the above, by the stage named (step.h gives their order). ---
+  CellRanges cells;         // sort: the fluid particles of each grid cell
+  AxisArraysF<Dim> x_axes;  // neighbours: x - grid origin in single precision by axis, m (for
+                            // the candidate test)
+  NeighborLists neighbors;  // neighbours: per fluid particle, the fluid and solid ones within h
+  // Density, continuity density only: rho as it was before this step's update, kg/m^d, which
+  // undo_density_update() puts back for a step that fails. Until the update is applied the
+  // stage keeps d rho/dt in it, kg/(m^d s) (the rates are spent by the update, so one array
+  // serves both).
+  RealArray rho_before_update;
+  RealArray p;            // pressure: pressure, Pa
+  RealArray p_over_rho2;  // pressure: p / rho^2, Pa m^(2d)/kg^2 (the momentum equation's terms)
+  VecArray<Dim> a;        // forces: acceleration, m/s^2
+  // Forces, particle shifting only: sum_j V_j (1 + 0.2 (W_ij/W(dx))^4) grad W_ij, 1/m; zero at
+  // free surfaces.
   VecArray<Dim> shift;
-  VecArray<Dim> a;   // acceleration, m/s^2
-  CellRanges cells;  // fluid particles per grid cell
-  NeighborLists neighbors;  // built by build_neighbor_lists(), walked by the later pair stages
-  AxisArraysF<Dim> x_axes;  // x in single precision relative to the grid origin, by axis (for
-                            // the neighbour lists' candidate test)
-
-  // --- Scratch, reused between steps. ---
-  RealArray p_over_rho2;  // p / rho^2
+  // Integrate: the proposed positions (m) and velocities (m/s), which the monitor checks and the
+  // commit swaps into x and v. (The sort uses them as its scratch for x and v.)
   VecArray<Dim> x_next, v_next;
-  std::vector<uint32_t> order, cell_scratch;
-  RealArray scratch_real;
-  std::vector<uint32_t> scratch_id;
+
+  // --- Scratch of the sort, reused between steps. ---
+  std::vector<uint32_t> order, cell_scratch;  // the permutation into cell order; cell of each
+  RealArray scratch_real;                     // the permutation's buffer for m and rho
+  std::vector<uint32_t> scratch_id;           // and for id
 
   size_t num_fluid() const { return x.size(); }
   bool diverged() const { return status == RunStatus::kDiverged; }
@@ -69,7 +79,7 @@ template <int Dim>
 State<Dim> copy_state_proper(const State<Dim>& state);
 
 // Completes a state whose state proper was read back from a checkpoint: step, time, x, v, id,
-// rho (empty if the run had no densities yet), rho_dt, status, diagnosis and last are set.
+// rho (empty if the run had no densities yet), pending_rho_dt, status, diagnosis and last are set.
 // Fills the masses from the model by id (they never change), and, when `has_pressure`, the
 // pressures from rho as the pressure stage makes them, so the state reads as it did when the
 // checkpoint was taken; everything else is rebuilt by the next step, which then gives the same

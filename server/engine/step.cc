@@ -87,7 +87,7 @@ template <int Dim>
 void commit(const Model<Dim>& model, const Parallel& par, const TimeStepChoice& dt, State<Dim>* s) {
   std::swap(s->x, s->x_next);
   std::swap(s->v, s->v_next);
-  s->rho_dt = dt.dt;
+  s->pending_rho_dt = dt.dt;
   s->step += 1;
   s->time += dt.dt;
   fill_diagnostics(model, par, dt.dt, dt.reason, s);

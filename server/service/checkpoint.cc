@@ -293,7 +293,7 @@ std::string write_checkpoint(const CheckpointSource<Dim>& src) {
   h.set_model_crc32(model_crc32(m));
   h.set_step(s.step);
   h.set_time(s.time);
-  h.set_rho_dt(s.rho_dt);
+  h.set_rho_dt(s.pending_rho_dt);
   h.set_diverged(s.diverged());
   if (s.diverged()) *h.mutable_diagnosis() = to_proto(s.diagnosis);
   *h.mutable_diagnostics() = to_proto(s.last);
@@ -383,7 +383,7 @@ absl::StatusOr<RestoredRun<Dim>> restore_run(const Model<Dim>& m, const Checkpoi
   if (*rho) copy_into("density", &s.rho);
   s.step = h.step();
   s.time = h.time();
-  s.rho_dt = h.rho_dt();
+  s.pending_rho_dt = h.rho_dt();
   auto reason = dt_reason_from_proto(h.diagnostics().dt_reason());
   if (!reason.ok()) return reason.status();
   const v1::Diagnostics& d = h.diagnostics();
