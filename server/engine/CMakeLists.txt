@@ -14,6 +14,7 @@ add_library(sph_engine
   sampling.cc
   sort_particles.cc
   state.cc
+  state_memory.cc
   step.cc
   time_step.cc
 )

@@ -80,9 +80,21 @@ void sample_fluid_block(const FluidBlock& block, Real dx, Real mass,
   }
   const Real k = 2 * std::numbers::pi / tg_l;
   const Real r2 = block.radius * block.radius * (1 + 1e-12);
+  const auto inside = [&](const Vec<Dim>& p) {
+    if (block.shape == FluidShape::kSphere && (p - centre).squaredNorm() > r2) return false;
+    return !inside_obstacle<Dim>(p, obstacles, 0.5 * dx);
+  };
+  // Counted first, so the model's arrays hold exactly its particles (growing by doubling, they
+  // held up to twice that; the memory estimate counts them at their size). The extra pass costs
+  // what the obstacle test does.
+  size_t count = 0;
+  for_each_lattice_point<Dim>(coords, [&](const Vec<Dim>& p, const auto&) { count += inside(p); });
+  x->reserve(x->size() + count);
+  v->reserve(v->size() + count);
+  m->reserve(m->size() + count);
+  if (p_init) p_init->reserve(p_init->size() + count);
   for_each_lattice_point<Dim>(coords, [&](const Vec<Dim>& p, const auto&) {
-    if (block.shape == FluidShape::kSphere && (p - centre).squaredNorm() > r2) return;
-    if (inside_obstacle<Dim>(p, obstacles, 0.5 * dx)) return;
+    if (!inside(p)) return;
     x->push_back(p);
     Vec<Dim> vel = v0 + G * (p - centre);
     Real pressure = 0;

@@ -6,47 +6,28 @@
 namespace sph::service {
 
 SessionSize session_size(const Scene& scene, const SceneSize& estimate) {
-  SessionSize s;
-  s.dimension = scene.dimension;
-  s.fluid = estimate.fluid;
-  s.solid = estimate.solid;
-  s.grid_cells = estimate.grid_cells;
-  s.probes = scene.probes.size();
-  s.continuity = scene.fluid.density == DensityMethod::kContinuity;
-  s.shifting = scene.fluid.particle_shifting > 0;
-  return s;
+  const SceneTerms terms = terms_of(scene);
+  return {.state = state_counts(terms, estimate), .probes = terms.probes};
 }
 
 template <int Dim>
 SessionSize session_size(const Model<Dim>& m) {
-  SessionSize s;
-  s.dimension = Dim;
-  s.fluid = static_cast<double>(m.num_fluid());
-  s.solid = static_cast<double>(m.num_solid());
-  s.grid_cells = static_cast<double>(m.grid.num_cells());
-  s.probes = m.probes.size();
-  s.continuity = m.terms.continuity;
-  s.shifting = m.terms.shifting;
-  return s;
+  return {.state = state_counts(m), .probes = m.probes.size()};
 }
 
 template SessionSize session_size<2>(const Model<2>&);
 template SessionSize session_size<3>(const Model<3>&);
 
 double estimate_session_bytes(const SessionSize& s, int64_t max_probe_samples) {
-  const double vec = 8.0 * s.dimension, real = 8, index = 4;
-  // The state (see the header), then the model's copy of the initial particles.
-  double per_fluid = (s.shifting ? 6 : 5) * vec + (s.continuity ? 6 : 5) * real + 4 * index;
-  per_fluid += 2 * vec + real + (s.continuity ? real : 0);
-  const double per_solid = vec + real;
+  const StateCounts& c = s.state;
   // Three frame snapshots of every field of every particle (fluid and solid).
+  const double vec = 8.0 * c.dimension, real = 8, index = 4;
   const double per_frame_particle = 2 * vec + 2 * real + 1 + index;
-  const double frames = 3 * per_frame_particle * (s.fluid + s.solid);
-  const double grid = 2 * index * (s.grid_cells + 1);
+  const double frames = 3 * per_frame_particle * (c.fluid + c.solid);
   const double probes =
       s.probes == 0 ? 0
                     : static_cast<double>(ProbeLog::bytes_at_capacity(s.probes, max_probe_samples));
-  return per_fluid * s.fluid + per_solid * s.solid + frames + grid + probes;
+  return estimate_state_bytes(c).total() + frames + probes;
 }
 
 std::string human_bytes(double b) {

@@ -2,6 +2,8 @@ include(GoogleTest)
 sph_add_test(hydrostatic_test SOURCES hydrostatic_test.cc LIBS sph_engine sph_scenes LABELS physics)
 sph_add_test(check_test SOURCES check_test.cc LIBS sph_engine LABELS unit)
 sph_add_test(kernels_test SOURCES kernels_test.cc LIBS sph_engine LABELS unit)
+sph_add_test(state_memory_test SOURCES state_memory_test.cc LIBS sph_engine sph_scenes
+             LABELS unit)
 sph_add_test(neighbor_grid_test SOURCES neighbor_grid_test.cc LIBS sph_engine LABELS unit)
 sph_add_test(neighbor_list_test SOURCES neighbor_list_test.cc LIBS sph_engine LABELS unit)
 sph_add_test(neighbor_search_test SOURCES neighbor_search_test.cc LIBS sph_engine sph_scenes
