@@ -20,9 +20,12 @@ template SessionSize session_size<3>(const Model<3>&);
 
 double estimate_session_bytes(const SessionSize& s, int64_t max_probe_samples) {
   const StateCounts& c = s.state;
-  // Three frame snapshots of every field of every particle (fluid and solid).
-  const double vec = 8.0 * c.dimension, real = 8, index = 4;
-  const double per_frame_particle = 2 * vec + 2 * real + 1 + index;
+  // Three frames of every field of every particle (fluid and solid): the snapshot (doubles) and
+  // its chunks encoded in single precision (the default encoding).
+  const double d = c.dimension, index = 4, kind = 1;
+  const double snapshot = 2 * 8 * d + 2 * 8 + kind + index;
+  const double encoded = 2 * 4 * d + 2 * 4 + kind + index;
+  const double per_frame_particle = snapshot + encoded;
   const double frames = 3 * per_frame_particle * (c.fluid + c.solid);
   const double probes =
       s.probes == 0 ? 0

@@ -3,11 +3,13 @@
 //
 // The engine's estimate of its State and Model (server/engine/state_memory.h: the particle
 // arrays, the neighbour lists, the grid), plus what the service holds: the probe log at its
-// capacity, and three frame snapshots holding every field of every particle (position and
-// velocity, d doubles each, density and pressure, kind 1 byte, id 4 bytes): one being sent while
-// the next is taken, and one for the freed frame memory malloc keeps in the arena of another
-// gRPC thread (measured: each full frame served by a new thread raised the peak RSS by about one
-// snapshot). Transients (compiling the scene, a checkpoint in transfer) are not counted.
+// capacity, and three frames of every field of every particle, each a snapshot (position and
+// velocity, d doubles each, density and pressure, kind 1 byte, id 4 bytes) and its chunks
+// encoded in single precision: one being sent while the next is taken, and one for the freed
+// frame memory malloc keeps in the arena of another gRPC thread (measured: each of the first two
+// full frames raised the peak RSS by 88-89 bytes per particle in 2D and 3D, a snapshot and its
+// encoding; later frames raised it no further). Transients (compiling the scene, a checkpoint in
+// transfer) are not counted.
 #pragma once
 
 #include <cstdint>
