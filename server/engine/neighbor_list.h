@@ -96,13 +96,6 @@ class NeighborLists {
                        const AxisArraysF<Dim>& xf, const Vec<Dim>& xi, float h2f) {
       return add(grid, cells, xf, xi, h2f, &solid_rows_, &buf_->solid, &solid_size_);
     }
-    // The last `count` entries added (valid until the next add).
-    const uint32_t* fluid_tail(uint32_t count) const {
-      return buf_->fluid.data() + fluid_size_ - count;
-    }
-    const uint32_t* solid_tail(uint32_t count) const {
-      return buf_->solid.data() + solid_size_ - count;
-    }
     void finish() {
       lists_->fluid_end_[next_] = static_cast<uint32_t>(fluid_size_);
       lists_->solid_end_[next_] = static_cast<uint32_t>(solid_size_);
