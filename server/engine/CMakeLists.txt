@@ -8,11 +8,13 @@ add_library(sph_engine
   monitor.cc
   names.cc
   neighbor_grid.cc
+  neighbor_search.cc
   pressure.cc
   probes.cc
   sampling.cc
   sort_particles.cc
   state.cc
+  state_memory.cc
   step.cc
   time_step.cc
 )

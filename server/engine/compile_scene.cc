@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <map>
+#include <numbers>
 #include <string>
 
 #include "absl/strings/escaping.h"
@@ -330,6 +331,8 @@ absl::Status validate_scene(const Scene& s, const CompileOptions& options, Scene
     for (int d = 0; d < dim; ++d) {
       vol *= box ? (box->hi[d] - box->lo[d]) / dx : 2 * sphere->radius / dx + 1;
     }
+    // A ball fills pi/4 (2D) or pi/6 (3D) of its bounding cube.
+    if (sphere) vol *= dim == 2 ? std::numbers::pi / 4 : std::numbers::pi / 6;
     fluid += vol;
   }
   double solids = outer - inner;
@@ -449,6 +452,7 @@ absl::StatusOr<ModelPtr<Dim>> build_model(const Scene& s) {
       apply_hydrostatic_masses<Dim>(fb, m.gravity, m.eos, m.rho0, before, m.x0, &m.m0);
     }
     if (continuity) {
+      m.rho_init.reserve(m.x0.size());  // exactly its particles, as the memory estimate counts
       // The integrated density starts where the summation would settle: rho0 scaled like the
       // mass (the hydrostatic start), at the block's own initial pressure (Taylor-Green).
       for (size_t k = before; k < m.x0.size(); ++k) {

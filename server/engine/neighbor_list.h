@@ -1,11 +1,12 @@
 // Compact per-step neighbour lists.
 //
-// The density stage walks the 3^d grid cells around each fluid particle once per step and keeps
-// the fluid and solid particles that lie within the support radius (self included); the later
-// pair stages of the same step (forces, shifting, the artificial-viscosity time-step term) walk
-// these lists instead of the cells. The cells hold about 3 candidates per neighbour in 2D and
-// 6.4 in 3D (27 h^3 against 4/3 pi h^3), and a rejected candidate in a branchy loop is a likely
-// branch miss, so the cell walk is the costly part of a pair loop; the lists pay it once.
+// The neighbour search (neighbor_search.h, the stage after the sort) walks the 3^d grid cells
+// around each fluid particle once per step and keeps the fluid and solid particles that lie
+// within the support radius (self included); the pair stages of the same step (density, forces,
+// shifting, the artificial-viscosity time-step term) walk these lists instead of the cells. The
+// cells hold about 3 candidates per neighbour in 2D and 6.4 in 3D (27 h^3 against 4/3 pi h^3), and
+// a rejected candidate in a branchy loop is a likely branch miss, so the cell walk is the costly
+// part of a pair loop; the lists pay it once.
 //
 // Lists are kept per block of kBlock consecutive (cell-sorted) particles, each block's lists
 // concatenated in one buffer: blocks are built in parallel with no prefix pass, and the buffers
@@ -94,13 +95,6 @@ class NeighborLists {
     uint32_t add_solid(const GridGeometry<Dim>& grid, const CellRanges& cells,
                        const AxisArraysF<Dim>& xf, const Vec<Dim>& xi, float h2f) {
       return add(grid, cells, xf, xi, h2f, &solid_rows_, &buf_->solid, &solid_size_);
-    }
-    // The last `count` entries added (valid until the next add).
-    const uint32_t* fluid_tail(uint32_t count) const {
-      return buf_->fluid.data() + fluid_size_ - count;
-    }
-    const uint32_t* solid_tail(uint32_t count) const {
-      return buf_->solid.data() + solid_size_ - count;
     }
     void finish() {
       lists_->fluid_end_[next_] = static_cast<uint32_t>(fluid_size_);

@@ -12,6 +12,7 @@
 #include "absl/strings/str_join.h"
 #include "google/protobuf/util/time_util.h"
 #include "server/convert/convert.h"
+#include "server/engine/check.h"
 
 namespace sph::service {
 namespace {
@@ -69,12 +70,8 @@ std::string assemble_checkpoint(v1::CheckpointHeader header,
   for (const SectionBytes& s : sections) {
     const size_t value_bytes = section_dtype_bytes(s.dtype);
     const uint64_t length = static_cast<uint64_t>(s.rows) * s.components * value_bytes;
-    if (value_bytes == 0 || s.bytes.size() != length) {
-      std::fprintf(stderr, "assemble_checkpoint: section %s: %zu bytes for %ld x %d %s\n",
-                   s.name.c_str(), s.bytes.size(), static_cast<long>(s.rows), s.components,
-                   s.dtype.c_str());
-      std::abort();
-    }
+    SPH_CHECK(value_bytes != 0 && s.bytes.size() == length, "assemble_checkpoint: section ", s.name,
+              ": ", s.bytes.size(), " bytes for ", s.rows, " x ", s.components, " ", s.dtype);
     v1::CheckpointSection* info = header.add_sections();
     info->set_name(s.name);
     info->set_dtype(s.dtype);
@@ -259,7 +256,7 @@ std::string write_checkpoint(const CheckpointSource<Dim>& src) {
   h.set_model_crc32(model_crc32(m));
   h.set_step(s.step);
   h.set_time(s.time);
-  h.set_rho_dt(s.rho_dt);
+  h.set_rho_dt(s.pending_rho_dt);
   h.set_diverged(s.diverged());
   if (s.diverged()) *h.mutable_diagnosis() = convert::to_proto(s.diagnosis);
   *h.mutable_diagnostics() = convert::to_proto(s.last);
@@ -349,7 +346,7 @@ absl::StatusOr<RestoredRun<Dim>> restore_run(const Model<Dim>& m, const Checkpoi
   if (*rho) copy_into("density", &s.rho);
   s.step = h.step();
   s.time = h.time();
-  s.rho_dt = h.rho_dt();
+  s.pending_rho_dt = h.rho_dt();
   if (absl::Status st = convert::from_proto(h.diagnostics(), &s.last); !st.ok()) {
     return bad(std::string(st.message()));
   }
