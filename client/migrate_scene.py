@@ -242,23 +242,45 @@ def dumps(obj, indent=0):
 
 
 def main(argv):
+    if any(a in ("-h", "--help") for a in argv[1:]):
+        print(__doc__.strip())
+        return 0
     if len(argv) not in (2, 3) or (len(argv) == 3 and argv[2] != "--in-place"):
         print(__doc__.strip().split("\n\n")[1], file=sys.stderr)
         return 2
-    with open(argv[1]) as f:
-        scene = json.load(f)
+    path = argv[1]
+    try:
+        with open(path, encoding="utf-8") as f:
+            scene = json.load(f)
+    except OSError as e:
+        print(f"{path}: {e.strerror or e}", file=sys.stderr)
+        return 1
+    except json.JSONDecodeError as e:
+        print(f"{path}: not JSON: line {e.lineno} column {e.colno}: {e.msg}", file=sys.stderr)
+        return 1
+    except UnicodeDecodeError as e:
+        print(f"{path}: not JSON: not UTF-8 text (byte {e.start}: {e.reason})", file=sys.stderr)
+        return 1
+    if not isinstance(scene, dict):
+        kind = {list: "an array", str: "a string", bool: "a boolean"}.get(type(scene), "a number")
+        print(f"{path}: not a scene: the JSON is {'null' if scene is None else kind}, not an object",
+              file=sys.stderr)
+        return 1
     try:
         text = dumps(migrate(scene)) + "\n"
     except ValueError as e:
-        print(f"{argv[1]}: {e}", file=sys.stderr)
+        print(f"{path}: {e}", file=sys.stderr)
         return 1
     if len(argv) == 3:
-        with open(argv[1], "w") as f:
-            f.write(text)
+        try:
+            with open(path, "w", encoding="utf-8") as f:
+                f.write(text)
+        except OSError as e:
+            print(f"{path}: cannot write: {e.strerror or e}", file=sys.stderr)
+            return 1
     else:
         sys.stdout.write(text)
     return 0
-
 
 if __name__ == "__main__":
     sys.exit(main(sys.argv))

@@ -18,7 +18,10 @@ Checked here:
       scenes that name only one choice);
   (d) an unknown field is an error naming it and where it is (and the command line exits 1);
   (e) with protoc and the Python protobuf module: every migrated file parses as sph.v1.Scene
-      (google.protobuf.json_format.Parse), where the legacy file does not.
+      (google.protobuf.json_format.Parse), where the legacy file does not;
+  (f) the command line: -h/--help print the usage and exit 0; a missing, unreadable or non-UTF-8
+      file, a JSON syntax error ("FILE: not JSON: line L column C: ...") and JSON that is not an
+      object are one line naming the file, exit 1.
 Prints "migrate_scene: N passed, M failed" and exits non-zero on any failure.
 """
 import copy
@@ -106,9 +109,8 @@ def main():
     current = sorted(glob.glob(os.path.join(SCENES, "*.json")))
     names = [os.path.basename(p) for p in legacy]
     check("legacy scenes present", len(legacy) == 8, str(names))
-    by_hand = {"benchmark_dam_break_2d.json", "benchmark_dam_break_3d.json"}
-    check("every scenes/ file but the benchmarks has a legacy version",
-          sorted(set(os.path.basename(p) for p in current) - by_hand) == names,
+    check("every scenes/*.json file has a legacy version (scenes/benchmarks/ is not read)",
+          [os.path.basename(p) for p in current] == names,
           f"{[os.path.basename(p) for p in current]} vs {names}")
 
     # (a) each legacy file migrates to its scenes/ file.
@@ -140,6 +142,50 @@ def main():
               f"exit {r.returncode}: {r.stderr}")
         r = subprocess.run([sys.executable, SCRIPT], capture_output=True, text=True, timeout=60)
         check("usage: exit 2", r.returncode == 2 and "migrate_scene.py OLD.json" in r.stderr, r.stderr)
+
+        # (f) the command line's help and its errors about the file.
+        def run(*args):
+            return subprocess.run([sys.executable, SCRIPT, *args], capture_output=True, text=True,
+                                  timeout=60, cwd=tmp)
+
+        for args in (["--help"], ["-h"], [os.path.join(LEGACY, "taylor_green.json"), "--help"]):
+            r = run(*args)
+            check(f"(f) {' '.join(args)}: the usage on stdout, exit 0",
+                  r.returncode == 0 and r.stderr == "" and "migrate_scene.py OLD.json" in r.stdout and
+                  "--in-place" in r.stdout, f"exit {r.returncode}: {r.stderr}")
+        check("(f) --help opens no file named --help", not os.path.exists(os.path.join(tmp, "--help")))
+
+        def one_line_error(name, r, *words):
+            lines = r.stderr.splitlines()
+            check(name, r.returncode == 1 and r.stdout == "" and len(lines) == 1 and
+                  all(w in lines[0] for w in words), f"exit {r.returncode}: {r.stderr!r}")
+
+        missing = os.path.join(tmp, "missing.json")
+        one_line_error("(f) a missing file: one line naming it, exit 1", run(missing),
+                       missing, "No such file")
+        one_line_error("(f) a directory: one line naming it, exit 1", run(tmp), tmp, "directory")
+        if os.geteuid() != 0:  # root reads a file of mode 000 anyway
+            locked = os.path.join(tmp, "locked.json")
+            shutil.copy(os.path.join(LEGACY, "taylor_green.json"), locked)
+            os.chmod(locked, 0)
+            one_line_error("(f) an unreadable file: one line naming it, exit 1", run(locked),
+                           locked, "Permission denied")
+        not_json = os.path.join(tmp, "not_json.json")
+        with open(not_json, "w") as f:
+            f.write('{\n  "dimension": 2,\n  "domain": {"lo": {}} "hi": {}\n}\n')
+        one_line_error("(f) a JSON syntax error: FILE: not JSON: line L column C: ..., exit 1",
+                       run(not_json), f"{not_json}: not JSON: line 3 column 24: Expecting ',' delimiter")
+        empty = os.path.join(tmp, "empty.json")
+        open(empty, "w").close()
+        one_line_error("(f) an empty file is not JSON", run(empty), f"{empty}: not JSON: line 1 column 1: ")
+        binary = os.path.join(tmp, "binary.json")
+        with open(binary, "wb") as f:
+            f.write(b"\xff\xfe{}")
+        one_line_error("(f) a file that is not UTF-8 text", run(binary), f"{binary}: not JSON: not UTF-8")
+        array = os.path.join(tmp, "array.json")
+        with open(array, "w") as f:
+            f.write("[1, 2]\n")
+        one_line_error("(f) JSON that is not an object", run(array), f"{array}: not a scene", "array")
 
     # (b) the mappings, on the legacy files.
     dam = out["dam_break_2d.json"]
