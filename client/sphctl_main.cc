@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
 #include "client/cli.h"
 #include "client/frame_decoder.h"
@@ -42,7 +43,7 @@ usage: sphctl [global flags] COMMAND [flags] [args]
 
 commands:
   health                      is the server serving? (exit 0 yes, 6 no)
-  info                        server version, capabilities and limits
+  info                        server version, sessions, limits, auth; the scene choices and options
   create SCENE.json           create a session from a scene file; prints its name
   list                        the open sessions
   get NAME                    one session: state, compiled facts, diagnostics
@@ -335,6 +336,13 @@ int cmd_info(Context& c, const Args&) {
           resp.limits().max_session_bytes() / 1048576.0,
           resp.limits().max_total_bytes() / 1048576.0, resp.limits().max_steps_per_call(),
           resp.auth_required() ? "required" : "off"));
+  if (!c.g.json && resp.scene_choices_size() > 0) {
+    std::printf("scene choices:\n");
+    for (const v1::SceneChoice& choice : resp.scene_choices()) {
+      std::printf("  %s: %s\n", choice.field().c_str(),
+                  absl::StrJoin(choice.options(), ", ").c_str());
+    }
+  }
   return kOk;
 }
 

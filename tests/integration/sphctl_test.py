@@ -110,6 +110,13 @@ def main():
           choices.get("walls") == ["solid_particles", "reflect"] and
           not {"kernels", "viscosities", "equations_of_state", "wall_kinds"} & set(info),
           f"info scene_choices: {info.get('scene_choices')}")
+    r = ctl(srv, "info")
+    lines = r.stdout.decode().splitlines()
+    check(r.returncode == 0 and lines and lines[0].startswith("sphd ") and "; auth " in lines[0] and
+          "scene choices:" in lines and "  fluid.viscosity: none, laminar, artificial" in lines and
+          "  kernel: KERNEL_CUBIC_SPLINE, KERNEL_WENDLAND_C2" in lines and
+          len([l for l in lines if l.startswith("  ")]) == len(choices),
+          f"info (plain) lists the scene choices, one a line: {r.stdout}")
 
     r = ctl(srv, "create", scene, json_out=True)
     s = json_lines(r)[0]
