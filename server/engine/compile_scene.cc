@@ -374,8 +374,6 @@ absl::StatusOr<ModelPtr<Dim>> build_model(const Scene& s) {
   m.rho0 = s.fluid.rest_density;
   m.gravity = to_vec<Dim>(s.gravity);
   m.gravity_ramp_time = s.gravity_ramp_time;
-  const auto* reflect = std::get_if<ReflectWallsParams>(&s.walls);
-  m.reflect_damping = reflect ? reflect->damping : 0;
   // The rule the step applies (the adaptive criteria keep their defaults with a fixed step: the
   // initial step they give sets the automatic divergence floor).
   const auto* fixed = std::get_if<FixedTimeStep>(&s.time_step);
@@ -389,33 +387,30 @@ absl::StatusOr<ModelPtr<Dim>> build_model(const Scene& s) {
   m.time_step.dt_min = adaptive.dt_min;
   m.max_compression = s.monitor.max_compression;
 
-  if (std::holds_alternative<WendlandC2Params>(s.kernel)) {
-    m.kernel = WendlandC2<Dim>(m.h);
-  } else {
-    m.kernel = CubicSpline<Dim>(m.h);
-  }
-
+  // The terms (terms/term_sets.h), each compiled from its scene part; the equation of state
+  // first, since the others read its sound speed.
   const FluidParams& f = s.fluid;
-  if (const auto* tait = std::get_if<TaitParams>(&f.equation_of_state)) {
-    TaitEos e{m.rho0, tait->stiffness, tait->gamma, f.clamp_negative_pressure};
-    if (e.B == 0) e.B = m.rho0 * tait->sound_speed * tait->sound_speed / tait->gamma;
-    m.eos = e;
-  } else {
-    const auto& linear = std::get<LinearEosParams>(f.equation_of_state);
-    m.eos = LinearEos{m.rho0, linear.stiffness, f.clamp_negative_pressure};
-  }
+  TermContext context{.dimension = Dim,
+                      .h = m.h,
+                      .l = m.smoothing_length,
+                      .eps_h2 = 0.01 * m.smoothing_length * m.smoothing_length,
+                      .spacing = m.spacing,
+                      .rho0 = m.rho0,
+                      .gravity = s.gravity,
+                      .clamp_negative_pressure = f.clamp_negative_pressure};
+  m.kernel = KernelTerms::compile<Dim>(s.kernel, context);
+  m.eos = EosTerms::compile(f.equation_of_state, context);
   m.c0 = sound_speed(m.eos);
-
-  const Real eps_h2 = 0.01 * m.smoothing_length * m.smoothing_length;
-  if (const auto* laminar = std::get_if<LaminarViscosityParams>(&f.viscosity)) {
-    m.viscosity = LaminarViscosity{laminar->kinematic_viscosity, eps_h2};
-  } else if (const auto* av = std::get_if<ArtificialViscosityParams>(&f.viscosity)) {
-    m.viscosity = ArtificialViscosity{av->alpha, av->beta, m.c0, m.smoothing_length, eps_h2};
-  } else {
-    m.viscosity = NoViscosity{};
+  context.c0 = m.c0;
+  m.viscosity = ViscosityTerms::compile(f.viscosity, context);
+  m.density = DensityTerms::compile(f.density, context);
+  m.walls = WallTerms::compile(s.walls, context);
+  if (f.shifting) {
+    const Real w_dx = std::visit([&](const auto& W) { return W.W(m.spacing); }, m.kernel);
+    m.shifting = ParticleShifting::make(*f.shifting, context, w_dx);
   }
-  const auto* continuity = std::get_if<ContinuityDensityParams>(&f.density);
-  const bool solid_walls = std::holds_alternative<SolidParticleWallsParams>(s.walls);
+  const auto* continuity = std::get_if<ContinuityDensity>(&m.density);
+  const bool solid_walls = std::holds_alternative<SolidParticleWalls>(m.walls);
 
   // Grid: cell size h along wall axes (with room for the solid layers), the domain length
   // split into whole cells along periodic axes.
@@ -507,19 +502,12 @@ absl::StatusOr<ModelPtr<Dim>> build_model(const Scene& s) {
   // Terms.
   m.terms.solids = m.solids.size() > 0;
   m.terms.solid_no_slip = m.terms.solids && s.boundary.no_slip;
-  m.terms.reflect_walls = reflect != nullptr;
+  m.terms.reflect_walls = std::holds_alternative<ReflectWalls>(m.walls);
   for (int d = 0; d < Dim; ++d) m.terms.periodic |= m.periodic[d];
   m.terms.gravity = m.gravity.squaredNorm() > 0;
   m.terms.continuity = continuity != nullptr;
-  const Real delta = continuity ? continuity->diffusion : 0;
-  m.terms.density_diffusion = delta > 0;
-  // delta-SPH: D_i = 2 delta l c0 sum_j V_j (rho_ji - rho_ji^H) (x_ij . grad W_ij) / |x_ij|^2,
-  // rho_ji^H = rho0 g . x_ji / c0^2 the hydrostatic part of the density difference.
-  m.diffusion_coef = 2 * delta * m.smoothing_length * m.c0;
-  m.hydrostatic_density_gradient = m.gravity * (m.rho0 / (m.c0 * m.c0));
-  m.terms.shifting = f.shifting.has_value();
-  m.shifting_coef = f.shifting ? f.shifting->coefficient * m.smoothing_length : 0;
-  m.shifting_inv_w_dx = std::visit([&](const auto& W) { return 1 / W.W(m.spacing); }, m.kernel);
+  m.terms.density_diffusion = continuity && continuity->diffusion;
+  m.terms.shifting = m.shifting.has_value();
   if (m.terms.reflect_walls) {
     bool any_wall = false;
     for (int d = 0; d < Dim; ++d) any_wall |= !m.periodic[d];
@@ -536,8 +524,7 @@ absl::StatusOr<ModelPtr<Dim>> build_model(const Scene& s) {
   }
   Real dt0 = adaptive.cfl * m.smoothing_length / m.signal_speed;
   if (const auto* laminar = std::get_if<LaminarViscosity>(&m.viscosity)) {
-    dt0 = std::min(dt0, adaptive.viscous_factor * m.smoothing_length * m.smoothing_length /
-                            laminar->nu);
+    dt0 = std::min(dt0, laminar->time_step_limit(adaptive.viscous_factor, m.smoothing_length));
   }
   if (fixed) {
     m.dt_initial = fixed->dt;

@@ -2,8 +2,9 @@
 // with the solid particles' weights psi_b (Akinci et al. 2012) where the scene has them:
 //   rho_i = sum_{j fluid} m_j W(x_i - x_j) + sum_{b solid} psi_b W(x_i - x_b)
 //
-// With DensityMethod::kContinuity, the density is integrated instead (density.cc gives the
-// equation, with the optional delta-SPH diffusion).
+// With continuity density the density is integrated instead (terms/continuity_density.h gives the
+// equation, with the optional delta-SPH diffusion). The pair sums run over the step's neighbour
+// lists, fluid and solid neighbours through one loop (pair_neighbors.h).
 #pragma once
 
 #include <utility>

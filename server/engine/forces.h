@@ -5,11 +5,13 @@
 //   a_i -= sum_j m_j (p_i/rho_i^2 + p_j/rho_j^2) grad W_ij
 // Solid particles mirror the fluid particle's pressure (p_b = p_i, rho_b = rho_i):
 //   a_i -= sum_b psi_b 2 p_i/rho_i^2 grad W_ib
-// Viscosity as in viscosity.h, against solid particles (v_b = 0, rho_b = rho0) only when the
-// scene asks for no-slip walls. The body force g may be ramped in time (scene.h).
+// The viscosity term as its header in terms/ gives it, against solid particles (v_b = 0, rho_b =
+// rho0) only when the scene asks for no-slip walls; particle shifting's sum (terms/
+// particle_shifting.h) in the same loop. The body force g may be ramped in time (scene.h).
 //
-// The loop is instantiated per (kernel, viscosity term, solid coupling): a term the scene does
-// not have is not in the code that runs.
+// One pair loop serves fluid and solid neighbours (pair_neighbors.h); dispatch() (terms/
+// term_set.h) instantiates it per kernel, viscosity, solid coupling, shifting and periodicity,
+// so a term the scene does not have is not in the code that runs.
 #pragma once
 
 #include "server/engine/model.h"

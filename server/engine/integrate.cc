@@ -13,10 +13,11 @@ void integrate(const Model<Dim>& model, const Parallel& par, Real dt, Real max_s
   const bool reflect = model.terms.reflect_walls;
   const bool periodic = model.terms.periodic;
   const Vec<Dim> lo = model.domain_lo, hi = model.domain_hi;
-  const Real pad = model.wall_padding, keep = model.reflect_damping;
-  const bool shifting = model.terms.shifting;
-  const Real shift = model.shifting_coef * max_speed * dt;
-  const Real max_shift2 = 0.01 * model.smoothing_length * model.smoothing_length;
+  const Real pad = model.wall_padding;
+  const ReflectWalls* walls = std::get_if<ReflectWalls>(&model.walls);
+  const ParticleShifting* shifting = model.shifting ? &*model.shifting : nullptr;
+  const Real shift = shifting ? shifting->step_factor(max_speed, dt) : 0;
+  const Real max_shift2 = shifting ? shifting->max_shift2 : 0;
 #pragma omp parallel for num_threads(par.threads) schedule(static)
   for (int64_t i = 0; i < n; ++i) {
     Vec<Dim> v = s->v[i] + dt * s->a[i];
@@ -35,13 +36,7 @@ void integrate(const Model<Dim>& model, const Parallel& par, Real dt, Real max_s
           if (x[d] >= hi[d]) x[d] -= L;
           // A particle more than one period away is garbage; the monitor reports it.
         } else if (reflect) {
-          if (x[d] < lo[d] + pad) {
-            x[d] = lo[d] + pad;
-            if (v[d] < 0) v[d] *= -keep;
-          } else if (x[d] > hi[d] - pad) {
-            x[d] = hi[d] - pad;
-            if (v[d] > 0) v[d] *= -keep;
-          }
+          walls->apply(lo[d], hi[d], pad, &x[d], &v[d]);
         }
       }
     }

@@ -1,6 +1,6 @@
 // Stage 7: symplectic Euler (the lecture's "v_i += dt a_i; x_i += dt v_i"), then the domain:
 // wrap along periodic axes; on kReflect walls the lecture's rule (clamp to the wall, reverse the
-// normal velocity and keep reflect_damping of it). With particle shifting, each position then
+// normal velocity and keep the walls' damping of it; terms/walls.h). With particle shifting, each position then
 // moves by -A l |v|max dt state->shift[i] (at most 0.1 l), before the domain rules.
 //
 // Writes into state->x_next and state->v_next, leaving x and v as they were, so that a step the

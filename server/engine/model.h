@@ -6,22 +6,18 @@
 #pragma once
 
 #include <array>
+#include <optional>
 #include <cstdint>
 #include <string>
 #include <variant>
 #include <vector>
 
-#include "server/engine/eos.h"
-#include "server/engine/kernels.h"
 #include "server/engine/neighbor_grid.h"
 #include "server/engine/scene.h"
+#include "server/engine/terms/term_sets.h"
 #include "server/engine/types.h"
-#include "server/engine/viscosity.h"
 
 namespace sph {
-
-template <int Dim>
-using Kernel = std::variant<CubicSpline<Dim>, WendlandC2<Dim>>;
 
 // The time-step rule as the step applies it (compiled from the scene's time_step).
 enum class TimeStepMode {
@@ -104,10 +100,13 @@ struct Model {
   // are still around it; past the last layer nothing holds it), else 0. m
   Real domain_tolerance = 0;
 
-  // Physics.
+  // Physics: the compiled terms (terms/term_sets.h) and the flags the stages dispatch on.
   Kernel<Dim> kernel;
   Eos eos;
   Viscosity viscosity;
+  DensityMethod density;
+  Walls walls;
+  std::optional<ParticleShifting> shifting;  // terms.shifting
   ActiveTerms terms;
   Real rho0 = 0;  // kg/m^d
   Real c0 = 0;    // speed of sound at rest, m/s
@@ -117,14 +116,6 @@ struct Model {
   Real signal_speed = 0;
   Vec<Dim> gravity;            // m/s^2
   Real gravity_ramp_time = 0;  // s
-  Real reflect_damping = 0;
-  // Density diffusion (terms.density_diffusion): 2 delta l c0, m^2/s, and rho0 g / c0^2 (the
-  // hydrostatic density gradient subtracted from the diffused difference), kg/m^(d+1).
-  Real diffusion_coef = 0;
-  Vec<Dim> hydrostatic_density_gradient = Vec<Dim>::Zero();
-  // Particle shifting (terms.shifting): A l, m, and 1 / W(dx), m^d.
-  Real shifting_coef = 0;
-  Real shifting_inv_w_dx = 0;
 
   // Time stepping.
   TimeStepParams time_step;

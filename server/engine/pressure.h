@@ -1,4 +1,4 @@
-// Stage 4: pressure from density through the scene's equation of state (eos.h).
+// Stage 4: pressure from density through the scene's equation of state (terms/tait_eos.h, terms/linear_eos.h).
 #pragma once
 
 #include "server/engine/model.h"

@@ -22,30 +22,19 @@
 #include <vector>
 
 #include "server/engine/schema.h"
-#include "server/engine/terms/artificial_viscosity.h"
-#include "server/engine/terms/continuity_density.h"
-#include "server/engine/terms/cubic_spline.h"
-#include "server/engine/terms/laminar_viscosity.h"
-#include "server/engine/terms/linear_eos.h"
-#include "server/engine/terms/no_viscosity.h"
-#include "server/engine/terms/particle_shifting.h"
-#include "server/engine/terms/solid_boundary.h"
-#include "server/engine/terms/summation_density.h"
-#include "server/engine/terms/tait_eos.h"
-#include "server/engine/terms/walls.h"
-#include "server/engine/terms/wendland_c2.h"
+#include "server/engine/terms/term_sets.h"
 #include "server/engine/types.h"
 #include "server/engine/validate.h"
 
 namespace sph {
 
-// The choices a scene makes between methods, each alternative named by its kName.
-using KernelChoice = std::variant<CubicSplineParams, WendlandC2Params>;
-using EosChoice = std::variant<TaitParams, LinearEosParams>;
-using ViscosityChoice =
-    std::variant<NoViscosityParams, LaminarViscosityParams, ArtificialViscosityParams>;
-using DensityChoice = std::variant<SummationDensityParams, ContinuityDensityParams>;
-using WallsChoice = std::variant<SolidParticleWallsParams, ReflectWallsParams>;
+// The choices a scene makes between methods (the physics terms' in terms/term_sets.h), each
+// alternative named by its kName.
+using KernelChoice = KernelTerms::Choice;
+using EosChoice = EosTerms::Choice;
+using ViscosityChoice = ViscosityTerms::Choice;
+using DensityChoice = DensityTerms::Choice;
+using WallsChoice = WallTerms::Choice;
 
 // Axis-aligned box [lo, hi], metres.
 struct Box {

@@ -2,6 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <span>
+
+#include "server/engine/pair_neighbors.h"
 
 namespace sph {
 namespace {
@@ -15,8 +18,31 @@ Real max_sound_speed(const Model<Dim>& model, const State<Dim>&, Real rho_max) {
   return model.c0 * std::pow(rho_max / model.rho0, 0.5 * (tait->gamma - 1));
 }
 
+// max over the approaching pairs of one neighbour list (Nb, pair_neighbors.h) of
+// -v_ij . r_ij / (r_ij^2 + eps h^2).
+template <int Dim, class Nb>
+Real max_approach(const GridGeometry<Dim>& grid, bool periodic, const Nb& nb,
+                  std::span<const uint32_t> list, const Vec<Dim>& xi, const Vec<Dim>& vi, Real h2,
+                  Real eps_h2) {
+  Real m = 0;
+  for (const uint32_t j : list) {
+    Vec<Dim> xj, vj;
+    for (int d = 0; d < Dim; ++d) {
+      xj[d] = nb.position(j, d);
+      vj[d] = nb.velocity(j, d);
+    }
+    const Vec<Dim> r = periodic ? min_image(grid, Vec<Dim>(xi - xj)) : Vec<Dim>(xi - xj);
+    const Real r2 = r.squaredNorm();
+    if (r2 >= h2) continue;  // (a list may hold pairs just past h)
+    const Real vr = Nb::kMoving ? (vi - vj).dot(r) : vi.dot(r);
+    if (vr < 0) m = std::max(m, -vr / (r2 + eps_h2));
+  }
+  return m;
+}
+
 // max over approaching pairs of |mu_ij| = l |v_ij . r_ij| / (r_ij^2 + eps h^2), the quadratic
-// (beta) term's share of the signal speed (Monaghan 1992).
+// (beta) term's share of the signal speed (Monaghan 1992); solid neighbours count with no-slip
+// walls, where the viscosity acts on them.
 template <int Dim>
 Real max_mu(const Model<Dim>& model, const Parallel& par, const State<Dim>& s,
             const ArtificialViscosity& av) {
@@ -24,28 +50,18 @@ Real max_mu(const Model<Dim>& model, const Parallel& par, const State<Dim>& s,
   const bool periodic = grid.any_periodic();
   const Real h2 = model.h * model.h;
   const int64_t n = static_cast<int64_t>(s.num_fluid());
+  const FluidNeighbors<Dim> fluid{.x = n > 0 ? s.x[0].data() : nullptr,
+                                  .v = n > 0 ? s.v[0].data() : nullptr};
+  const SolidNeighbors<Dim, true> solid{
+      .x = model.num_solid() > 0 ? model.solids.x[0].data() : nullptr};
   Real mu_max = 0;
 #pragma omp parallel for num_threads(par.threads) schedule(static) reduction(max : mu_max)
   for (int64_t i = 0; i < n; ++i) {
-    const Vec<Dim> vi = s.v[i];
-    Real m = 0;
-    const Vec<Dim> xi = s.x[i];
-    for (const uint32_t j : s.neighbors.fluid(i)) {
-      const Vec<Dim> r = periodic ? min_image(grid, Vec<Dim>(xi - s.x[j])) : Vec<Dim>(xi - s.x[j]);
-      const Real r2 = r.squaredNorm();
-      if (r2 >= h2) continue;  // (a list may hold pairs just past h)
-      const Real vr = (vi - s.v[j]).dot(r);
-      if (vr < 0) m = std::max(m, -vr / (r2 + av.eps_h2));
-    }
+    Real m = max_approach(grid, periodic, fluid, s.neighbors.fluid(i), s.x[i], s.v[i], h2,
+                          av.eps_h2);
     if (model.terms.solid_no_slip) {
-      for (const uint32_t k : s.neighbors.solid(i)) {
-        const Vec<Dim> r = periodic ? min_image(grid, Vec<Dim>(xi - model.solids.x[k]))
-                                    : Vec<Dim>(xi - model.solids.x[k]);
-        const Real r2 = r.squaredNorm();
-        if (r2 >= h2) continue;
-        const Real vr = vi.dot(r);
-        if (vr < 0) m = std::max(m, -vr / (r2 + av.eps_h2));
-      }
+      m = std::max(m, max_approach(grid, periodic, solid, s.neighbors.solid(i), s.x[i], s.v[i],
+                                   h2, av.eps_h2));
     }
     mu_max = std::max(mu_max, m);
   }
@@ -114,7 +130,7 @@ TimeStepChoice choose_time_step(const Model<Dim>& model, const Parallel& par, co
       }
     }
     if (const auto* lv = std::get_if<LaminarViscosity>(&model.viscosity)) {
-      const Real dt_v = tp.viscous_factor * l * l / lv->nu;
+      const Real dt_v = lv->time_step_limit(tp.viscous_factor, l);
       if (dt_v < c.dt) {
         c.dt = dt_v;
         c.reason = DtReason::kViscous;

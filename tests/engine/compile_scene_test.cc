@@ -19,7 +19,7 @@
 
 #include "absl/status/status.h"
 #include "absl/strings/match.h"
-#include "server/engine/kernels.h"
+#include "server/engine/terms/term_sets.h"
 #include "server/engine/model.h"
 #include "server/engine/scene.h"
 

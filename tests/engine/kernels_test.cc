@@ -1,11 +1,11 @@
-// Mathematical properties of the SPH smoothing kernels (kernels.h): normalisation, vanishing
+// Mathematical properties of the SPH smoothing kernels (terms/term_sets.h, KernelTerms): normalisation, vanishing
 // first moment, the second moment of the gradient, antisymmetry, consistency of grad_factor with
 // dW/dr, compact support, positivity, monotonicity and a discrete partition of unity.
 //
 // Nothing here is copied from the implementation: every expected value follows from the
 // definition of a smoothing kernel (integral of W is 1, W(r) depends on |r| only, and so on).
 
-#include "server/engine/kernels.h"
+#include "server/engine/terms/term_sets.h"
 
 #include <gtest/gtest.h>
 
@@ -16,6 +16,7 @@
 #include <random>
 #include <string>
 #include <type_traits>
+#include <variant>
 #include <vector>
 
 #include "server/engine/types.h"
@@ -23,22 +24,30 @@
 namespace sph {
 namespace {
 
+// Every kernel of KernelTerms (terms/term_sets.h) in 1, 2 and 3 dimensions: a kernel added to
+// the list is tested here without a line of this file changing.
+template <class K>
+struct Case;
 template <template <int> class K, int D>
-struct Case {
+struct Case<K<D>> {
   static constexpr int kDim = D;
   using Kernel = K<D>;
 };
 
-using KernelCases =
-    ::testing::Types<Case<CubicSpline, 1>, Case<CubicSpline, 2>, Case<CubicSpline, 3>,
-                     Case<WendlandC2, 1>, Case<WendlandC2, 2>, Case<WendlandC2, 3>>;
+template <class D1, class D2, class D3>
+struct CasesOf;
+template <class... A, class... B, class... C>
+struct CasesOf<std::variant<A...>, std::variant<B...>, std::variant<C...>> {
+  using type = ::testing::Types<Case<A>..., Case<B>..., Case<C>...>;
+};
+using KernelCases = CasesOf<KernelTerms::Compiled<1>, KernelTerms::Compiled<2>,
+                            KernelTerms::Compiled<3>>::type;
 
 class CaseNames {
  public:
   template <class T>
   static std::string GetName(int) {
-    const bool cubic = std::is_same_v<typename T::Kernel, CubicSpline<T::kDim>>;
-    return std::string(cubic ? "CubicSpline" : "WendlandC2") + std::to_string(T::kDim) + "D";
+    return std::string(T::Kernel::Params::kName) + "_" + std::to_string(T::kDim) + "D";
   }
 };
 

@@ -18,7 +18,7 @@
 
 #include "server/engine/candidate_test.h"
 #include "server/engine/cpu_features.h"
-#include "server/engine/kernels.h"
+#include "server/engine/terms/term_sets.h"
 #include "server/engine/neighbor_grid.h"
 #include "server/engine/types.h"
 

@@ -6,7 +6,7 @@
 #include <cmath>
 
 #include "server/engine/compile_scene.h"
-#include "server/engine/kernels.h"
+#include "server/engine/terms/term_sets.h"
 #include "server/engine/state.h"
 #include "server/engine/step.h"
 

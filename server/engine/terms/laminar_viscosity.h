@@ -1,10 +1,16 @@
-// The lecture's laminar viscosity nu laplacian(v) in Monaghan's (2005) pairwise form: its scene
-// parameters. The compiled term is LaminarViscosity (viscosity.h).
+// The lecture's laminar viscosity nu laplacian(v) in the pairwise form of Monaghan (2005), eq.
+// (6.13), also used by the seed's code:
+//   a_i += 2 (d + 2) nu sum_j (m_j / rho_ij) (v_ij . r_ij) / (|r_ij|^2 + eps h^2) grad W_ij
+// with rho_ij = (rho_i + rho_j) / 2 (the seed divides by rho_j, which breaks the pair symmetry),
+// so it conserves linear and angular momentum. Against solid particles (no-slip walls) v_b = 0,
+// rho_b = rho0 and m_b = psi_b. Time-step limit: dt <= viscous_factor l^2 / nu (Morris, Fox & Zhu
+// 1997).
 #pragma once
 
 #include <string_view>
 
 #include "server/engine/schema.h"
+#include "server/engine/terms/term_set.h"
 #include "server/engine/types.h"
 
 namespace sph {
@@ -20,6 +26,25 @@ struct LaminarViscosityParams {
     v("kinematic_viscosity", &kinematic_viscosity,
       {.unit = "m^2/s", .range = schema::Range::positive(), .doc = "nu", .required = true});
   }
+};
+
+struct LaminarViscosity {
+  using Params = LaminarViscosityParams;
+  static constexpr bool kPairTerm = true;
+  Real nu = 0;      // kinematic viscosity, m^2/s
+  Real eps_h2 = 0;  // 0.01 l^2 regulariser, m^2
+  Real lap2 = 0;    // 2 (2 (d + 2) nu): the 2 of rho_ij = (rho_i + rho_j) / 2 folded in, m^2/s
+
+  static LaminarViscosity compile(const Params& p, const TermContext& c) {
+    return {p.kinematic_viscosity, c.eps_h2, 4 * (c.dimension + 2) * p.kinematic_viscosity};
+  }
+  // Adds the pair's viscous term to *coef (a_i += coef grad_factor r_ij): w = m_j or psi_b,
+  // vr = v_ij . r_ij, r2 = |r_ij|^2, rho_sum = rho_i + rho_j.
+  void add_pair(Real w, Real vr, Real r2, Real rho_sum, Real* coef) const {
+    *coef += lap2 * w * vr / (rho_sum * (r2 + eps_h2));
+  }
+  // The viscous criterion dt <= factor l^2 / nu, s.
+  Real time_step_limit(Real factor, Real l) const { return factor * l * l / nu; }
 };
 
 }  // namespace sph
