@@ -65,13 +65,24 @@ class Series:
         return np.asarray(self.times), np.asarray(self.values[name])
 
 
+# Unnormalised kernels of support radius 1 at q = r/h, 0 <= q (the normalisation cancels in every
+# ratio used here), by the scene's name; the 2D/3D forms. A kernel the server has and this table
+# has not is refused (FrameSource re-derives the probes independently of the server's code).
+KERNEL_SHAPES = {
+    # Monaghan & Lattanzio (1985)
+    "KERNEL_CUBIC_SPLINE": lambda q: np.where(q <= 0.5, 6 * (q ** 3 - q ** 2) + 1,
+                                              np.where(q < 1, 2 * (1 - q) ** 3, 0.0)),
+    # Wendland (1995) C2
+    "KERNEL_WENDLAND_C2": lambda q: np.where(q < 1, (1 - q) ** 4 * (1 + 4 * q), 0.0),
+}
+
+
 def kernel_shape(kind, q):
-    """Unnormalised kernel of support radius 1 at q = r/h (the normalisation cancels in every
-    ratio used here). Cubic spline (Monaghan & Lattanzio 1985) or Wendland C2 (2D/3D form)."""
-    q = np.asarray(q)
-    if kind == "KERNEL_WENDLAND_C2":
-        return np.where(q < 1, (1 - q) ** 4 * (1 + 4 * q), 0.0)
-    return np.where(q <= 0.5, 6 * (q ** 3 - q ** 2) + 1, np.where(q < 1, 2 * (1 - q) ** 3, 0.0))
+    """The kernel `kind` (a scene's name for it) at q = r/h, unnormalised."""
+    if kind not in KERNEL_SHAPES:
+        raise ValueError(f"the frames source does not know kernel {kind}; "
+                         f"it knows {', '.join(KERNEL_SHAPES)} (use the probes source)")
+    return KERNEL_SHAPES[kind](np.asarray(q, dtype=float))
 
 
 def lattice_kernel_sum(kind, h, dx, dim):

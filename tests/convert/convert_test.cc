@@ -10,6 +10,7 @@
 #include <google/protobuf/util/message_differencer.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <set>
@@ -27,6 +28,29 @@ namespace sph {
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+// An enum's value names but UNSPECIFIED, in order, read from its descriptor: the options a scene
+// may write, so that these tests need no edit when a term adds a value.
+std::vector<std::string> EnumOptions(const google::protobuf::EnumDescriptor* e) {
+  std::vector<std::string> out;
+  for (int i = 0; i < e->value_count(); ++i)
+    if (e->value(i)->number() != 0) out.push_back(e->value(i)->name());
+  return out;
+}
+
+// A choice message's options: the fields of its oneof `kind`, in order.
+std::vector<std::string> OneofOptions(const google::protobuf::Descriptor* m) {
+  std::vector<std::string> out;
+  const google::protobuf::OneofDescriptor* o = m->FindOneofByName("kind");
+  for (int i = 0; o != nullptr && i < o->field_count(); ++i) out.push_back(o->field(i)->name());
+  return out;
+}
+
+std::string Joined(const std::vector<std::string>& v) {
+  std::string s;
+  for (const std::string& x : v) s += (s.empty() ? "" : ", ") + x;
+  return s;
+}
 
 // Every field of a struct as "path = value" lines, doubles in hexadecimal (exact; NaN as nan):
 // two structs are equal field by field, bit for bit, when their lines are.
@@ -389,11 +413,11 @@ TEST(SceneConvert, ErrorsOfThisLayerNameTheProtoField) {
       {"dimension: required", [](v1::Scene* p) { p->clear_dimension(); }},
       {"domain: required", [](v1::Scene* p) { p->clear_domain(); }},
       {"particle_spacing: required", [](v1::Scene* p) { p->clear_particle_spacing(); }},
-      {"kernel: unknown value 17; one of KERNEL_CUBIC_SPLINE, KERNEL_WENDLAND_C2",
+      {"kernel: unknown value 17; one of " + Joined(EnumOptions(v1::Kernel_descriptor())),
        [](v1::Scene* p) { p->set_kernel(static_cast<v1::Kernel>(17)); }},
-      {"boundary.model: unknown value 9; one of SOLID_MODEL_REST_DENSITY, SOLID_MODEL_AKINCI",
+      {"boundary.model: unknown value 9; one of " + Joined(EnumOptions(v1::SolidModel_descriptor())),
        [](v1::Scene* p) { p->mutable_boundary()->set_model(static_cast<v1::SolidModel>(9)); }},
-      {"fluid.viscosity: name one of none, laminar, artificial",
+      {"fluid.viscosity: name one of " + Joined(OneofOptions(v1::Viscosity::descriptor())),
        [](v1::Scene* p) { p->mutable_fluid()->mutable_viscosity()->Clear(); }},
       {"time_step: name one of adaptive, fixed",
        [](v1::Scene* p) { p->mutable_time_step()->Clear(); }},
@@ -498,13 +522,17 @@ TEST(SceneChoices, EveryChoiceOfTheSceneWithItsOptions) {
   std::set<std::string> fields;
   for (const v1::SceneChoice& c : convert::scene_choices()) {
     fields.insert(c.field());
+    const std::vector<std::string> options(c.options().begin(), c.options().end());
+    // The options are the descriptor's, in its order (so a new term needs no edit here), and
+    // hold the methods the lecture names.
     if (c.field() == "fluid.viscosity") {
-      EXPECT_EQ(std::vector<std::string>(c.options().begin(), c.options().end()),
-                (std::vector<std::string>{"none", "laminar", "artificial"}));
+      EXPECT_EQ(options, OneofOptions(v1::Viscosity::descriptor()));
+      EXPECT_EQ(options.front(), "none");
+      EXPECT_TRUE(std::count(options.begin(), options.end(), "laminar"));
     }
     if (c.field() == "kernel") {
-      EXPECT_EQ(std::vector<std::string>(c.options().begin(), c.options().end()),
-                (std::vector<std::string>{"KERNEL_CUBIC_SPLINE", "KERNEL_WENDLAND_C2"}));
+      EXPECT_EQ(options, EnumOptions(v1::Kernel_descriptor()));
+      EXPECT_EQ(options.front(), "KERNEL_CUBIC_SPLINE");
     }
   }
   EXPECT_EQ(fields, (std::set<std::string>{"kernel", "fluid.equation_of_state", "fluid.viscosity",

@@ -105,16 +105,18 @@ def main():
     check(r.returncode == 0 and info["version"] and info["limits"]["max_sessions"] == 64,
           f"info: {r.stdout}")
     choices = {c["field"]: c["options"] for c in info.get("scene_choices", [])}
-    check(choices.get("fluid.viscosity") == ["none", "laminar", "artificial"] and
-          choices.get("kernel") == ["KERNEL_CUBIC_SPLINE", "KERNEL_WENDLAND_C2"] and
-          choices.get("walls") == ["solid_particles", "reflect"] and
+    check(choices.get("fluid.viscosity", [])[:1] == ["none"] and
+          "laminar" in choices.get("fluid.viscosity", []) and
+          choices.get("kernel", [])[:1] == ["KERNEL_CUBIC_SPLINE"] and
+          "reflect" in choices.get("walls", []) and
           not {"kernels", "viscosities", "equations_of_state", "wall_kinds"} & set(info),
           f"info scene_choices: {info.get('scene_choices')}")
     r = ctl(srv, "info")
     lines = r.stdout.decode().splitlines()
     check(r.returncode == 0 and lines and lines[0].startswith("sphd ") and "; auth " in lines[0] and
-          "scene choices:" in lines and "  fluid.viscosity: none, laminar, artificial" in lines and
-          "  kernel: KERNEL_CUBIC_SPLINE, KERNEL_WENDLAND_C2" in lines and
+          "scene choices:" in lines and
+          f"  fluid.viscosity: {', '.join(choices['fluid.viscosity'])}" in lines and
+          f"  kernel: {', '.join(choices['kernel'])}" in lines and
           len([l for l in lines if l.startswith("  ")]) == len(choices),
           f"info (plain) lists the scene choices, one a line: {r.stdout}")
 
