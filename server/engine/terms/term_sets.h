@@ -19,11 +19,12 @@
 #include "server/engine/terms/term_set.h"
 #include "server/engine/terms/walls.h"
 #include "server/engine/terms/wendland_c2.h"
+#include "server/engine/terms/wendland_c4.h"
 
 namespace sph {
 
 // The smoothing kernel, of compact support h.
-using KernelTerms = DimTermSet<CubicSpline, WendlandC2>;
+using KernelTerms = DimTermSet<CubicSpline, WendlandC2, WendlandC4>;
 // The equation of state p(rho).
 using EosTerms = TermSet<TaitEos, LinearEos>;
 // The viscosity term of the momentum equation.
