@@ -74,6 +74,9 @@ KERNEL_SHAPES = {
                                               np.where(q < 1, 2 * (1 - q) ** 3, 0.0)),
     # Wendland (1995) C2
     "KERNEL_WENDLAND_C2": lambda q: np.where(q < 1, (1 - q) ** 4 * (1 + 4 * q), 0.0),
+    # Wendland (1995) C4
+    "KERNEL_WENDLAND_C4": lambda q: np.where(q < 1, (1 - q) ** 6 * (1 + 6 * q + 35 / 3 * q ** 2),
+                                             0.0),
 }
 
 
