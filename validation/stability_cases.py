@@ -4,9 +4,10 @@ cases(quick) returns a list of dicts
     {"name", "group", "description", "scene", "until_time", "expect"}
 where `scene` is a dict in the sph.v1.Scene JSON mapping (proto/sph/v1/scene.proto) and
 `expect` is one of
-    "stable"    runs to until_time; no check fails,
-    "diverged"  the run stops with a diagnosis (NON_FINITE, LEFT_DOMAIN, COMPRESSION,
-                TIME_STEP_FLOOR) and the state at its last good step,
+    "stable"    runs to until_time; no check fails (so no fluid particle ever entered a
+                wall's or an obstacle's solid particles: WALL_PENETRATION),
+    "diverged"  the run stops with a diagnosis (NON_FINITE, LEFT_DOMAIN, WALL_PENETRATION,
+                COMPRESSION, TIME_STEP_FLOOR) and the state at its last good step,
     "rejected"  CreateSession refuses the scene with an error that starts with the field's
                 path, the case's "field" (`stability.run_case` checks it),
     "any"       stable or diverged-with-a-diagnosis are both correct (marginal cases);

@@ -483,7 +483,10 @@ absl::StatusOr<ModelPtr<Dim>> build_model(const Scene& s) {
     sample_wall_layers<Dim>(m.domain_lo, m.domain_hi, m.periodic, s.particle_spacing, layers,
                             &solid_x);
   }
+  for (int d = 0; d < Dim; ++d) m.solid_wall_axis[d] = solid_walls && !m.periodic[d];
+  m.solid_margin = 0.5 * s.particle_spacing;
   for (const auto& ob : s.obstacles) {
+    m.obstacle_boxes.push_back({to_vec<Dim>(ob.box.lo), to_vec<Dim>(ob.box.hi)});
     sample_box_shell<Dim>(to_vec<Dim>(ob.box.lo), to_vec<Dim>(ob.box.hi), s.particle_spacing,
                           layers, &solid_x);
   }
@@ -502,6 +505,8 @@ absl::StatusOr<ModelPtr<Dim>> build_model(const Scene& s) {
   // Terms.
   m.terms.solids = m.solids.size() > 0;
   m.terms.solid_no_slip = m.terms.solids && s.boundary.no_slip;
+  m.terms.solid_pressure =
+      m.terms.solids && std::holds_alternative<ExtrapolatedPressure>(s.boundary.pressure);
   m.terms.reflect_walls = std::holds_alternative<ReflectWalls>(m.walls);
   for (int d = 0; d < Dim; ++d) m.terms.periodic |= m.periodic[d];
   m.terms.gravity = m.gravity.squaredNorm() > 0;

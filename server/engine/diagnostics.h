@@ -29,12 +29,13 @@ const char* to_string(DtReason r);
 enum class DivergenceCheck {
   kNone,
   kNonFinite,      // NaN or Inf in a density, acceleration, velocity or position
-  kLeftDomain,     // a fluid particle outside the domain box
+  kLeftDomain,     // a fluid particle outside the domain box, past a wall's outermost layer
   kCompression,    // (rho - rho0)/rho0 above the scene's max_compression
   kTimeStepFloor,  // the adaptive step fell below the floor
+  kWallPenetration,  // a fluid particle inside a solid: past a wall's face or in an obstacle
 };
-inline constexpr std::string_view kDivergenceCheckNames[] = {"none", "non_finite", "left_domain",
-                                                             "compression", "time_step_floor"};
+inline constexpr std::string_view kDivergenceCheckNames[] = {
+    "none", "non_finite", "left_domain", "compression", "time_step_floor", "wall_penetration"};
 constexpr std::span<const std::string_view> enum_names(DivergenceCheck) {
   return kDivergenceCheckNames;
 }

@@ -92,8 +92,10 @@ inline void force_pairs(const K& kernel_in, const Visc& visc_in,
 }
 
 // The stage's loop for one combination of terms: every fluid particle's sums over its fluid
-// neighbours, then its solid ones (kSolids; viscous with no-slip walls, kNoSlip), then g.
-template <int Dim, class K, class Visc, bool kSolids, bool kNoSlip, bool kShift, bool kPeriodic>
+// neighbours, then its solid ones (kSolids; viscous with no-slip walls, kNoSlip; with their own
+// extrapolated pressure, kOwnPressure), then g.
+template <int Dim, class K, class Visc, bool kSolids, bool kNoSlip, bool kOwnPressure, bool kShift,
+          bool kPeriodic>
 void force_loop(const Model<Dim>& model, const K& kernel, const Visc& visc, const Vec<Dim>& g,
                 const Parallel& par, State<Dim>* s) {
   const NeighborLists& lists = s->neighbors;
@@ -105,9 +107,11 @@ void force_loop(const Model<Dim>& model, const K& kernel, const Visc& visc, cons
                                   .mass = s->m.data(),
                                   .rho = s->rho.data(),
                                   .p_over_rho2 = s->p_over_rho2.data()};
-  const SolidNeighbors<Dim, kNoSlip> solid{
+  using Solid = SolidNeighbors<Dim, kNoSlip, kOwnPressure>;
+  const Solid solid{
       .x = model.num_solid() > 0 ? model.solids.x[0].data() : nullptr,
       .psi = model.solids.psi.data(),
+      .p_over_rho2 = kOwnPressure ? s->solid_p_over_rho2.data() : nullptr,
       .rho0 = model.rho0,
       .inv_rho0 = 1 / model.rho0};
   const ParticleShifting shifting = model.shifting.value_or(ParticleShifting{});
@@ -121,7 +125,7 @@ void force_loop(const Model<Dim>& model, const K& kernel, const Visc& visc, cons
     const K kern = kernel;
     const Visc vis = visc;
     const FluidNeighbors<Dim> fl = fluid;
-    const SolidNeighbors<Dim, kNoSlip> so = solid;
+    const Solid so = solid;
     const ParticleShifting sh = shifting;
     const PeriodicShift pshift = ps;
     const Vec<Dim> gravity = g;
@@ -134,7 +138,7 @@ void force_loop(const Model<Dim>& model, const K& kernel, const Visc& visc, cons
       force_pairs<Dim, K, Visc, FluidNeighbors<Dim>, kShift, kPeriodic>(
           kern, vis, sh, pshift, fl, lists.fluid(i), xi, vi, pri, rhoi, &sum);
       if constexpr (kSolids) {
-        force_pairs<Dim, K, Visc, SolidNeighbors<Dim, kNoSlip>, kShift, kPeriodic>(
+        force_pairs<Dim, K, Visc, Solid, kShift, kPeriodic>(
             kern, vis, sh, pshift, so, lists.solid(i), xi, vi, pri, rhoi, &sum);
       }
       Vec<Dim> acc;
@@ -164,19 +168,21 @@ void compute_forces(const Model<Dim>& model, const Parallel& par, State<Dim>* st
   const ActiveTerms& t = model.terms;
   const bool viscous = !std::holds_alternative<NoViscosity>(model.viscosity);
   dispatch(
-      [&](const auto& kernel, const auto& visc, auto solids, auto no_slip, auto shift,
-          auto periodic) {
+      [&](const auto& kernel, const auto& visc, auto solids, auto no_slip, auto own_pressure,
+          auto shift, auto periodic) {
         using K = std::decay_t<decltype(kernel)>;
         using V = std::decay_t<decltype(visc)>;
         constexpr bool kSolids = decltype(solids)::value, kNoSlip = decltype(no_slip)::value;
-        // No-slip coupling is a viscosity's, against solids: a scene cannot name it otherwise.
-        if constexpr (!kNoSlip || (kSolids && V::kPairTerm)) {
-          force_loop<Dim, K, V, kSolids, kNoSlip, decltype(shift)::value,
+        constexpr bool kOwnPressure = decltype(own_pressure)::value;
+        // No-slip coupling is a viscosity's, against solids, and solid pressures are solids':
+        // a scene cannot name them otherwise.
+        if constexpr ((!kNoSlip || (kSolids && V::kPairTerm)) && (!kOwnPressure || kSolids)) {
+          force_loop<Dim, K, V, kSolids, kNoSlip, kOwnPressure, decltype(shift)::value,
                      decltype(periodic)::value>(model, kernel, visc, g, par, state);
         }
       },
-      model.kernel, model.viscosity, t.solids, t.solids && t.solid_no_slip && viscous, t.shifting,
-      model.grid.any_periodic());
+      model.kernel, model.viscosity, t.solids, t.solids && t.solid_no_slip && viscous,
+      t.solid_pressure, t.shifting, model.grid.any_periodic());
 }
 
 template Vec<2> body_force_at<2>(const Model<2>&, Real);

@@ -5,7 +5,9 @@
 // number of States, on any number of threads.
 #pragma once
 
+#include <algorithm>
 #include <array>
+#include <limits>
 #include <optional>
 #include <cstdint>
 #include <string>
@@ -36,6 +38,7 @@ struct TimeStepParams {
 struct ActiveTerms {
   bool solids = false;         // solid boundary particles present
   bool solid_no_slip = false;  // viscous coupling to solid particles
+  bool solid_pressure = false;  // solid particles' own pressure, extrapolated from the fluid
   bool periodic = false;       // any periodic axis
   bool reflect_walls = false;  // the lecture's reflect-and-damp rule on the wall faces
   bool gravity = false;        // a non-zero body force
@@ -94,10 +97,9 @@ struct Model {
   Real h = 0;                 // kernel support radius, m
   Real smoothing_length = 0;  // l = h / 2, the length in the time-step criteria, m
   Real wall_padding = 0;      // kReflect: particles are kept this far inside the faces, m
-  // How far past a wall face a fluid particle may be before it counts as having left the
-  // domain: to the centre of the outermost solid layer, (layers - 1/2) solid spacings, with
-  // kSolidParticles (a particle pressed into the wall is pushed back while the wall's particles
-  // are still around it; past the last layer nothing holds it), else 0. m
+  // How far past a wall face a fluid particle is before it counts as having left the domain
+  // (LEFT_DOMAIN) rather than being inside the wall (WALL_PENETRATION): to the centre of the
+  // outermost solid layer, (layers - 1/2) solid spacings, with kSolidParticles, else 0. m
   Real domain_tolerance = 0;
 
   // Physics: the compiled terms (terms/term_sets.h) and the flags the stages dispatch on.
@@ -127,6 +129,11 @@ struct Model {
 
   // Boundary samples.
   SolidParticles<Dim> solids;
+  // The solids no fluid particle may enter (the monitor's WALL_PENETRATION): the half-spaces past
+  // the domain's faces along the axes with solid-particle walls, and the obstacle boxes. m
+  std::array<bool, Dim> solid_wall_axis{};
+  std::vector<std::array<Vec<Dim>, 2>> obstacle_boxes;  // lo, hi
+  Real solid_margin = 0;  // half the solid spacing: a face to its first layer's centres, m
 
   // Initial fluid particles (what a reset returns to).
   VecArray<Dim> x0, v0;
@@ -148,6 +155,37 @@ struct Model {
       if (x[d] < domain_lo[d] - t || x[d] > domain_hi[d] + t) return d;
     }
     return -1;
+  }
+
+  // The solid that `x` is inside, if any: among a wall's solid particles (past the face of a
+  // solid-particle wall by more than solid_margin, the centre line of its first layer), or
+  // among an obstacle's (deeper than solid_margin inside its box). `depth` is how far past the
+  // nearest face, m. Between a face and its first layer a particle is pressed against the wall
+  // (closer to it than at rest, half a spacing) but not yet inside it.
+  struct SolidAt {
+    int face = -1;      // a wall: 2 axis + (0 the lower face, 1 the upper), else -1
+    int obstacle = -1;  // an obstacle: its index in the scene, else -1
+    Real depth = 0;
+    bool any() const { return face >= 0 || obstacle >= 0; }
+  };
+  SolidAt solid_at(const Vec<Dim>& x) const {
+    SolidAt at{.depth = solid_margin};
+    for (int d = 0; d < Dim; ++d) {
+      if (!solid_wall_axis[d]) continue;
+      const Real below = domain_lo[d] - x[d], above = x[d] - domain_hi[d];
+      if (below > at.depth) at = {.face = 2 * d, .depth = below};
+      if (above > at.depth) at = {.face = 2 * d + 1, .depth = above};
+    }
+    if (at.any()) return at;
+    for (size_t k = 0; k < obstacle_boxes.size(); ++k) {
+      const auto& [lo, hi] = obstacle_boxes[k];
+      Real depth = std::numeric_limits<Real>::infinity();
+      for (int d = 0; d < Dim && depth > solid_margin; ++d) {
+        depth = std::min({depth, x[d] - lo[d], hi[d] - x[d]});
+      }
+      if (depth > solid_margin) return {.obstacle = static_cast<int>(k), .depth = depth};
+    }
+    return {};
   }
 };
 

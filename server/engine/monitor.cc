@@ -28,9 +28,11 @@ DivergenceCheck check_particle(const Model<Dim>& model, const State<Dim>& s, int
   if (model.terms.continuity && !(s.rho[i] > 0)) {
     return DivergenceCheck::kNonFinite;
   }
-  // Periodic axes wrap in integrate(), so every axis must be inside the box; across a solid
-  // wall a particle may sink to its outermost layer of solid particles, no further.
+  // Periodic axes wrap in integrate(), so every axis must be inside the box; a particle past a
+  // solid wall's outermost layer has left through it.
   if (model.axis_outside_domain(s.x_next[i]) >= 0) return DivergenceCheck::kLeftDomain;
+  // Inside the wall's layers, or in an obstacle: the wall did not hold.
+  if (model.solid_at(s.x_next[i]).any()) return DivergenceCheck::kWallPenetration;
   if (s.rho[i] > model.rho0 * (1 + model.max_compression)) return DivergenceCheck::kCompression;
   return DivergenceCheck::kNone;
 }
@@ -53,7 +55,9 @@ Diagnosis check_state(const Model<Dim>& model, const Parallel& par, const State<
   d.particle = s.id[first];
   // Where the check failed: the new position for a particle that left, else the position
   // the step's density and forces were evaluated at.
-  const auto& x = d.check == DivergenceCheck::kLeftDomain ? s.x_next[first] : s.x[first];
+  const bool moved = d.check == DivergenceCheck::kLeftDomain ||
+                     d.check == DivergenceCheck::kWallPenetration;
+  const auto& x = moved ? s.x_next[first] : s.x[first];
   const auto& v = s.v_next[first];
   const Real z = Dim > 2 ? x[2 % Dim] : 0;
   const std::string where = absl::StrFormat("at (%g, %g, %g)", x[0], x[1], z);
@@ -70,6 +74,30 @@ Diagnosis check_state(const Model<Dim>& model, const Parallel& par, const State<
           "|v| = %g m/s",
           d.particle, d.step, d.time, dt, where, v.norm());
       break;
+    case DivergenceCheck::kWallPenetration: {
+      const typename Model<Dim>::SolidAt at = model.solid_at(x);
+      std::string solid;
+      if (at.face >= 0) {
+        const int axis = at.face / 2;
+        const bool upper = at.face % 2;
+        solid = absl::StrFormat("the wall at %c = %g (the domain's %s %c face)", "xyz"[axis],
+                                upper ? model.domain_hi[axis] : model.domain_lo[axis],
+                                upper ? "upper" : "lower", "xyz"[axis]);
+      } else {
+        solid = absl::StrFormat("obstacles[%d]", at.obstacle);
+      }
+      int64_t inside = 0;
+#pragma omp parallel for num_threads(par.threads) schedule(static) reduction(+ : inside)
+      for (int64_t i = 0; i < n; ++i) inside += model.solid_at(s.x_next[i]).any() ? 1 : 0;
+      d.message = absl::StrFormat(
+          "WALL_PENETRATION: particle %d entered %s, %.3g particle spacings past its face "
+          "(among its solid particles) in step %d (t = %g s, dt = %g s): %s with |v| = %g m/s; "
+          "%d fluid particle(s) inside solids. The wall's pressure did not stop the fluid: a "
+          "stiffer fluid (a higher sound speed) or a smaller time step holds it",
+          d.particle, solid, at.depth / model.spacing, d.step, d.time, dt, where, v.norm(),
+          inside);
+      break;
+    }
     case DivergenceCheck::kCompression:
       if (s.step == 0) {
         // Nothing has moved yet: the scene itself starts compressed.

@@ -34,14 +34,16 @@ struct FluidNeighbors {
 };
 
 // Solid boundary particles (the model's, at rest): psi_b weighs them in every sum; the viscous
-// terms see them only with no-slip walls (kNoSlip).
-template <int Dim, bool kNoSlip>
+// terms see them only with no-slip walls (kNoSlip); their pressure is their own, extrapolated
+// from the fluid (kOwnPressure, terms/solid_boundary.h), or else the fluid particle's mirrored.
+template <int Dim, bool kNoSlip, bool kOwnPressure = false>
 struct SolidNeighbors {
   static constexpr bool kMoving = false;
   static constexpr bool kFluid = false;
   static constexpr bool kViscous = kNoSlip;
   const Real* x = nullptr;    // positions, m
   const Real* psi = nullptr;  // weights in the density sum, kg
+  const Real* p_over_rho2 = nullptr;  // kOwnPressure: p_b / rho_b^2, Pa m^(2d)/kg^2
   Real rho0 = 0;              // the density the viscous terms give a solid particle, kg/m^d
   Real inv_rho0 = 0;
 
@@ -49,8 +51,11 @@ struct SolidNeighbors {
   Real velocity(int64_t, int) const { return 0; }
   Real weight(int64_t b) const { return psi[b]; }
   Real density(int64_t) const { return rho0; }
-  // The mirror of the fluid particle's pressure: p_b / rho_b^2 = p_i / rho_i^2.
-  Real pressure_term(int64_t, Real own) const { return own; }
+  // The solid particle's own p_b / rho_b^2, or the mirror of the fluid particle's.
+  Real pressure_term(int64_t b, Real own) const {
+    if constexpr (kOwnPressure) return p_over_rho2[b];
+    return own;
+  }
   Real volume(int64_t b) const { return psi[b] * inv_rho0; }
 };
 

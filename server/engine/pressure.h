@@ -11,4 +11,10 @@ namespace sph {
 template <int Dim>
 void compute_pressure(const Model<Dim>& model, const Parallel& par, State<Dim>* state);
 
+// With extrapolated solid pressure (terms/solid_boundary.h; Model::terms.solid_pressure), fills
+// state->solid_p_over_rho2 from the fluid's pressures and densities around each solid particle
+// (needs the fluid sorted by cell); else does nothing.
+template <int Dim>
+void compute_solid_pressure(const Model<Dim>& model, const Parallel& par, State<Dim>* state);
+
 }  // namespace sph

@@ -94,6 +94,10 @@ absl::Status complete_restored_state(const Model<Dim>& model, bool has_pressure,
       return bad("position", absl::StrFormat("entry %d is outside the domain along %c: %g", k,
                                              "xyz"[d], s->x[k][d]));
     }
+    if (model.solid_at(s->x[k]).any()) {
+      return bad("position", absl::StrFormat("entry %d is inside a solid (a wall or an obstacle)",
+                                             k));
+    }
     if (!s->v[k].allFinite()) return bad("velocity", absl::StrFormat("entry %d is not finite", k));
     if (has_rho && !(s->rho[k] > 0 && std::isfinite(s->rho[k]))) {
       return bad("density", absl::StrFormat("entry %d is %g, not finite and > 0", k, s->rho[k]));

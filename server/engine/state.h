@@ -51,6 +51,9 @@ struct State {
   RealArray rho_before_update;
   RealArray p;            // pressure: pressure, Pa
   RealArray p_over_rho2;  // pressure: p / rho^2, Pa m^(2d)/kg^2 (the momentum equation's terms)
+  // Pressure, extrapolated solid pressure only (Model::terms.solid_pressure): p_b / rho_b^2 of
+  // each solid particle, in the model's solid order, Pa m^(2d)/kg^2.
+  RealArray solid_p_over_rho2;
   VecArray<Dim> a;        // forces: acceleration, m/s^2
   // Forces, particle shifting only: sum_j V_j (1 + 0.2 (W_ij/W(dx))^4) grad W_ij, 1/m; zero at
   // free surfaces.

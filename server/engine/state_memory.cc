@@ -22,6 +22,7 @@ SceneTerms terms_of(const Scene& scene) {
   t.dimension = scene.dimension;
   t.continuity = std::holds_alternative<ContinuityDensityParams>(scene.fluid.density);
   t.shifting = scene.fluid.shifting.has_value();
+  t.solid_pressure = std::holds_alternative<ExtrapolatedPressure>(scene.boundary.pressure);
   // h = support_factor * the largest fluid spacing (compile_scene()).
   double coarsest = 0, finest = 0;
   for (const FluidBlock& b : scene.fluid_blocks) {
@@ -47,6 +48,7 @@ StateCounts state_counts(const SceneTerms& terms, const SceneSize& size) {
   c.grid_cells = size.grid_cells;
   c.continuity = terms.continuity;
   c.shifting = terms.shifting;
+  c.solid_pressure = terms.solid_pressure;
   c.pairs_per_particle = full_support_pairs(terms.dimension, terms.support_over_spacing);
   return c;
 }
@@ -76,6 +78,7 @@ StateBytes estimate_state_bytes(const StateCounts& c) {
   b.model = (2 * vec + (c.continuity ? 2 : 1) * real) * c.fluid;
   if (c.solid > 0) {
     b.model += (vec + real + d * f) * c.solid + index * (c.grid_cells + 1) + padding;
+    if (c.solid_pressure) b.state += real * c.solid;
   }
   return b;
 }

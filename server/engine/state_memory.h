@@ -10,7 +10,7 @@
 //     state_memory.cc).
 //   Model: the initial x0, v0 (2 vectors) and m0 (a double; rho_init makes 2 with continuity).
 // Per solid particle: its position, weight and single-precision copy (a vector, a double and d
-// floats). Per grid cell: the fluid's cell offsets, and the solids' with solids (4 bytes each).
+// floats), and with extrapolated solid pressure its p / rho^2 (a double, in the State). Per grid cell: the fluid's cell offsets, and the solids' with solids (4 bytes each).
 //
 // Neighbour-list entries per fluid particle, fluid and solid together (self included), are those
 // of a full support, V_d (h / dx)^d with V_d the unit ball's volume (pi in 2D, 4 pi / 3 in 3D):
@@ -35,6 +35,7 @@ struct SceneTerms {
   int dimension = 2;
   bool continuity = false;          // continuity density (rho_before_update, rho_init)
   bool shifting = false;            // particle shifting (shift)
+  bool solid_pressure = false;      // extrapolated solid pressure (solid_p_over_rho2)
   double support_over_spacing = 2;  // h over the finest fluid spacing
   size_t probes = 0;  // probes in the scene (for the service's probe log; no State array)
 };
@@ -48,6 +49,7 @@ struct StateCounts {
   double grid_cells = 0;  // cells of the background grid
   bool continuity = false;
   bool shifting = false;
+  bool solid_pressure = false;
   double pairs_per_particle = 0;  // neighbour-list entries per fluid particle
 };
 

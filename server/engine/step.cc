@@ -104,6 +104,7 @@ bool step(const Model<Dim>& model, State<Dim>* s, const StepOptions& options) {
   timed(&t.neighbors, [&] { build_neighbor_lists(model, par, s); });
   timed(&t.density, [&] { compute_density(model, par, s); });
   timed(&t.pressure, [&] { compute_pressure(model, par, s); });
+  timed(&t.pressure, [&] { compute_solid_pressure(model, par, s); });
   timed(&t.forces, [&] { compute_forces(model, par, s); });
   const TimeStepChoice dt =
       timed(&t.time_step, [&] { return choose_time_step(model, par, *s, options.dt_limit); });

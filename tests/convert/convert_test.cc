@@ -537,7 +537,8 @@ TEST(SceneChoices, EveryChoiceOfTheSceneWithItsOptions) {
   }
   EXPECT_EQ(fields, (std::set<std::string>{"kernel", "fluid.equation_of_state", "fluid.viscosity",
                                            "fluid.density", "time_step", "walls",
-                                           "boundary.model", "fluid_blocks[].shape",
+                                           "boundary.model", "boundary.pressure",
+                                           "fluid_blocks[].shape",
                                            "probes[].kind"}));
 }
 

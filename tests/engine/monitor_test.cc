@@ -96,6 +96,82 @@ TEST(Monitor, AFailedContinuityStepLeavesTheLastGoodStateExactly) {
   EXPECT_TRUE(by_id(s) == by_id(good)) << "the diverged state differs from the last good one";
 }
 
+// One fluid particle at (0.5, 0.025) m (half a spacing above the floor of a 1 m x 1 m tank,
+// spacing 0.05 m), thrown at `velocity` with no gravity, stepped at a fixed 4 ms: alone, its
+// density is below rho0 and its clamped pressure 0, so nothing pushes it back.
+Scene lone_particle(const Vec3& velocity) {
+  Scene scene;
+  scene.dimension = 2;
+  scene.domain = {{0, 0, 0}, {1, 1, 0}};
+  scene.particle_spacing = 0.05;
+  scene.gravity = {0, 0, 0};
+  std::get<TaitParams>(scene.fluid.equation_of_state).sound_speed = 20;
+  scene.time_step = FixedTimeStep{.dt = 0.004};
+  FluidBlock b;
+  b.shape = BoxShape{{0.475, 0, 0}, {0.525, 0.05, 0}};
+  b.velocity = velocity;
+  scene.fluid_blocks = {b};
+  return scene;
+}
+
+TEST(Monitor, AParticleIntoAWallsLayersIsAPenetrationNamingTheWall) {
+  // 15 m/s down for 4 ms: 1.2 spacings, 0.7 past the floor's face, past the centres of its
+  // first layer (0.5) but not of the outermost (1.5), where it would have left the domain.
+  auto model = testing::compile_or_die<2>(lone_particle({0, -15, 0}));
+  ASSERT_EQ(model->num_fluid(), 1u);
+  State<2> s = make_initial_state(*model);
+  EXPECT_FALSE(step(*model, &s));
+  EXPECT_EQ(s.diagnosis.check, DivergenceCheck::kWallPenetration) << s.diagnosis.message;
+  EXPECT_EQ(s.diagnosis.particle, 0);
+  EXPECT_TRUE(s.diagnosis.message.starts_with(
+      "WALL_PENETRATION: particle 0 entered the wall at y = 0 (the domain's lower y face), 0.7 "
+      "particle spacings past its face (among its solid particles) in step 0"))
+      << s.diagnosis.message;
+  EXPECT_NE(s.diagnosis.message.find("1 fluid particle(s) inside solids"), std::string::npos)
+      << s.diagnosis.message;
+  EXPECT_EQ(s.x[0], model->x0[0]) << "a diverged state is the last good one";
+
+  // The upper x face, at 30 m/s: 2.4 spacings, past the outermost of the two layers.
+  Scene far = lone_particle({0, 0, 0});
+  far.fluid_blocks[0].shape = BoxShape{{0.95, 0.5, 0}, {1, 0.55, 0}};
+  far.fluid_blocks[0].velocity = {30, 0, 0};
+  auto through = testing::compile_or_die<2>(far);
+  State<2> t = make_initial_state(*through);
+  EXPECT_FALSE(step(*through, &t));
+  EXPECT_EQ(t.diagnosis.check, DivergenceCheck::kLeftDomain) << t.diagnosis.message;
+
+  // Between the face and the first layer's centres it is pressed against the wall, not in it.
+  auto touching = testing::compile_or_die<2>(lone_particle({0, -10, 0}));  // 0.3 past the face
+  State<2> u = make_initial_state(*touching);
+  EXPECT_TRUE(step(*touching, &u)) << u.diagnosis.message;
+  EXPECT_LT(u.x[0].y(), 0);
+
+  // A reflecting wall holds it: no solid, no penetration.
+  Scene reflect = lone_particle({0, -15, 0});
+  reflect.walls = ReflectWallsParams{};
+  auto held = testing::compile_or_die<2>(reflect);
+  State<2> r = make_initial_state(*held);
+  EXPECT_TRUE(step(*held, &r)) << r.diagnosis.message;
+  EXPECT_GE(r.x[0].y(), 0);
+}
+
+TEST(Monitor, AParticleIntoAnObstacleIsAPenetrationNamingIt) {
+  // Obstacle 1 fills y in [0.1, 0.3] m under the particle (obstacle 0 is elsewhere); the
+  // particle starts 0.025 m above it and moves 0.06 m down in the first step.
+  Scene scene = lone_particle({0, -15, 0});
+  scene.fluid_blocks[0].shape = BoxShape{{0.475, 0.3, 0}, {0.525, 0.35, 0}};
+  scene.obstacles = {SolidBox{.box = {{0.8, 0.8, 0}, {0.9, 0.9, 0}}},
+                     SolidBox{.box = {{0.3, 0.1, 0}, {0.7, 0.3, 0}}}};
+  auto model = testing::compile_or_die<2>(scene);
+  ASSERT_EQ(model->num_fluid(), 1u);
+  State<2> s = make_initial_state(*model);
+  EXPECT_FALSE(step(*model, &s));
+  EXPECT_EQ(s.diagnosis.check, DivergenceCheck::kWallPenetration) << s.diagnosis.message;
+  EXPECT_TRUE(s.diagnosis.message.starts_with(
+      "WALL_PENETRATION: particle 0 entered obstacles[1], 0.7 particle spacings past its face"))
+      << s.diagnosis.message;
+}
+
 TEST(Monitor, SoftFluidCompressionIsDiagnosed) {
   // Blocks thrown at 20 m/s at a fluid whose sound speed is 3 m/s.
   Scene scene = scenes::lecture_demo();

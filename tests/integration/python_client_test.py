@@ -75,6 +75,7 @@ def main():
             "time_step": "adaptive",
             "walls": "solid_particles",
             "boundary.model": "SOLID_MODEL_REST_DENSITY",
+            "boundary.pressure": "SOLID_PRESSURE_MIRROR",
             "fluid_blocks[].shape": "box",
             "probes[].kind": "pressure",
         }

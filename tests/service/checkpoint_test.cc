@@ -503,6 +503,12 @@ TEST_F(CheckpointFileTest, ForgedButIntactFilesAreRefusedNamingTheField) {
                             std::memcpy((*s)["position"].data(), &far, 8);
                           })),
                           "position: entry 0 is outside the domain along x: 1e+06"));
+  // Among the wall's solid particles (0.7 spacings past the face), short of its outermost layer.
+  EXPECT_TRUE(RefusedWith(restore(forge([](auto*, auto* s) {
+                            double in_wall = -0.07;
+                            std::memcpy((*s)["position"].data(), &in_wall, 8);
+                          })),
+                          "position: entry 0 is inside a solid (a wall or an obstacle)"));
   EXPECT_TRUE(RefusedWith(restore(forge([](auto*, auto* s) { (*s)["position"].resize(32); })),
                           "section \"position\" is 2 x 2 f64, expected"));
   EXPECT_TRUE(RefusedWith(restore(forge([](auto*, auto* s) { s->erase("velocity"); })),

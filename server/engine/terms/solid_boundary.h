@@ -27,8 +27,27 @@ struct AkinciSolids {
   void visit(V&) {}
 };
 
+// What pressure a solid particle has in the fluid's momentum equation.
+struct MirrorPressure {
+  static constexpr std::string_view kName = "mirror";
+  static constexpr std::string_view kDoc =
+      "p_b = p_i: each solid particle mirrors the pressure of the fluid particle it acts on";
+  template <class V>
+  void visit(V&) {}
+};
+struct ExtrapolatedPressure {
+  static constexpr std::string_view kName = "extrapolated";
+  static constexpr std::string_view kDoc =
+      "Adami, Hu & Adams (2012): p_b = (sum_f p_f W_bf + g . sum_f rho_f (x_b - x_f) W_bf) / "
+      "sum_f W_bf, from the fluid around it with the hydrostatic term, rho_b from the equation "
+      "of state; needs layers covering the support";
+  template <class V>
+  void visit(V&) {}
+};
+
 struct BoundaryParams {
   std::variant<RestDensitySolids, AkinciSolids> model;
+  std::variant<MirrorPressure, ExtrapolatedPressure> pressure;
   // Layers behind each face and in obstacle shells; 0 = automatic: enough to cover the support
   // (ceil(h / spacing)) for rest_density, one for akinci.
   int layers = 0;
@@ -37,6 +56,7 @@ struct BoundaryParams {
   template <class V>
   void visit(V& v) {
     v("model", &model, {.doc = "the solid particles' weight in the density sum"});
+    v("pressure", &pressure, {.doc = "the solid particles' pressure in the momentum equation"});
     v("layers", &layers,
       {.range = schema::Range::closed(0, 16),
        .doc = "solid layers behind each wall face and in obstacle shells; 0 = enough to cover "
