@@ -141,7 +141,8 @@ Scene EverythingScene() {
                                  .dt_max = 1e-4,
                                  .dt_min = 1e-7};
   s.walls = SolidParticleWallsParams{};
-  s.boundary = {.model = AkinciSolids{}, .layers = 2, .no_slip = true};
+  s.boundary = {
+      .model = AkinciSolids{}, .pressure = ExtrapolatedPressure{}, .layers = 2, .no_slip = true};
   s.monitor.max_compression = 0.2;
   FluidBlock box;
   box.shape = BoxShape{{0.2, 0.2, 0.2}, {0.5, 0.5, 0.5}};
