@@ -74,8 +74,13 @@ class Image {
   // (pixel (i, j) covers [i, i+1) x [j, j+1)); at least the pixel holding the centre.
   void disc(double cx, double cy, double r, Rgb c) {
     if (!(cx > -r - 1 && cx < w_ + r + 1 && cy > -r - 1 && cy < h_ + r + 1)) return;
-    const int x0 = static_cast<int>(std::floor(cx - r)), x1 = static_cast<int>(std::floor(cx + r));
-    const int y0 = static_cast<int>(std::floor(cy - r)), y1 = static_cast<int>(std::floor(cy + r));
+    // The disc's pixel bounds, clipped to the image before they become ints (a huge radius or
+    // centre would overflow int).
+    auto px = [](double v, int n) {
+      return static_cast<int>(std::clamp(std::floor(v), -1.0, static_cast<double>(n)));
+    };
+    const int x0 = px(cx - r, w_), x1 = px(cx + r, w_);
+    const int y0 = px(cy - r, h_), y1 = px(cy + r, h_);
     const double r2 = r * r;
     for (int y = std::max(y0, 0); y <= std::min(y1, h_ - 1); ++y) {
       const double dy = y + 0.5 - cy;
@@ -84,7 +89,9 @@ class Image {
         if (dx * dx + dy * dy <= r2) set(x, y, c);
       }
     }
-    set(static_cast<int>(std::floor(cx)), static_cast<int>(std::floor(cy)), c);
+    if (cx >= 0 && cx < w_ && cy >= 0 && cy < h_) {
+      set(static_cast<int>(std::floor(cx)), static_cast<int>(std::floor(cy)), c);
+    }
   }
 
  private:
