@@ -48,6 +48,13 @@ Rgb viridis(double t) {
   return {mix(a.r, b.r), mix(a.g, b.g), mix(a.b, b.b)};
 }
 
+// A pixel coordinate as an int, clipped to [-1, n] (one past either edge: still off the image)
+// so that a huge or infinite coordinate does not overflow; NaN gives -1.
+int pixel_index(double v, int n) {
+  if (!(v >= -1)) return -1;
+  return static_cast<int>(std::min(v, static_cast<double>(n)));
+}
+
 class Image {
  public:
   Image(int width, int height)
@@ -76,11 +83,8 @@ class Image {
     if (!(cx > -r - 1 && cx < w_ + r + 1 && cy > -r - 1 && cy < h_ + r + 1)) return;
     // The disc's pixel bounds, clipped to the image before they become ints (a huge radius or
     // centre would overflow int).
-    auto px = [](double v, int n) {
-      return static_cast<int>(std::clamp(std::floor(v), -1.0, static_cast<double>(n)));
-    };
-    const int x0 = px(cx - r, w_), x1 = px(cx + r, w_);
-    const int y0 = px(cy - r, h_), y1 = px(cy + r, h_);
+    const int x0 = pixel_index(std::floor(cx - r), w_), x1 = pixel_index(std::floor(cx + r), w_);
+    const int y0 = pixel_index(std::floor(cy - r), h_), y1 = pixel_index(std::floor(cy + r), h_);
     const double r2 = r * r;
     for (int y = std::max(y0, 0); y <= std::min(y1, h_ - 1); ++y) {
       const double dy = y + 0.5 - cy;
@@ -346,7 +350,14 @@ absl::Status render_png(const DecodedFrame& frame, const std::array<double, 3>& 
   const double plot_x = margin, plot_y = margin;
   const double plot_w = std::max(1, opt.width - 2 * margin - panel);
   const double plot_h = std::max(1, opt.height - 2 * margin);
-  const double scale = std::min(plot_w / (hhi - hlo), plot_h / (vhi - vlo));  // px per m
+  double scale = std::min(plot_w / (hhi - hlo), plot_h / (vhi - vlo));  // px per m
+  if (!(std::isfinite(scale) && scale > 0 && std::isfinite((hhi - hlo) * scale) &&
+        std::isfinite((vhi - vlo) * scale))) {
+    // A box too small or too large for double pixels (extents of 1e-320 m or 1e308 m): a
+    // unit box instead.
+    hlo = vlo = 0, hhi = vhi = 1;
+    scale = std::min(plot_w, plot_h);
+  }
   const double box_w = (hhi - hlo) * scale, box_h = (vhi - vlo) * scale;
   const double x0 = plot_x + 0.5 * (plot_w - box_w), y0 = plot_y + 0.5 * (plot_h - box_h);
   const auto to_px = [&](double x) { return x0 + (x - hlo) * scale; };
@@ -432,9 +443,10 @@ absl::Status render_png(const DecodedFrame& frame, const std::array<double, 3>& 
   }
 
   // The domain box, over the particles so that its extent always shows.
-  const int bx0 = static_cast<int>(std::floor(x0)), by0 = static_cast<int>(std::floor(y0));
-  const int bx1 = std::max(bx0, static_cast<int>(std::ceil(x0 + box_w)) - 1);
-  const int by1 = std::max(by0, static_cast<int>(std::ceil(y0 + box_h)) - 1);
+  const int bx0 = pixel_index(std::floor(x0), opt.width);
+  const int by0 = pixel_index(std::floor(y0), opt.height);
+  const int bx1 = std::max(bx0, pixel_index(std::ceil(x0 + box_w), opt.width) - 1);
+  const int by1 = std::max(by0, pixel_index(std::ceil(y0 + box_h), opt.height) - 1);
   img.rect(bx0, by0, bx1, by1, kGrey);
 
   // Colour bar: lo at the bottom, hi at the top, ticks (and labels when there is room).
