@@ -3,10 +3,10 @@
 //
 // check_state checks, per fluid particle and in this order: finite density, acceleration, velocity
 // and position; position inside the domain box (LEFT_DOMAIN past a solid wall's outermost layer,
-// Model::domain_tolerance beyond its face); outside every solid (WALL_PENETRATION: past a
-// solid-particle wall's face, into its layers, or inside an obstacle box; Model::solid_at);
-// compression within the scene's bound. The first failing particle (lowest index, so the answer does not depend on the
-// thread count) is named in the diagnosis, one line starting with the check's name, with the
+// Model::domain_tolerance beyond its face); outside every solid (WALL_PENETRATION: among a
+// solid-particle wall's layers, or inside an obstacle box; Model::solid_at); compression within
+// the scene's bound. The first failing particle (lowest index, so the answer does not depend on
+// the thread count) is named in the diagnosis, one line starting with the check's name, with the
 // particle's position, the step, the time and the step size.
 #pragma once
 

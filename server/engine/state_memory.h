@@ -10,7 +10,8 @@
 //     state_memory.cc).
 //   Model: the initial x0, v0 (2 vectors) and m0 (a double; rho_init makes 2 with continuity).
 // Per solid particle: its position, weight and single-precision copy (a vector, a double and d
-// floats), and with extrapolated solid pressure its p / rho^2 (a double, in the State). Per grid cell: the fluid's cell offsets, and the solids' with solids (4 bytes each).
+// floats), and with extrapolated solid pressure its p / rho^2 (a double, in the State). Per grid
+// cell: the fluid's cell offsets, and the solids' with solids (4 bytes each).
 //
 // Neighbour-list entries per fluid particle, fluid and solid together (self included), are those
 // of a full support, V_d (h / dx)^d with V_d the unit ball's volume (pi in 2D, 4 pi / 3 in 3D):

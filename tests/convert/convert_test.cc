@@ -416,7 +416,8 @@ TEST(SceneConvert, ErrorsOfThisLayerNameTheProtoField) {
       {"particle_spacing: required", [](v1::Scene* p) { p->clear_particle_spacing(); }},
       {"kernel: unknown value 17; one of " + Joined(EnumOptions(v1::Kernel_descriptor())),
        [](v1::Scene* p) { p->set_kernel(static_cast<v1::Kernel>(17)); }},
-      {"boundary.model: unknown value 9; one of " + Joined(EnumOptions(v1::SolidModel_descriptor())),
+      {"boundary.model: unknown value 9; one of " +
+           Joined(EnumOptions(v1::SolidModel_descriptor())),
        [](v1::Scene* p) { p->mutable_boundary()->set_model(static_cast<v1::SolidModel>(9)); }},
       {"fluid.viscosity: name one of " + Joined(OneofOptions(v1::Viscosity::descriptor())),
        [](v1::Scene* p) { p->mutable_fluid()->mutable_viscosity()->Clear(); }},

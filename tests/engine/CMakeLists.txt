@@ -20,4 +20,5 @@ sph_add_test(density_methods_test SOURCES density_methods_test.cc LIBS sph_engin
 sph_add_test(stability_test SOURCES stability_test.cc LIBS sph_engine LABELS physics)
 sph_add_test(time_step_test SOURCES time_step_test.cc LIBS sph_engine LABELS unit)
 sph_add_test(probes_test SOURCES probes_test.cc LIBS sph_engine sph_scenes LABELS physics)
-sph_add_test(solid_pressure_test SOURCES solid_pressure_test.cc LIBS sph_engine sph_scenes LABELS physics)
+sph_add_test(solid_pressure_test SOURCES solid_pressure_test.cc LIBS sph_engine sph_scenes
+             LABELS physics)
