@@ -11,9 +11,10 @@
 #include <thread>
 
 #include "absl/strings/str_format.h"
-#include "grpcpp/ext/proto_server_reflection_plugin.h"
+#include "grpc/health/v1/health.grpc.pb.h"
 #include "grpcpp/grpcpp.h"
 #include "grpcpp/health_check_service_interface.h"
+#include "server/app/reflection_service.h"
 #include "server/service/simulation_service.h"
 #include "server/service/step_pool.h"
 #include "spdlog/spdlog.h"
@@ -76,11 +77,16 @@ absl::Status run_server(const ServerOptions& o) {
   service::SimulationServiceImpl service(&sessions, &pool, so);
 
   grpc::EnableDefaultHealthCheckService(true);
-  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  // Reflection describes every service served; gRPC's built-in health service has no descriptor
+  // of its own, so ours (grpc/health/v1/health.proto) is linked in by naming its request type.
+  (void)grpc::health::v1::HealthCheckRequest::descriptor();
+  const std::vector<std::unique_ptr<grpc::Service>> reflection = make_reflection_services(
+      {v1::SimulationService::service_full_name(), grpc::health::v1::Health::service_full_name()});
   grpc::ServerBuilder builder;
   int port = 0;
   builder.AddListeningPort(o.listen, creds, &port);
   builder.RegisterService(&service);
+  for (const auto& r : reflection) builder.RegisterService(r.get());
   builder.SetMaxReceiveMessageSize(o.max_receive_message_bytes);
   std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
   if (!server || port == 0) {
