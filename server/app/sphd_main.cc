@@ -16,6 +16,7 @@
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
 #include "absl/flags/usage.h"
+#include "absl/flags/usage_config.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/strip.h"
 #include "server/app/offline_run.h"
@@ -106,6 +107,15 @@ int main(int argc, char** argv) {
   // frames: page faults and zeroing were 60 % of the server's streaming time.
   mallopt(M_MMAP_THRESHOLD, 256 << 20);
   mallopt(M_TRIM_THRESHOLD, 512 << 20);
+  // --help groups the flags by the file that defines them; name the file as the source tree does
+  // (server/app/sphd_main.cc), not by the path it was built at.
+  absl::FlagsUsageConfig usage;
+  usage.normalize_filename = [](absl::string_view file) {
+    const size_t at = file.rfind("server/");
+    return std::string(at == absl::string_view::npos ? file.substr(file.rfind('/') + 1)
+                                                     : file.substr(at));
+  };
+  absl::SetFlagsUsageConfig(usage);
   absl::SetProgramUsageMessage(
       "WCSPH simulation server: hosts sph.v1.SimulationService sessions over gRPC.\n\n"
       "  sphd [--listen HOST:PORT] [--core_budget N] [--threads_per_session N] [limits...]\n"
