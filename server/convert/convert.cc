@@ -7,6 +7,7 @@
 #include "absl/status/status.h"
 #include "absl/strings/str_cat.h"
 #include "server/convert/proto_fields.h"
+#include "server/engine/time_step.h"
 
 namespace sph::convert {
 namespace {
@@ -183,7 +184,9 @@ v1::CompiledFacts compiled_facts(const Model<Dim>& m, int64_t estimated_bytes) {
   f.set_sound_speed(m.c0);
   f.set_initial_dt(m.dt_initial);
   const bool fixed = m.time_step.mode == TimeStepMode::kFixed;
-  f.set_initial_dt_reason(fixed ? v1::DT_REASON_FIXED : v1::DT_REASON_ACOUSTIC);
+  f.set_initial_dt_reason(static_cast<v1::DtReason>(
+      convert::enum_value_or_die(v1::DtReason_descriptor(), to_string(initial_dt_reason(m)))
+          ->number()));
   f.set_dt_floor(fixed ? 0 : m.dt_floor);
   const Scene& s = m.scene;
   f.add_active_terms(schema::cat("kernel:", schema::choice_name(s.kernel)));

@@ -5,6 +5,7 @@
 
 #include "absl/strings/str_format.h"
 #include "server/engine/pressure.h"
+#include "server/engine/time_step.h"
 
 namespace sph {
 
@@ -20,6 +21,7 @@ State<Dim> make_initial_state(const Model<Dim>& model) {
   s.last.num_fluid = static_cast<int64_t>(model.num_fluid());
   s.last.num_solid = static_cast<int64_t>(model.num_solid());
   s.last.dt = model.dt_initial;
+  s.last.dt_reason = initial_dt_reason(model);
   // Step 0 already has a speed and an energy when blocks start moving.
   for (size_t i = 0; i < s.x.size(); ++i) {
     const Real v2 = s.v[i].squaredNorm();

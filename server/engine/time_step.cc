@@ -92,6 +92,24 @@ int64_t limiting_particle(const Model<Dim>& model, const State<Dim>& s, DtReason
 }
 
 template <int Dim>
+DtReason initial_dt_reason(const Model<Dim>& model) {
+  const TimeStepParams& tp = model.time_step;
+  if (tp.mode == TimeStepMode::kFixed) return DtReason::kFixed;
+  // As compile_scene.cc chooses dt_initial: acoustic at rest, the viscous limit, the cap.
+  const Real l = model.smoothing_length;
+  Real dt = tp.cfl * l / model.signal_speed;
+  DtReason reason = DtReason::kAcoustic;
+  if (const auto* lv = std::get_if<LaminarViscosity>(&model.viscosity)) {
+    if (const Real dt_v = lv->time_step_limit(tp.viscous_factor, l); dt_v < dt) {
+      dt = dt_v;
+      reason = DtReason::kViscous;
+    }
+  }
+  if (tp.dt > 0 && tp.dt < dt) reason = DtReason::kCap;
+  return reason;
+}
+
+template <int Dim>
 TimeStepChoice choose_time_step(const Model<Dim>& model, const Parallel& par, const State<Dim>& s,
                                 Real limit) {
   const int64_t n = static_cast<int64_t>(s.num_fluid());
@@ -151,7 +169,8 @@ TimeStepChoice choose_time_step(const Model<Dim>& model, const Parallel& par, co
 #define SPH_INSTANTIATE(D)                                                                       \
   template TimeStepChoice choose_time_step<D>(const Model<D>&, const Parallel&, const State<D>&, \
                                               Real);                                             \
-  template int64_t limiting_particle<D>(const Model<D>&, const State<D>&, DtReason);
+  template int64_t limiting_particle<D>(const Model<D>&, const State<D>&, DtReason);             \
+  template DtReason initial_dt_reason<D>(const Model<D>&);
 SPH_INSTANTIATE(2)
 SPH_INSTANTIATE(3)
 #undef SPH_INSTANTIATE

@@ -34,6 +34,12 @@ TimeStepChoice choose_time_step(const Model<Dim>& model, const Parallel& par,
                                 const State<Dim>& state,
                                 Real limit = std::numeric_limits<Real>::infinity());
 
+// The criterion behind Model::dt_initial, the step the adaptive rule gives the fluid at rest
+// (compile_scene.cc): kFixed for a fixed step, else kAcoustic, kViscous or kCap. Step 0's
+// diagnostics report it.
+template <int Dim>
+DtReason initial_dt_reason(const Model<Dim>& model);
+
 // Index (in the state's current order) of the fluid particle that sets a criterion: the largest
 // |a| for kForce, else the largest c_i + |v_i|. -1 with no particles. Serial; for diagnoses.
 template <int Dim>
