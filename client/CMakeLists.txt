@@ -1,7 +1,8 @@
 # Client-side code: depends on the protos only, never on the server.
-add_library(sph_client_core frame_decoder.cc probe_samples.cc)
+add_library(sph_client_core frame_decoder.cc json_text.cc probe_samples.cc)
 sph_target_defaults(sph_client_core)
-target_link_libraries(sph_client_core PUBLIC sph_proto absl::status absl::statusor absl::strings)
+target_link_libraries(sph_client_core PUBLIC sph_proto protobuf::libprotobuf absl::status absl::statusor
+                                             absl::strings)
 
 add_subdirectory(output)
 

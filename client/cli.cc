@@ -1,13 +1,20 @@
 #include "client/cli.h"
 
+#include <pthread.h>
+#include <signal.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <sstream>
+#include <thread>
 
+#include "absl/strings/match.h"
+#include "client/json_text.h"
 #include "google/protobuf/util/json_util.h"
 
 namespace sph::cli {
@@ -88,12 +95,11 @@ absl::StatusOr<std::unique_ptr<Client>> Client::connect(const Globals& g) {
   c->g_ = g;
   std::shared_ptr<grpc::ChannelCredentials> creds = grpc::InsecureChannelCredentials();
   if (!g.tls_ca.empty()) {
-    std::ifstream f(g.tls_ca);
-    if (!f) return absl::InvalidArgumentError("--tls-ca: cannot read " + g.tls_ca);
-    std::stringstream ss;
-    ss << f.rdbuf();
+    auto pem = read_file(g.tls_ca, "the CA certificate");
+    if (!pem.ok())
+      return absl::InvalidArgumentError("--tls-ca: " + std::string(pem.status().message()));
     grpc::SslCredentialsOptions ssl;
-    ssl.pem_root_certs = ss.str();
+    ssl.pem_root_certs = *pem;
     creds = grpc::SslCredentials(ssl);
   }
   c->channel_ = grpc::CreateChannel(g.server, creds);
@@ -139,6 +145,80 @@ int exit_code_for(const absl::Status& st) {
       grpc::Status(static_cast<grpc::StatusCode>(st.code()), std::string(st.message())));
 }
 
+std::string describe(const Globals& g, const grpc::Status& st) {
+  const std::string& m = st.error_message();
+  if (st.error_code() != grpc::StatusCode::UNAVAILABLE) return m;
+  // gRPC's text ends with the system's reason ("...: Connection refused").
+  const size_t colon = m.rfind(": ");
+  const std::string reason = colon == std::string::npos ? m : m.substr(colon + 2);
+  if (absl::StrContains(m, "DNS resolution failed") || absl::StrContains(m, "C-ares")) {
+    return "cannot resolve the host of " + g.server + " (" + reason +
+           "): give sphd's address with --server HOST:PORT (or $SPHCTL_SERVER)";
+  }
+  if (absl::StrContains(m, "failed to connect to all addresses") ||
+      absl::StrContains(m, "Connection refused")) {
+    std::string hint = "is sphd running there? start it (sphd --listen " + g.server +
+                       ") or give its address with --server HOST:PORT (or $SPHCTL_SERVER)";
+    if (g.tls_ca.empty() && absl::StrContains(m, "Socket closed")) {
+      hint = "a server that serves TLS needs --tls-ca PEM";
+    }
+    return "cannot reach sphd at " + g.server + " (" + reason + "): " + hint;
+  }
+  return m;
+}
+
+absl::Status to_absl(const Globals& g, const grpc::Status& st) {
+  if (st.ok()) return absl::OkStatus();
+  return absl::Status(static_cast<absl::StatusCode>(st.error_code()), describe(g, st));
+}
+
+absl::StatusOr<std::string> read_file(const std::string& path, const std::string& what) {
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (f == nullptr) {
+    return absl::NotFoundError(path + ": cannot read " + what + ": " + std::strerror(errno));
+  }
+  std::string text;
+  char buf[1 << 16];
+  size_t n;
+  while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) text.append(buf, n);
+  const int err = std::ferror(f) ? errno : 0;
+  std::fclose(f);
+  if (err != 0)
+    return absl::NotFoundError(path + ": cannot read " + what + ": " + std::strerror(err));
+  return text;
+}
+
+std::string session_name(const std::string& arg) {
+  constexpr std::string_view kPrefix = "sessions/";
+  return arg.rfind(kPrefix, 0) == 0 ? arg : std::string(kPrefix) + arg;
+}
+
+Interrupts::Interrupts() {
+  sigset_t set;
+  sigemptyset(&set);
+  sigaddset(&set, SIGINT);
+  sigaddset(&set, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &set, nullptr);
+  // The thread lives as long as the process (it only ever waits or cancels).
+  std::thread([state = state_, set] {
+    int sig = 0;
+    sigwait(&set, &sig);
+    {
+      std::lock_guard lock(state->m);
+      state->fired = true;
+      if (state->call != nullptr) state->call->TryCancel();
+    }
+    sigwait(&set, &sig);
+    std::_Exit(kInterrupted);
+  }).detach();
+}
+
+void Interrupts::set_call(grpc::ClientContext* ctx) {
+  std::lock_guard lock(state_->m);
+  state_->call = ctx;
+  if (ctx != nullptr && state_->fired) ctx->TryCancel();
+}
+
 int fail(const Globals& g, int code, const std::string& message) {
   if (g.json) {
     std::fprintf(stderr, "{\"error\":{\"exit_code\":%d,\"message\":\"%s\"}}\n", code,
@@ -155,7 +235,8 @@ std::string to_json_line(const google::protobuf::Message& m) {
   o.preserve_proto_field_names = true;
   o.always_print_primitive_fields = true;
   (void)google::protobuf::util::MessageToJsonString(m, &out, o);
-  return out;
+  // Integers are numbers in every line sphctl writes; the JSON mapping's int64 strings too.
+  return client::int64_fields_as_numbers(out, m.GetDescriptor());
 }
 
 Progress::Progress(const Globals& g, double t_end, std::string unit)

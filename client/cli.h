@@ -1,9 +1,11 @@
 // sphctl's plumbing: command-line parsing, the connection to sphd, exit codes, output.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <map>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <vector>
@@ -25,6 +27,7 @@ enum ExitCode : int {
   kDiverged = 5,         // the session diverged (the diagnosis is printed)
   kUnavailable = 6,      // server unreachable, shutting down, or not serving
   kUnauthenticated = 7,  // missing or wrong token
+  kInterrupted = 130,    // Ctrl-C (SIGINT) or SIGTERM during `run` (128 + SIGINT, as shells do)
 };
 
 // Parsed command line: global flags, the command, its flags and positional arguments.
@@ -70,6 +73,42 @@ class Client {
 // The exit code for a failed call, and the message printed for it.
 int exit_code_for(const grpc::Status& st);
 int exit_code_for(const absl::Status& st);
+
+// A failed call's message for a person: a server that cannot be reached or a host that does not
+// resolve is said so, naming the address and what to do (start sphd, give --server HOST:PORT),
+// instead of gRPC's raw text; any other status keeps the server's message.
+std::string describe(const Globals& g, const grpc::Status& st);
+// The same status as an absl::Status, with describe()'s message.
+absl::Status to_absl(const Globals& g, const grpc::Status& st);
+
+// The whole of the file at `path`. NOT_FOUND naming the file, `what` it is for ("the scene
+// file") and the system's reason (strerror) when it cannot be opened or read.
+absl::StatusOr<std::string> read_file(const std::string& path, const std::string& what);
+
+// A session's name from a command-line argument: "sessions/ID" as given, a bare "ID" prefixed.
+std::string session_name(const std::string& arg);
+
+// Ctrl-C (SIGINT) and SIGTERM taken by a thread of their own, so that a command can clean up
+// (run deletes its session) instead of dying in the middle of a call: the signal cancels the
+// call in progress and sets fired(). A second signal ends the process at once (exit 130).
+class Interrupts {
+ public:
+  // Blocks both signals in this thread and in the threads it starts later (gRPC's), so call it
+  // before the channel is made; starts the thread that waits for them.
+  Interrupts();
+  bool fired() const { return state_->fired.load(); }
+  // Cancels `ctx` if a signal comes while it is set (nullptr: none); a signal that came before
+  // cancels it at once.
+  void set_call(grpc::ClientContext* ctx);
+
+ private:
+  struct State {  // shared with the waiting thread, which outlives this object
+    std::atomic<bool> fired{false};
+    std::mutex m;
+    grpc::ClientContext* call = nullptr;
+  };
+  std::shared_ptr<State> state_ = std::make_shared<State>();
+};
 
 // Prints "sphctl: <message>" (or a JSON error object with --json) on stderr; returns `code`.
 int fail(const Globals& g, int code, const std::string& message);

@@ -9,9 +9,11 @@
 
 #include <algorithm>
 #include <cctype>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -21,11 +23,15 @@
 #include <string>
 #include <vector>
 
+#include "absl/strings/match.h"
+#include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
+#include "absl/strings/string_view.h"
 #include "client/cli.h"
 #include "client/frame_decoder.h"
+#include "client/json_text.h"
 #include "client/output/frame_writers.h"
 #include "client/output/png_render.h"
 #include "client/probe_samples.h"
@@ -37,75 +43,224 @@ namespace {
 
 constexpr const char* kVersion = "0.1.0";
 
-constexpr const char* kUsageText = R"(sphctl: drive sphd, the WCSPH simulation server.
+// One flag of a command, for its parser and its --help.
+struct FlagDoc {
+  absl::string_view name;   // "--until"
+  absl::string_view value;  // "S"; empty for a switch
+  absl::string_view doc;    // one line
+};
 
-usage: sphctl [global flags] COMMAND [flags] [args]
+// One command: its arguments, what it does, its flags and an example. The global help and each
+// command's --help are made from these.
+struct CommandDoc {
+  absl::string_view name;
+  absl::string_view args;     // after the name: "NAME (--steps N | --until S)"
+  absl::string_view summary;  // lines of at most 70 characters
+  std::vector<FlagDoc> flags;
+  absl::string_view example;
+};
 
-commands:
-  health                      is the server serving? (exit 0 yes, 6 no)
-  info                        server version, sessions, limits, auth; the scene choices and options
-  create SCENE.json           create a session from a scene file; prints its name
-  list                        the open sessions
-  get NAME                    one session: state, compiled facts, diagnostics
-  step NAME (--steps N | --until S)
-                              advance a session; prints the diagnostics
-  stream NAME (--every S | --every-steps N) (--until S | --frames N) [frame flags]
-                              advance a session and write frames as it goes
-  snapshot NAME [--fields F] [--format FMT] [--out FILE]
-                              write the current state as one frame
-  probes NAME [--since N] [--csv FILE]
-                              the session's probe samples (Scene.probes) from sample N on, as
-                              a table, or as CSV (columns step,time,<probe names>) in FILE
-  reset NAME                  back to t = 0
-  delete NAME                 delete a session
-  checkpoint NAME FILE        save the session's complete state to FILE (- = stdout)
-  restore FILE [NEWNAME]      create a session that continues the checkpoint FILE (- = stdin),
-                              named NEWNAME (sessions/ID or ID; default: the server picks);
-                              prints its name
-  fork NAME [NEWNAME]         create a session with a copy of NAME's complete state (a branch
-                              of the run); prints its name
-  run SCENE.json --until S --every S [frame flags] [--probes FILE]
-                              create, stream to files, delete: a scene file to a folder of
-                              frames; --probes writes every probe sample to FILE as CSV
+std::vector<FlagDoc> frame_flags(absl::string_view fields_doc, bool single_file) {
+  std::vector<FlagDoc> f = {
+      {"--fields", "F", fields_doc},
+      {"--format", "FMT",
+       "vtp (ParaView, with a .pvd time series), ply (Blender), csv, raw (stdout), png"},
+      {"--out", "PATH",
+       single_file ? "the file (the format from its extension); with --format raw, - = stdout"
+                   : "folder for the frames (default frames)"},
+      {"--encoding", "E", "on the wire: f32 (default), f16, q16 (positions quantised to 16 bits)"},
+      {"--solids", "", "include the solid boundary particles"},
+      {"--color-by", "F", "png: speed (default), density, pressure, vx, vy, vz, kind, id, none"},
+      {"--size", "WxH", "png: image size (default 800x600)"},
+  };
+  return f;
+}
 
-frame flags:
-  --fields F      comma-separated: position,velocity,density,pressure,kind,id (default position)
-  --format FMT    vtp (ParaView, with a .pvd time series), ply (Blender), csv, raw (stdout), png
-  --out PATH      folder for the frames (default frames), or the file for snapshot
-  --encoding E    on the wire: f32 (default), f16, q16 (positions quantised to 16 bits)
-  --solids        include the solid boundary particles
-  --latest        latest-only delivery (a slow writer skips frames instead of slowing the run)
-  --watch         stream: watch frames another client produces instead of advancing
-  --color-by F    png: speed (default), density, pressure, vx, vy, vz, kind, id, none
-  --size WxH      png: image size (default 800x600)
-  --keep          run: keep the session instead of deleting it
+std::vector<FlagDoc> join(std::vector<FlagDoc> a, const std::vector<FlagDoc>& b) {
+  a.insert(a.end(), b.begin(), b.end());
+  return a;
+}
 
+constexpr absl::string_view kFieldsDoc =
+    "comma-separated: position,velocity,density,pressure,kind,id (default position)";
+constexpr absl::string_view kRunFieldsDoc =
+    "comma-separated fields (default position,velocity,density,pressure)";
+const FlagDoc kLatestFlag = {
+    "--latest", "", "latest-only delivery (a slow writer skips frames instead of slowing the run)"};
+
+const std::vector<CommandDoc>& commands() {
+  static const std::vector<CommandDoc> kCommands = {
+      {"health", "", "is the server serving? (exit 0 yes, 6 no)", {}, "sphctl health"},
+      {"info",
+       "",
+       "server version, sessions, limits, auth; the scene choices and options",
+       {},
+       "sphctl --json info"},
+      {"create",
+       "SCENE.json",
+       "create a session from a scene file; prints its name",
+       {},
+       "name=$(sphctl create scenes/dam_break_2d.json)"},
+      {"list", "", "the open sessions", {}, "sphctl --json list"},
+      {"get",
+       "NAME",
+       "one session: state, compiled facts, diagnostics",
+       {},
+       "sphctl get sessions/abc"},
+      {"step",
+       "NAME (--steps N | --until S)",
+       "advance a session; prints the diagnostics",
+       {{"--steps", "N", "take N steps"}, {"--until", "S", "step to simulated time S, seconds"}},
+       "sphctl step sessions/abc --until 0.1"},
+      {"stream", "NAME (--every S | --every-steps N) (--until S | --frames N) [frame flags]",
+       "advance a session and write frames as it goes",
+       join({{"--every", "S", "a frame every S seconds of simulated time"},
+             {"--every-steps", "N", "a frame every N steps"},
+             {"--until", "S", "stop at simulated time S, seconds"},
+             {"--frames", "N", "stop after N frames"},
+             {"--watch", "", "watch frames another client produces instead of advancing"},
+             kLatestFlag},
+            frame_flags(kFieldsDoc, false)),
+       "sphctl stream sessions/abc --every 0.05 --until 1 --fields position,pressure --out frames"},
+      {"snapshot", "NAME [--fields F] [--format FMT] [--out FILE]",
+       "write the current state as one frame", frame_flags(kFieldsDoc, true),
+       "sphctl snapshot sessions/abc --fields position,pressure --out now.vtp"},
+      {"probes",
+       "NAME [--since N] [--csv FILE]",
+       "the session's probe samples (Scene.probes) from sample N on, as\n"
+       "a table, or as CSV (columns step,time,<probe names>) in FILE",
+       {{"--since", "N", "from sample N on (default 0)"},
+        {"--csv", "FILE", "write CSV to FILE instead of a table on stdout"}},
+       "sphctl probes sessions/abc --csv probes.csv"},
+      {"reset", "NAME", "back to t = 0", {}, "sphctl reset sessions/abc"},
+      {"delete", "NAME", "delete a session", {}, "sphctl delete sessions/abc"},
+      {"checkpoint",
+       "NAME FILE",
+       "save the session's complete state to FILE (- = stdout)",
+       {},
+       "sphctl checkpoint sessions/abc run.ckpt"},
+      {"restore",
+       "FILE [NEWNAME]",
+       "create a session that continues the checkpoint FILE (- = stdin),\n"
+       "named NEWNAME (sessions/ID or ID; default: the server picks);\n"
+       "prints its name",
+       {},
+       "sphctl restore run.ckpt sessions/abc"},
+      {"fork",
+       "NAME [NEWNAME]",
+       "create a session with a copy of NAME's complete state (a branch\n"
+       "of the run); prints its name",
+       {},
+       "sphctl fork sessions/abc what-if"},
+      {"run", "SCENE.json --until S (--every S | --every-steps N) [frame flags] [--probes FILE]",
+       "create, stream to files, delete: a scene file to a folder of\n"
+       "frames (position, velocity, density, pressure unless --fields);\n"
+       "--probes writes every probe sample to FILE as CSV; Ctrl-C deletes\n"
+       "the session too (unless --keep) and exits 130",
+       join({{"--until", "S", "simulated end time, seconds"},
+             {"--every", "S", "a frame every S seconds of simulated time"},
+             {"--every-steps", "N", "a frame every N steps"},
+             {"--frames", "N", "stop after N frames"},
+             kLatestFlag,
+             {"--probes", "FILE", "write every probe sample to FILE as CSV"},
+             {"--keep", "", "keep the session (and print its name) instead of deleting it"}},
+            frame_flags(kRunFieldsDoc, false)),
+       "sphctl run scenes/dam_break_2d.json --until 1 --every 0.05 --out frames"},
+  };
+  return kCommands;
+}
+
+const CommandDoc* find_command(const std::string& name) {
+  for (const CommandDoc& c : commands()) {
+    if (c.name == name) return &c;
+  }
+  return nullptr;
+}
+
+// "  --until S          doc", the name column `width` wide.
+std::string flag_lines(const std::vector<FlagDoc>& flags, size_t width) {
+  std::string out;
+  for (const FlagDoc& f : flags) {
+    std::string head = std::string(f.name);
+    if (!f.value.empty()) absl::StrAppend(&head, " ", f.value);
+    head.resize(std::max(width, head.size() + 1), ' ');
+    absl::StrAppend(&out, "  ", head, f.doc, "\n");
+  }
+  return out;
+}
+
+std::string global_usage() {
+  std::string out =
+      "sphctl: drive sphd, the WCSPH simulation server.\n\n"
+      "usage: sphctl [global flags] COMMAND [flags] [args]\n"
+      "       sphctl COMMAND --help      that command's flags and an example\n\n"
+      "commands:\n";
+  for (const CommandDoc& c : commands()) {
+    std::string head = absl::StrCat(c.name, c.args.empty() ? "" : " ", c.args);
+    const std::vector<absl::string_view> lines = absl::StrSplit(c.summary, '\n');
+    if (head.size() <= 26) {
+      head.resize(28, ' ');
+      absl::StrAppend(&out, "  ", head, lines[0], "\n");
+    } else {
+      absl::StrAppend(&out, "  ", head, "\n", std::string(30, ' '), lines[0], "\n");
+    }
+    for (size_t i = 1; i < lines.size(); ++i) {
+      absl::StrAppend(&out, std::string(30, ' '), lines[i], "\n");
+    }
+  }
+  absl::StrAppend(&out, "\nframe flags (stream, snapshot, run):\n",
+                  flag_lines(frame_flags("of position,velocity,density,pressure,kind,id (default "
+                                         "position; run: the first four)",
+                                         false),
+                             16),
+                  flag_lines({kLatestFlag,
+                              {"--watch", "", "stream: watch frames another client produces"},
+                              {"--keep", "", "run: keep the session instead of deleting it"}},
+                             16));
+  absl::StrAppend(&out, R"(
 global flags:
   --server HOST:PORT  sphd's address (default $SPHCTL_SERVER or 127.0.0.1:50051)
   --token T           bearer token (default $SPHCTL_TOKEN)
   --token-file F      read the bearer token from a file
   --tls-ca PEM        use TLS, trusting this CA certificate
   --timeout S         deadline per call in seconds (default: none)
-  --json              results as JSON lines on stdout, errors as JSON on stderr
+  --json              results as JSON lines on stdout (integers as numbers), errors as JSON
+                      on stderr
   -q, --quiet         no progress or informational lines
   --help, --version
 
 exit codes:
   0 success   1 error   2 usage   3 not found   4 invalid scene or request
-  5 diverged  6 unavailable   7 unauthenticated
-)";
+  5 diverged  6 unavailable   7 unauthenticated   130 interrupted (run)
+)");
+  return out;
+}
+
+std::string command_usage(const CommandDoc& c) {
+  std::string out = absl::StrCat("usage: sphctl [global flags] ", c.name, c.args.empty() ? "" : " ",
+                                 c.args, "\n\n", c.summary, ".\n");
+  if (!c.flags.empty()) {
+    size_t width = 0;
+    for (const FlagDoc& f : c.flags) width = std::max(width, f.name.size() + f.value.size() + 3);
+    absl::StrAppend(&out, "\nflags:\n", flag_lines(c.flags, width));
+  }
+  absl::StrAppend(&out, "\nglobal flags (--server, --token, --json, ...): see sphctl --help\n",
+                  "\nexample:\n  ", c.example, "\n");
+  return out;
+}
+
+// The flags a command's parser accepts: its own, and the global switches that may follow it.
+FlagSpec flag_spec(const CommandDoc& c) {
+  FlagSpec spec = {
+      {"--json", false}, {"-q", false}, {"--quiet", false}, {"--help", false}, {"-h", false}};
+  for (const FlagDoc& f : c.flags) spec[std::string(f.name)] = !f.value.empty();
+  return spec;
+}
 
 const FlagSpec kGlobalFlags = {{"--server", true}, {"--token", true},   {"--token-file", true},
                                {"--tls-ca", true}, {"--timeout", true}, {"--json", false},
                                {"-q", false},      {"--quiet", false},  {"--help", false},
                                {"-h", false},      {"--version", false}};
-
-const FlagSpec kFrameFlags = {{"--fields", true},   {"--format", true},      {"--out", true},
-                              {"--encoding", true}, {"--solids", false},     {"--latest", false},
-                              {"--watch", false},   {"--color-by", true},    {"--size", true},
-                              {"--every", true},    {"--every-steps", true}, {"--until", true},
-                              {"--frames", true},   {"--keep", false},       {"--help", false},
-                              {"--since", true},    {"--csv", true},         {"--probes", true}};
 
 bool parse_double(const std::string& s, double* out) {
   char* end = nullptr;
@@ -127,8 +282,9 @@ struct FrameOutput {
   client::RenderOptions render;
 };
 
-absl::Status parse_frame_output(const Args& a, bool single_file, FrameOutput* fo) {
-  std::string fields = a.get("--fields", "position");
+absl::Status parse_frame_output(const Args& a, bool single_file, FrameOutput* fo,
+                                const std::string& default_fields = "position") {
+  std::string fields = a.get("--fields", default_fields);
   for (const auto& f : absl::StrSplit(fields, ',', absl::SkipEmpty())) {
     const std::string name(f);
     v1::Field v;
@@ -183,16 +339,17 @@ absl::Status parse_frame_output(const Args& a, bool single_file, FrameOutput* fo
     fo->render.width = w;
     fo->render.height = h;
   }
+  auto need = [&](v1::Field f) {
+    for (int x : fo->request.fields()) {
+      if (x == f) return;
+    }
+    fo->request.add_fields(f);
+  };
+  // The formats that place particles need their positions, asked for or not.
+  if (fo->format == "vtp" || fo->format == "ply" || fo->format == "png") need(v1::FIELD_POSITION);
   // Fields the PNG colouring needs.
   if (fo->format == "png") {
     const std::string& c = fo->render.color_field;
-    auto need = [&](v1::Field f) {
-      for (int x : fo->request.fields()) {
-        if (x == f) return;
-      }
-      fo->request.add_fields(f);
-    };
-    need(v1::FIELD_POSITION);
     if (c == "speed" || c == "vx" || c == "vy" || c == "vz") need(v1::FIELD_VELOCITY);
     if (c == "density") need(v1::FIELD_DENSITY);
     if (c == "pressure") need(v1::FIELD_PRESSURE);
@@ -211,6 +368,20 @@ absl::Status write_frame_file(const std::string& format, const client::DecodedFr
   if (format == "ply") return client::write_ply(f, path);
   if (format == "csv") return client::write_csv(f, path);
   if (format == "png") return client::render_png(f, lo, hi, render, path);
+  if (format == "raw") {
+    // Written beside the file and renamed over it once complete, as the other writers do.
+    const std::string tmp = path + ".part";
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) return absl::PermissionDeniedError(path + ": cannot write: " + std::strerror(errno));
+    absl::Status st = client::write_raw(f, out);
+    out.close();
+    if (st.ok() && !out) st = absl::DataLossError(path + ": write failed");
+    std::error_code ec;
+    if (st.ok()) std::filesystem::rename(tmp, path, ec);
+    if (st.ok() && ec) st = absl::PermissionDeniedError(path + ": cannot write: " + ec.message());
+    if (!st.ok()) std::remove(tmp.c_str());
+    return st;
+  }
   return absl::InvalidArgumentError("--format: cannot write " + format + " to a file");
 }
 
@@ -261,6 +432,24 @@ bool interactive(const Globals& g) { return !g.quiet && ::isatty(2); }
 struct Context {
   Globals g;
   std::unique_ptr<Client> client;
+  Interrupts* interrupts = nullptr;  // set for run: Ctrl-C cancels its calls
+  bool interrupted() const { return interrupts != nullptr && interrupts->fired(); }
+};
+
+// While in scope, Ctrl-C cancels the call of `ctx` (for the commands that take interrupts).
+class CancelOnInterrupt {
+ public:
+  CancelOnInterrupt(const Context& c, grpc::ClientContext* ctx) : interrupts_(c.interrupts) {
+    if (interrupts_ != nullptr) interrupts_->set_call(ctx);
+  }
+  CancelOnInterrupt(const CancelOnInterrupt&) = delete;
+  CancelOnInterrupt& operator=(const CancelOnInterrupt&) = delete;
+  ~CancelOnInterrupt() {
+    if (interrupts_ != nullptr) interrupts_->set_call(nullptr);
+  }
+
+ private:
+  Interrupts* interrupts_;
 };
 
 void print_line(const Context& c, const google::protobuf::Message& m, const std::string& human) {
@@ -272,23 +461,88 @@ void print_line(const Context& c, const google::protobuf::Message& m, const std:
 }
 
 int grpc_fail(const Context& c, const grpc::Status& st, const std::string& prefix = "") {
-  return fail(c.g, exit_code_for(st), prefix + st.error_message());
+  return fail(c.g, exit_code_for(st), prefix + describe(c.g, st));
+}
+
+// "LINE:COL" of the one place `needle` stands in `text`, or of its first place after `key` when
+// `key` stands once; "" when neither says where.
+std::string place_of(const std::string& text, const std::string& needle, const std::string& key) {
+  size_t at = text.find(needle);
+  if (at == std::string::npos) return "";
+  if (text.find(needle, at + 1) != std::string::npos) {
+    const size_t k = key.empty() ? std::string::npos : text.find(key);
+    if (k == std::string::npos || text.find(key, k + 1) != std::string::npos) return "";
+    at = text.find(needle, k + key.size());
+    if (at == std::string::npos) return "";
+  }
+  const int line = 1 + static_cast<int>(std::count(text.begin(), text.begin() + at, '\n'));
+  const size_t nl = text.rfind('\n', at);
+  const size_t col = nl == std::string::npos ? at + 1 : at - nl;
+  return absl::StrFormat("%d:%d", line, col);
+}
+
+// Protobuf's message for a file that is JSON but not a Scene ('(fluid.kernel): invalid value
+// "X" for type type.googleapis.com/sph.v1.Kernel', '(fluid) eos: Cannot find field.'), with the
+// place in the file ("LINE:COL: ", when it can be told) and, for an enum, its valid values.
+std::string explain_scene_json_error(const std::string& message, const std::string& text) {
+  std::string out = message, place;
+  // The field path in parentheses, then (for an unknown field) its name.
+  std::string path, name;
+  if (message.size() > 1 && message[0] == '(') {
+    const size_t close = message.find(')');
+    if (close != std::string::npos) {
+      path = message.substr(1, close - 1);
+      if (message.compare(close, 2, ") ") == 0) {
+        name = message.substr(close + 2, message.find(':', close) - close - 2);
+      }
+    }
+  }
+  std::string last = path.substr(path.rfind('.') == std::string::npos ? 0 : path.rfind('.') + 1);
+  last = last.substr(0, last.find('['));
+  if (const size_t v = message.find("invalid value \""); v != std::string::npos) {
+    const size_t end = message.find('"', v + 15);
+    if (end != std::string::npos) {
+      place = place_of(text, message.substr(v + 14, end - v - 13), "\"" + last + "\"");
+    }
+    constexpr std::string_view kType = "for type type.googleapis.com/";
+    if (const size_t t = message.find(kType); t != std::string::npos) {
+      const std::string type = message.substr(t + kType.size());
+      if (const auto* e =
+              google::protobuf::DescriptorPool::generated_pool()->FindEnumTypeByName(type)) {
+        std::vector<std::string> values;
+        for (int i = 0; i < e->value_count(); ++i) {
+          if (!absl::EndsWith(e->value(i)->name(), "_UNSPECIFIED")) {
+            values.push_back(e->value(i)->name());
+          }
+        }
+        absl::StrAppend(&out, "; valid values: ", absl::StrJoin(values, ", "));
+      }
+    }
+  } else if (!name.empty() && absl::StrContains(message, "Cannot find field")) {
+    place = place_of(text, "\"" + name + "\"", "\"" + last + "\"");
+  }
+  return place.empty() ? out : place + ": " + out;
 }
 
 absl::StatusOr<v1::Scene> load_scene(const std::string& path) {
-  std::ifstream f(path);
-  if (!f) return absl::NotFoundError(path + ": cannot read the scene file");
-  std::stringstream ss;
-  ss << f.rdbuf();
+  auto text = read_file(path, "the scene file");
+  if (!text.ok()) return text.status();
   v1::Scene scene;
   google::protobuf::util::JsonParseOptions o;
   o.ignore_unknown_fields = false;
-  const auto st = google::protobuf::util::JsonStringToMessage(ss.str(), &scene, o);
-  if (!st.ok()) {
+  const auto st = google::protobuf::util::JsonStringToMessage(*text, &scene, o);
+  if (st.ok()) return scene;
+  // Protobuf's parser says neither line nor column; a file that is not JSON is located here.
+  if (const auto e = client::find_json_syntax_error(*text)) {
     return absl::InvalidArgumentError(
-        path + ": not a valid sph.v1.Scene in JSON: " + std::string(st.message()));
+        absl::StrFormat("%s:%d:%d: not valid JSON: %s", path, e->line, e->column, e->what));
   }
-  return scene;
+  std::string why = explain_scene_json_error(std::string(st.message()), *text);
+  // ("path:LINE:COL: ..." when the place is known.)
+  const bool placed = !why.empty() && std::isdigit(static_cast<unsigned char>(why[0]));
+  return absl::InvalidArgumentError(absl::StrCat(
+      path, placed ? ":" : ": ", placed ? why.substr(0, why.find(' ') + 1) : "",
+      "not a valid sph.v1.Scene in JSON: ", placed ? why.substr(why.find(' ') + 1) : why));
 }
 
 std::string describe_session(const v1::Session& s) {
@@ -304,8 +558,7 @@ absl::StatusOr<v1::Session> fetch_session(Context& c, const std::string& name) {
   req.set_name(name);
   v1::GetSessionResponse resp;
   grpc::Status st = c.client->stub()->GetSession(ctx.get(), req, &resp);
-  if (!st.ok())
-    return absl::Status(static_cast<absl::StatusCode>(st.error_code()), st.error_message());
+  if (!st.ok()) return to_absl(c.g, st);
   return resp.session();
 }
 
@@ -314,7 +567,10 @@ int cmd_health(Context& c, const Args&) {
   auto ctx = c.client->context(c.g.timeout > 0 ? c.g.timeout : 5.0);
   grpc::health::v1::HealthCheckResponse resp;
   grpc::Status st = stub->Check(ctx.get(), grpc::health::v1::HealthCheckRequest(), &resp);
-  if (!st.ok()) return grpc_fail(c, st, c.g.server + ": ");
+  if (!st.ok()) {
+    const std::string m = describe(c.g, st);
+    return fail(c.g, exit_code_for(st), m == st.error_message() ? c.g.server + ": " + m : m);
+  }
   const bool serving = resp.status() == grpc::health::v1::HealthCheckResponse::SERVING;
   print_line(c, resp, serving ? "SERVING" : "NOT_SERVING");
   return serving ? kOk : kUnavailable;
@@ -353,12 +609,15 @@ absl::StatusOr<v1::Session> create_session(Context& c, const std::string& path) 
   v1::CreateSessionRequest req;
   *req.mutable_scene() = *scene;
   v1::CreateSessionResponse resp;
-  grpc::Status st = c.client->stub()->CreateSession(ctx.get(), req, &resp);
+  grpc::Status st;
+  {
+    const CancelOnInterrupt cancel(c, ctx.get());
+    st = c.client->stub()->CreateSession(ctx.get(), req, &resp);
+  }
   if (!st.ok()) {
     const std::string prefix =
         st.error_code() == grpc::StatusCode::INVALID_ARGUMENT ? path + ": " : "";
-    return absl::Status(static_cast<absl::StatusCode>(st.error_code()),
-                        prefix + st.error_message());
+    return absl::Status(static_cast<absl::StatusCode>(st.error_code()), prefix + describe(c.g, st));
   }
   return resp.session();
 }
@@ -384,7 +643,7 @@ int cmd_list(Context& c, const Args&) {
 
 int cmd_get(Context& c, const Args& a) {
   if (a.positional.size() != 1) return fail(c.g, kUsage, "usage: sphctl get NAME");
-  auto s = fetch_session(c, a.positional[0]);
+  auto s = fetch_session(c, session_name(a.positional[0]));
   if (!s.ok()) return fail(c.g, exit_code_for(s.status()), std::string(s.status().message()));
   print_line(c, *s, describe_session(*s));
   return kOk;
@@ -392,20 +651,21 @@ int cmd_get(Context& c, const Args& a) {
 
 int cmd_simple(Context& c, const Args& a, const std::string& what) {
   if (a.positional.size() != 1) return fail(c.g, kUsage, "usage: sphctl " + what + " NAME");
+  const std::string name = session_name(a.positional[0]);
   auto ctx = c.client->context();
   grpc::Status st;
   if (what == "reset") {
     v1::ResetSessionRequest req;
-    req.set_name(a.positional[0]);
+    req.set_name(name);
     v1::ResetSessionResponse resp;
     st = c.client->stub()->ResetSession(ctx.get(), req, &resp);
     if (st.ok()) print_line(c, resp.session(), describe_session(resp.session()));
   } else {
     v1::DeleteSessionRequest req;
-    req.set_name(a.positional[0]);
+    req.set_name(name);
     v1::DeleteSessionResponse resp;
     st = c.client->stub()->DeleteSession(ctx.get(), req, &resp);
-    if (st.ok()) print_line(c, req, "deleted " + a.positional[0]);
+    if (st.ok()) print_line(c, req, "deleted " + name);
   }
   return st.ok() ? kOk : grpc_fail(c, st);
 }
@@ -424,10 +684,11 @@ int cmd_step(Context& c, const Args& a) {
   }
   // At a terminal a long step is split into pieces so a progress bar can follow it; otherwise
   // it is one call.
+  const std::string name = session_name(a.positional[0]);
   double t0 = 0;
   int pieces = 1;
   if (interactive(c.g)) {
-    auto s = fetch_session(c, a.positional[0]);
+    auto s = fetch_session(c, name);
     if (!s.ok()) return fail(c.g, exit_code_for(s.status()), std::string(s.status().message()));
     t0 = s->diagnostics().time();
     pieces = 50;
@@ -439,7 +700,7 @@ int cmd_step(Context& c, const Args& a) {
   int64_t taken = 0;
   for (int k = 1; k <= pieces; ++k) {
     v1::StepSessionRequest req;
-    req.set_name(a.positional[0]);
+    req.set_name(name);
     if (a.has("--steps")) {
       const int64_t target = steps * k / pieces;
       if (target - taken <= 0 && k < pieces) continue;
@@ -474,8 +735,10 @@ int cmd_step(Context& c, const Args& a) {
 }
 
 // Streams frames of `name` into `sink`; the common part of stream and run.
+// Ctrl-C (with interrupts on) ends it with kInterrupted and no message; *frames_written counts
+// the frames written.
 int stream_frames(Context& c, const std::string& name, const Args& a, const FrameOutput& fo,
-                  double until, FrameSink* sink) {
+                  double until, FrameSink* sink, int64_t* frames_written = nullptr) {
   v1::StreamFramesRequest req;
   req.set_name(name);
   *req.mutable_frame() = fo.request;
@@ -499,11 +762,19 @@ int stream_frames(Context& c, const std::string& name, const Args& a, const Fram
   if (a.has("--latest")) req.set_delivery(v1::DELIVERY_LATEST_ONLY);
   if (a.has("--watch")) req.set_watch(true);
   auto ctx = c.client->context();
+  const CancelOnInterrupt cancel(c, ctx.get());
   auto reader = c.client->stub()->StreamFrames(ctx.get(), req);
   client::FrameAssembler assembler;
   v1::StreamFramesResponse msg;
   Progress progress(c.g, until);
   int64_t frames = 0;
+  struct Count {  // reports the frames written on every way out
+    int64_t* out;
+    const int64_t& n;
+    ~Count() {
+      if (out != nullptr) *out = n;
+    }
+  } count{frames_written, frames};
   std::optional<v1::Diagnosis> diagnosis;
   while (reader->Read(&msg)) {
     if (msg.has_diagnosis()) diagnosis = msg.diagnosis();
@@ -534,9 +805,10 @@ int stream_frames(Context& c, const std::string& name, const Args& a, const Fram
     progress.update(h.time(), frames, h.step());
   }
   grpc::Status st = reader->Finish();
+  if (c.interrupted()) return kInterrupted;
   if (!st.ok()) return grpc_fail(c, st);
   if (diagnosis) return fail(c.g, kDiverged, "diverged: " + diagnosis->message());
-  if (interactive(c.g) && !c.g.json && fo.format != "raw") {
+  if (interactive(c.g) && !c.g.json && fo.format != "raw" && c.interrupts == nullptr) {
     std::fprintf(stderr, "%ld frames written to %s\n", static_cast<long>(frames), fo.out.c_str());
   }
   return kOk;
@@ -555,9 +827,7 @@ absl::StatusOr<v1::ProbeSamples> fetch_probes(Context& c, const std::string& nam
     req.set_since_sample(since);
     v1::GetProbesResponse resp;
     grpc::Status st = c.client->stub()->GetProbes(ctx.get(), req, &resp);
-    if (!st.ok()) {
-      return absl::Status(static_cast<absl::StatusCode>(st.error_code()), st.error_message());
-    }
+    if (!st.ok()) return to_absl(c.g, st);
     const v1::ProbeSamples& p = resp.samples();
     if (first) {
       *all.mutable_names() = p.names();
@@ -604,7 +874,7 @@ int cmd_probes(Context& c, const Args& a) {
   if (a.has("--since") && (!parse_int(a.get("--since"), &since) || since < 0)) {
     return fail(c.g, kUsage, "--since: must be an integer >= 0");
   }
-  auto p = fetch_probes(c, a.positional[0], since);
+  auto p = fetch_probes(c, session_name(a.positional[0]), since);
   if (!p.ok()) return fail(c.g, exit_code_for(p.status()), std::string(p.status().message()));
   if (p->names_size() == 0 && interactive(c.g)) {
     std::fprintf(stderr, "%s has no probes (see Scene.probes)\n", a.positional[0].c_str());
@@ -657,7 +927,7 @@ int cmd_stream(Context& c, const Args& a) {
   if (a.has("--until") && !parse_double(a.get("--until"), &until)) {
     return fail(c.g, kUsage, "--until: not a number");
   }
-  auto s = fetch_session(c, a.positional[0]);
+  auto s = fetch_session(c, session_name(a.positional[0]));
   if (!s.ok()) return fail(c.g, exit_code_for(s.status()), std::string(s.status().message()));
   FrameSink sink(fo, vec(s->scene().domain().lo()), vec(s->scene().domain().hi()));
   if (absl::Status st = sink.open(); !st.ok()) return fail(c.g, kError, std::string(st.message()));
@@ -668,11 +938,12 @@ int cmd_run(Context& c, const Args& a) {
   if (a.positional.size() != 1 || !a.has("--until") ||
       (!a.has("--every") && !a.has("--every-steps"))) {
     return fail(c.g, kUsage,
-                "usage: sphctl run SCENE.json --until SECONDS --every SECONDS [--format FMT] "
-                "[--fields F] [--out DIR] [--probes FILE]");
+                "usage: sphctl run SCENE.json --until SECONDS (--every SECONDS | --every-steps N) "
+                "[flags] (see sphctl run --help)");
   }
   FrameOutput fo;
-  if (absl::Status st = parse_frame_output(a, false, &fo); !st.ok()) {
+  if (absl::Status st = parse_frame_output(a, false, &fo, "position,velocity,density,pressure");
+      !st.ok()) {
     return fail(c.g, kUsage, std::string(st.message()));
   }
   double until = 0;
@@ -680,22 +951,29 @@ int cmd_run(Context& c, const Args& a) {
     return fail(c.g, kUsage, "--until: must be a number > 0");
   }
   auto s = create_session(c, a.positional[0]);
-  if (!s.ok()) return fail(c.g, exit_code_for(s.status()), std::string(s.status().message()));
+  if (!s.ok()) {
+    if (c.interrupted()) return fail(c.g, kInterrupted, "interrupted; no session was created");
+    return fail(c.g, exit_code_for(s.status()), std::string(s.status().message()));
+  }
+  const std::string& name = s->name();
   if (interactive(c.g) && !c.g.json) {
-    std::fprintf(stderr, "%s: %ld fluid + %ld solid particles\n", s->name().c_str(),
+    std::fprintf(stderr, "%s: %ld fluid + %ld solid particles\n", name.c_str(),
                  static_cast<long>(s->facts().num_fluid()),
                  static_cast<long>(s->facts().num_solid()));
   }
+  const auto wall_start = std::chrono::steady_clock::now();
   FrameSink sink(fo, vec(s->scene().domain().lo()), vec(s->scene().domain().hi()));
   int rc = kOk;
+  int64_t frames = 0;
   if (absl::Status st = sink.open(); !st.ok()) {
     rc = fail(c.g, kError, std::string(st.message()));
-  } else {
-    rc = stream_frames(c, s->name(), a, fo, until, &sink);
+  } else if (!c.interrupted()) {
+    rc = stream_frames(c, name, a, fo, until, &sink, &frames);
   }
+  const bool interrupted = c.interrupted();
   // The probe samples, also of a run that diverged (they show how it went).
-  if (a.has("--probes") && (rc == kOk || rc == kDiverged)) {
-    auto p = fetch_probes(c, s->name(), 0);
+  if (a.has("--probes") && (rc == kOk || rc == kDiverged) && !interrupted) {
+    auto p = fetch_probes(c, name, 0);
     absl::Status st = p.ok() ? write_probe_csv(*p, a.get("--probes")) : p.status();
     if (!st.ok()) {
       rc = fail(c.g, exit_code_for(st), "--probes: " + std::string(st.message()));
@@ -706,14 +984,51 @@ int cmd_run(Context& c, const Args& a) {
                    static_cast<long>(p->samples_dropped()));
     }
   }
-  if (!a.has("--keep")) {
-    auto ctx = c.client->context();
+  // What the run did: its steps and their stepping time, as the server counts them (the
+  // session started at step 0).
+  const double wall =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
+  auto done = fetch_session(c, name);
+  const bool keep = a.has("--keep");
+  std::string deleted_error;
+  if (!keep) {
+    auto ctx = c.client->context(interrupted ? 10.0 : -1);
     v1::DeleteSessionRequest req;
-    req.set_name(s->name());
+    req.set_name(name);
     v1::DeleteSessionResponse resp;
-    c.client->stub()->DeleteSession(ctx.get(), req, &resp);
+    const grpc::Status st = c.client->stub()->DeleteSession(ctx.get(), req, &resp);
+    if (!st.ok()) deleted_error = describe(c.g, st);
+  }
+  // With raw frames stdout is the frame stream: the summary goes to stderr.
+  std::FILE* summary_to = fo.format == "raw" ? stderr : stdout;
+  if (c.g.json && done.ok()) {
+    std::fprintf(summary_to,
+                 "{\"session\":\"%s\",\"kept\":%s,\"frames\":%ld,\"steps\":%ld,\"time\":%.17g,"
+                 "\"step_wall_seconds\":%.17g,\"wall_seconds\":%.17g,\"interrupted\":%s}\n",
+                 name.c_str(), keep ? "true" : "false", static_cast<long>(frames),
+                 static_cast<long>(done->diagnostics().step()), done->diagnostics().time(),
+                 done->total_wall_seconds(), wall, interrupted ? "true" : "false");
   } else if (!c.g.json) {
-    std::printf("%s\n", s->name().c_str());
+    if (keep) std::fprintf(summary_to, "%s\n", name.c_str());
+    if (!c.g.quiet && done.ok()) {
+      std::fprintf(stderr,
+                   "%s: %ld steps to t = %.6g s in %.3f s of stepping (%.3f s in all), "
+                   "%ld frames in %s\n",
+                   name.c_str(), static_cast<long>(done->diagnostics().step()),
+                   done->diagnostics().time(), done->total_wall_seconds(), wall,
+                   static_cast<long>(frames), fo.format == "raw" ? "stdout" : fo.out.c_str());
+    }
+  }
+  std::fflush(summary_to);
+  if (!deleted_error.empty()) {
+    const int code = fail(c.g, kError, "could not delete " + name + ": " + deleted_error);
+    if (rc == kOk) rc = code;
+  }
+  if (interrupted) {
+    return fail(c.g, kInterrupted,
+                keep ? "interrupted; kept " + name
+                     : (deleted_error.empty() ? "interrupted; deleted " + name
+                                              : "interrupted; " + name + " is left on the server"));
   }
   return rc;
 }
@@ -726,7 +1041,7 @@ std::string session_id_of(const std::string& name) {
 
 int cmd_checkpoint(Context& c, const Args& a) {
   if (a.positional.size() != 2) return fail(c.g, kUsage, "usage: sphctl checkpoint NAME FILE");
-  const std::string& name = a.positional[0];
+  const std::string name = session_name(a.positional[0]);
   const std::string& path = a.positional[1];
   const bool to_stdout = path == "-";
   // Written beside FILE and renamed over it once complete, so FILE is never a partial file.
@@ -734,7 +1049,7 @@ int cmd_checkpoint(Context& c, const Args& a) {
   std::ofstream out;
   if (!to_stdout) {
     out.open(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) return fail(c.g, kError, path + ": cannot write");
+    if (!out) return fail(c.g, kError, path + ": cannot write: " + std::strerror(errno));
   }
   const auto abandon = [&] {
     if (!to_stdout) {
@@ -821,7 +1136,10 @@ int cmd_restore(Context& c, const Args& a) {
   std::istream* in = &std::cin;
   if (path != "-") {
     file.open(path, std::ios::binary);
-    if (!file) return fail(c.g, kNotFound, path + ": cannot read the checkpoint file");
+    if (!file) {
+      return fail(c.g, kNotFound,
+                  path + ": cannot read the checkpoint file: " + std::strerror(errno));
+    }
     in = &file;
   }
   auto ctx = c.client->context();
@@ -870,7 +1188,7 @@ int cmd_fork(Context& c, const Args& a) {
   }
   auto ctx = c.client->context();
   v1::ForkSessionRequest req;
-  req.set_name(a.positional[0]);
+  req.set_name(session_name(a.positional[0]));
   if (a.positional.size() == 2) req.set_session_id(session_id_of(a.positional[1]));
   v1::ForkSessionResponse resp;
   grpc::Status st = c.client->stub()->ForkSession(ctx.get(), req, &resp);
@@ -888,7 +1206,7 @@ int cmd_snapshot(Context& c, const Args& a) {
   if (absl::Status st = parse_frame_output(a, true, &fo); !st.ok()) {
     return fail(c.g, kUsage, std::string(st.message()));
   }
-  auto s = fetch_session(c, a.positional[0]);
+  auto s = fetch_session(c, session_name(a.positional[0]));
   if (!s.ok()) return fail(c.g, exit_code_for(s.status()), std::string(s.status().message()));
   auto ctx = c.client->context();
   v1::GetFrameRequest req;
@@ -908,7 +1226,7 @@ int cmd_snapshot(Context& c, const Args& a) {
   if (!st.ok()) return grpc_fail(c, st);
   if (!frame) return fail(c.g, kError, "the server sent no frame");
   std::string path = fo.out;
-  if (fo.format == "raw" || path.empty() || path == "-") {
+  if (path.empty() || path == "-") {
     if (fo.format != "raw")
       return fail(c.g, kUsage, "snapshot: give --out FILE (or --format raw for stdout)");
     absl::Status ws = client::write_raw(*frame, std::cout);
@@ -948,15 +1266,21 @@ int main(int argc, char** argv) {
   Args ga;
   Globals g;
   if (absl::Status st = parse_args(global_part, kGlobalFlags, &ga); !st.ok()) {
-    std::fprintf(stderr, "sphctl: %s\n%s", std::string(st.message()).c_str(), kUsageText);
+    std::fprintf(stderr, "sphctl: %s\n%s", std::string(st.message()).c_str(),
+                 global_usage().c_str());
     return kUsage;
   }
   if (ga.has("--version")) {
     std::printf("sphctl %s\n", kVersion);
     return kOk;
   }
+  // `sphctl help COMMAND` is `sphctl COMMAND --help`.
+  if (k + 1 < all.size() && all[k] == "help" && find_command(all[k + 1]) != nullptr) {
+    std::printf("%s", command_usage(*find_command(all[k + 1])).c_str());
+    return kOk;
+  }
   if (ga.has("--help") || ga.has("-h") || k >= all.size() || all[k] == "help") {
-    std::printf("%s", kUsageText);
+    std::printf("%s", global_usage().c_str());
     return (ga.has("--help") || ga.has("-h") || (k < all.size() && all[k] == "help")) ? kOk
                                                                                       : kUsage;
   }
@@ -982,32 +1306,30 @@ int main(int argc, char** argv) {
     if (!end || *end || !(g.timeout > 0)) return fail(g, kUsage, "--timeout: must be seconds > 0");
   }
   const std::string command = all[k];
-  Args a;
+  const CommandDoc* doc = find_command(command);
+  if (doc == nullptr) {
+    return fail(g, kUsage, "unknown command '" + command + "' (see sphctl --help)");
+  }
   const std::vector<std::string> rest(all.begin() + static_cast<std::ptrdiff_t>(k) + 1, all.end());
-  FlagSpec spec = kFrameFlags;
-  spec["--steps"] = true;
-  // Global switches may also follow the command.
-  spec["--json"] = false;
-  spec["-q"] = false;
-  spec["--quiet"] = false;
-  if (absl::Status st = parse_args(rest, spec, &a); !st.ok()) {
-    return fail(g, kUsage, command + ": " + std::string(st.message()) + " (see sphctl --help)");
+  if (std::find(rest.begin(), rest.end(), "--help") != rest.end() ||
+      std::find(rest.begin(), rest.end(), "-h") != rest.end()) {
+    std::printf("%s", command_usage(*doc).c_str());
+    return kOk;
+  }
+  Args a;
+  if (absl::Status st = parse_args(rest, flag_spec(*doc), &a); !st.ok()) {
+    return fail(
+        g, kUsage,
+        command + ": " + std::string(st.message()) + " (see sphctl " + command + " --help)");
   }
   if (a.has("--json")) g.json = true;
   if (a.has("-q") || a.has("--quiet")) g.quiet = true;
-  if (a.has("--help")) {
-    std::printf("%s", kUsageText);
-    return kOk;
-  }
-  const std::vector<std::string> known = {"health", "info",       "create",   "list",   "get",
-                                          "step",   "stream",     "snapshot", "probes", "reset",
-                                          "delete", "checkpoint", "restore",  "fork",   "run"};
-  if (std::find(known.begin(), known.end(), command) == known.end()) {
-    return fail(g, kUsage, "unknown command '" + command + "' (see sphctl --help)");
-  }
+  // run cleans up after Ctrl-C; the signals are taken before gRPC starts its threads.
+  std::optional<Interrupts> interrupts;
+  if (command == "run") interrupts.emplace();
   auto client = Client::connect(g);
   if (!client.ok()) return fail(g, kUsage, std::string(client.status().message()));
-  Context c{g, *std::move(client)};
+  Context c{g, *std::move(client), interrupts ? &*interrupts : nullptr};
   if (command == "health") return cmd_health(c, a);
   if (command == "info") return cmd_info(c, a);
   if (command == "create") return cmd_create(c, a);
