@@ -4,6 +4,7 @@ sph_add_test(scene_files_test SOURCES scene_files_test.cc LIBS sph_convert sph_s
 target_compile_definitions(scene_files_test PRIVATE SPH_SCENES_DIR="${PROJECT_SOURCE_DIR}/scenes")
 sph_add_test(output_test SOURCES output_test.cc LIBS sph_client_output LABELS unit)
 sph_add_test(probe_samples_test SOURCES probe_samples_test.cc LIBS sph_client_core LABELS unit)
+sph_add_test(json_text_test SOURCES json_text_test.cc LIBS sph_client_core LABELS unit)
 add_executable(write_sample_frames write_sample_frames.cc)
 sph_target_defaults(write_sample_frames)
 target_link_libraries(write_sample_frames PRIVATE sph_client_output)

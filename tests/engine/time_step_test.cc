@@ -91,5 +91,27 @@ TEST(TimeStep, ArtificialViscosityAddsAlphaAndBetaSignalTerms) {
   EXPECT_LT(closing.dt, apart.dt);
 }
 
+// Step 0's diagnostics name the criterion that chose the first step (dt_initial), as every later
+// step's do; it was kFixed in every scene.
+TEST(TimeStep, StepZeroReportsTheCriterionOfTheFirstStep) {
+  const auto reason_at_step_0 = [](const Scene& scene) {
+    auto model = testing::compile_or_die<2>(scene);
+    const State<2> s = make_initial_state(*model);
+    EXPECT_EQ(s.last.dt, model->dt_initial);
+    EXPECT_EQ(s.last.dt_reason, initial_dt_reason(*model));
+    return s.last.dt_reason;
+  };
+  EXPECT_EQ(reason_at_step_0(pair_scene()), DtReason::kAcoustic);
+  Scene viscous = pair_scene();
+  viscous.fluid.viscosity = LaminarViscosityParams{.kinematic_viscosity = 1};  // l^2/8 s
+  EXPECT_EQ(reason_at_step_0(viscous), DtReason::kViscous);
+  Scene capped = pair_scene();
+  std::get<AdaptiveTimeStep>(capped.time_step).dt_max = 1e-6;
+  EXPECT_EQ(reason_at_step_0(capped), DtReason::kCap);
+  Scene fixed = pair_scene();
+  fixed.time_step = FixedTimeStep{.dt = 1e-5};
+  EXPECT_EQ(reason_at_step_0(fixed), DtReason::kFixed);
+}
+
 }  // namespace
 }  // namespace sph

@@ -31,3 +31,16 @@ add_test(NAME sphctl_checkpoint_test
                  $<TARGET_FILE:sphd> $<TARGET_FILE:sphctl> ${PROJECT_SOURCE_DIR}/scenes
                  ${PROJECT_SOURCE_DIR}/proto)
 set_tests_properties(sphctl_checkpoint_test PROPERTIES LABELS integration TIMEOUT 300)
+
+# Reflection, v1 and v1alpha, against the real sphd: a Python client with no .proto files builds
+# its messages from reflection and calls health, ListSessions and CreateSession; the same with
+# `buf curl` (npm's @bufbuild/buf) where SPH_BUF_PROGRAM finds it, else reported as skipped.
+find_program(SPH_BUF_PROGRAM buf DOC "buf (npm @bufbuild/buf), for reflection_buf_test")
+add_test(NAME reflection_test
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/reflection_test.py python
+                 $<TARGET_FILE:sphd> ${PROJECT_SOURCE_DIR}/scenes)
+add_test(NAME reflection_buf_test
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/reflection_test.py buf
+                 $<TARGET_FILE:sphd> ${PROJECT_SOURCE_DIR}/scenes "${SPH_BUF_PROGRAM}")
+set_tests_properties(reflection_test reflection_buf_test PROPERTIES LABELS integration TIMEOUT 120)
+set_tests_properties(reflection_buf_test PROPERTIES SKIP_RETURN_CODE 77)

@@ -7,6 +7,7 @@ usage: sphctl_test.py SPHD SPHCTL SCENES_DIR
 """
 import json
 import os
+import re
 import shutil
 import signal
 import struct
@@ -91,7 +92,60 @@ def read_vtp(path):
     return rd.GetOutput()
 
 
+def vtp_arrays(path):
+    pd = read_vtp(path)
+    names = {pd.GetPointData().GetArrayName(i) for i in range(pd.GetPointData().GetNumberOfArrays())}
+    return pd.GetNumberOfPoints(), names
+
+
+def help_checks():
+    """Per-command help, the global list, and sphd --help without the build machine's paths."""
+    r = subprocess.run([SPHCTL, "--help"], capture_output=True, timeout=30)
+    text = r.stdout.decode()
+    commands = [l.split()[0] for l in text.split("commands:\n")[1].split("\n\n")[0].splitlines()
+                if l.startswith("  ") and not l.startswith("   ")]
+    check(r.returncode == 0 and len(commands) == 15 and "run" in commands,
+          f"sphctl --help lists the commands: {commands}")
+    for c in commands:
+        for flag in ("--help", "-h"):
+            r = subprocess.run([SPHCTL, c, flag], capture_output=True, timeout=30)
+            out = r.stdout.decode()
+            check(r.returncode == 0 and out.startswith(f"usage: sphctl [global flags] {c}") and
+                  "\nexample:\n  sphctl " in out and "commands:" not in out,
+                  f"sphctl {c} {flag}: {r.returncode} {out[:200]} {r.stderr[:200]}")
+    r = subprocess.run([SPHCTL, "run", "-h"], capture_output=True, timeout=30)
+    out = r.stdout.decode()
+    check(all(f in out for f in ("--until S", "--every S", "--keep", "--probes FILE", "--fields F")),
+          f"run -h lists run's flags with docs: {out}")
+    r2 = subprocess.run([SPHCTL, "help", "run"], capture_output=True, timeout=30)
+    check(r2.returncode == 0 and r2.stdout == r.stdout, "sphctl help run = sphctl run -h")
+    r = subprocess.run([SPHCTL, "list", "--fields", "x"], capture_output=True, timeout=30)
+    check(r.returncode == 2 and b"list: unknown flag --fields (see sphctl list --help)" in r.stderr,
+          f"a flag of another command: {r.returncode} {r.stderr}")
+    # sphd --help: abseil's flag listing names the file as the source tree does.
+    root = os.path.dirname(os.path.abspath(SCENES))
+    r = subprocess.run([SPHD, "--help"], capture_output=True, timeout=30)
+    text = (r.stdout + r.stderr).decode()
+    check("--listen" in text and "Flags from server/app/sphd_main.cc:" in text and
+          root not in text and not re.search(r"Flags from /", text),
+          f"sphd --help shows no build path: {[l for l in text.splitlines() if 'Flags from' in l]}")
+
+
+def interrupt_run(srv, scene, *extra):
+    """Starts a long `run --json`, waits for its first frame, sends SIGINT; returns
+    (exit code, stderr, stdout lines)."""
+    p = subprocess.Popen([SPHCTL, "--server", srv.address, "--json", "run", scene, "--until", "50",
+                          "--every", "0.002", "--out", os.path.join(WORK, "interrupted"), *extra],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    first = p.stdout.readline()
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=60)
+    lines = [json.loads(l) for l in (first + out).decode().splitlines() if l.strip()]
+    return p.returncode, err.decode(), lines
+
+
 def main():
+    help_checks()
     srv = Server()
     scene = os.path.join(SCENES, "dam_break_2d.json")
 
@@ -133,11 +187,24 @@ def main():
     check(r.returncode == 0 and name in names and len(names) == 2, f"list: {names}")
 
     r = ctl(srv, "get", name, json_out=True)
-    check(json_lines(r)[0]["name"] == name, "get --json")
+    got = json_lines(r)[0]
+    check(got["name"] == name, "get --json")
+    # Step 0 of an adaptive scene names the criterion of its first step, not FIXED.
+    check(got["diagnostics"]["dt_reason"] == "DT_REASON_ACOUSTIC" and
+          got["facts"]["initial_dt_reason"] == "DT_REASON_ACOUSTIC",
+          f"step 0's dt reason: {got['diagnostics']['dt_reason']} {got['facts']['initial_dt_reason']}")
+    # --json writes int64 fields as numbers, as the lines sphctl makes itself.
+    check(type(got["facts"]["num_fluid"]) is int and type(got["diagnostics"]["step"]) is int and
+          type(got["facts"]["estimated_bytes"]) is int,
+          f"int64 as JSON numbers: {got['facts']['num_fluid']!r} {got['diagnostics']['step']!r}")
+    # A bare id is a name, as restore and fork take it.
+    r = ctl(srv, "get", name.split("/", 1)[1], json_out=True)
+    check(r.returncode == 0 and json_lines(r)[0]["name"] == name, f"get ID: {r.returncode} {r.stderr}")
 
     r = ctl(srv, "step", name, "--steps", "10", json_out=True)
     st = json_lines(r)[0]
-    check(r.returncode == 0 and int(st["steps_taken"]) == 10, f"step: {r.stdout} {r.stderr}")
+    check(r.returncode == 0 and st["steps_taken"] == 10 and st["diagnostics"]["step"] == 10,
+          f"step: {r.stdout} {r.stderr}")
     r = ctl(srv, "step", name, "--until", "0.01", json_out=True)
     check(abs(json_lines(r)[0]["diagnostics"]["time"] - 0.01) < 1e-12, "step --until")
 
@@ -230,6 +297,12 @@ def main():
         _, version, step, t, n, dim, mask = struct.unpack("<4sIqdqII", r.stdout[:40])
         check(version == 1 and n == 5000 and dim == 2 and mask == 1 << 1,
               f"raw header: {version} {n} {dim} {mask}")
+    raw_file = os.path.join(WORK, "snap.raw")
+    r = ctl(srv, "snapshot", name, "--format", "raw", "--out", raw_file)
+    data = open(raw_file, "rb").read() if os.path.exists(raw_file) else b""
+    check(r.returncode == 0 and r.stdout == raw_file.encode() + b"\n" and data[:4] == b"SPHF" and
+          len(data) > 64,
+          f"snapshot raw --out FILE writes FILE: {r.returncode} {len(r.stdout)} {len(data)}")
 
     r = ctl(srv, "reset", name, json_out=True)
     check(r.returncode == 0 and int(json_lines(r)[0]["diagnostics"].get("step", 0)) == 0, "reset")
@@ -242,7 +315,20 @@ def main():
     bad = os.path.join(WORK, "bad.json")
     open(bad, "w").write("{ not json")
     r = ctl(srv, "create", bad)
-    check(r.returncode == 4 and bad.encode() in r.stderr, f"bad json: {r.returncode} {r.stderr}")
+    check(r.returncode == 4 and f"{bad}:1:3: not valid JSON".encode() in r.stderr,
+          f"bad json, with line and column: {r.returncode} {r.stderr}")
+    open(bad, "w").write('{\n  "kernel": "KERNEL_CUBIC_SPLINE",\n  "gravity": {"x": 0 "y": 1}\n}\n')
+    r = ctl(srv, "create", bad)
+    check(r.returncode == 4 and f"{bad}:3:22: not valid JSON".encode() in r.stderr,
+          f"bad json on line 3: {r.stderr}")
+    bad_enum = os.path.join(WORK, "bad_enum.json")
+    doc = json.load(open(scene))
+    doc["kernel"] = "KERNEL_GAUSS"
+    json.dump(doc, open(bad_enum, "w"), indent=2)
+    r = ctl(srv, "create", bad_enum)
+    check(r.returncode == 4 and b'invalid value "KERNEL_GAUSS"' in r.stderr and
+          b"valid values: KERNEL_CUBIC_SPLINE, KERNEL_WENDLAND_C2, KERNEL_WENDLAND_C4" in r.stderr,
+          f"bad enum lists the values: {r.stderr}")
     wrong = os.path.join(WORK, "wrong.json")
     doc = json.load(open(scene))
     doc["fluid"]["equation_of_state"]["tait"]["sound_speed"] = -5
@@ -262,13 +348,22 @@ def main():
           b"(fluid) eos: Cannot find field" in r.stderr,
           f"old-layout field: {r.returncode} {r.stderr}")
     r = ctl(srv, "create", os.path.join(WORK, "missing.json"))
-    check(r.returncode == 3, f"missing file: {r.returncode}")
+    check(r.returncode == 3 and b"missing.json: cannot read the scene file: No such file or directory"
+          in r.stderr, f"missing file: {r.returncode} {r.stderr}")
+    r = ctl(srv, "create", WORK)
+    check(r.returncode == 3 and b"Is a directory" in r.stderr, f"a folder as scene: {r.stderr}")
     r = ctl(srv, "step", "sessions/abc", "--stepz", "3")
     check(r.returncode == 2 and b"--stepz" in r.stderr, f"bad flag: {r.returncode} {r.stderr}")
     r = ctl(srv, "frobnicate")
     check(r.returncode == 2, "unknown command")
     r = ctl(None, "--timeout", "2", "list")
-    check(r.returncode == 6, f"unreachable server: {r.returncode} {r.stderr}")
+    check(r.returncode == 6 and b"cannot reach sphd at 127.0.0.1:1 (Connection refused)" in r.stderr
+          and b"--server HOST:PORT" in r.stderr and b"failed to connect" not in r.stderr,
+          f"unreachable server: {r.returncode} {r.stderr}")
+    r = subprocess.run([SPHCTL, "--server", "nosuchhost.invalid:50051", "health"],
+                       capture_output=True, timeout=60)
+    check(r.returncode == 6 and b"cannot resolve the host of nosuchhost.invalid:50051" in r.stderr
+          and b"C-ares" not in r.stderr, f"unresolvable host: {r.returncode} {r.stderr}")
     r = ctl(srv, "run", scene, "--until", "0.01", "--every", "0.005", "--format", "bmp")
     check(r.returncode == 2 and b"--format" in r.stderr, "bad format")
     diverging = os.path.join(WORK, "diverging.json")
@@ -290,6 +385,49 @@ def main():
     check(steps == list(range(0, 10 * len(steps), 10)) and times == sorted(times) and
           times[0] == 0 and times[-1] <= 0.005 + 1e-12, f"run --probes rows: {steps} {times}")
     check(all(float(x[5]) >= 0 for x in rows[1:]), "run --probes: kinetic energy >= 0")
+
+    # run: position, velocity, density and pressure unless --fields; positions added for vtp.
+    out = os.path.join(WORK, "run-default")
+    r = ctl(srv, "run", scene, "--until", "0.004", "--every", "0.002", "--out", out)
+    n, arrays = vtp_arrays(os.path.join(out, "frame_000001.vtp")) if r.returncode == 0 else (0, set())
+    check(n == 5000 and arrays == {"velocity", "density", "pressure"},
+          f"run's default fields: {r.returncode} {r.stderr} {arrays}")
+    # Its summary on stderr: steps and stepping time.
+    check(re.search(rb"sessions/\S+: \d+ steps to t = 0.004 s in [0-9.]+ s of stepping", r.stderr),
+          f"run reports steps and stepping time: {r.stderr}")
+    out = os.path.join(WORK, "run-density")
+    r = ctl(srv, "run", scene, "--until", "0.004", "--every", "0.002", "--out", out,
+            "--fields", "density")
+    n, arrays = vtp_arrays(os.path.join(out, "frame_000001.vtp")) if r.returncode == 0 else (0, set())
+    check(n == 5000 and arrays == {"density"}, f"run --fields density: {r.returncode} {r.stderr}")
+    # run --json: the frames, then a summary with the session, steps and stepping time.
+    r = ctl(srv, "run", scene, "--until", "0.004", "--every", "0.002", "--out", out, "--keep",
+            json_out=True)
+    lines = json_lines(r)
+    last = lines[-1] if lines else {}
+    check(r.returncode == 0 and len(lines) == 4 and last.get("kept") is True and
+          last.get("session", "").startswith("sessions/") and last.get("steps", 0) > 0 and
+          last.get("step_wall_seconds", 0) > 0 and last.get("frames") == 3,
+          f"run --json --keep summary: {r.returncode} {last} {r.stderr}")
+    if last.get("session"):
+        kept = json_lines(ctl(srv, "get", last["session"], json_out=True))[0]
+        check(kept["diagnostics"]["step"] == last["steps"], f"the kept session: {kept['diagnostics']}")
+        ctl(srv, "delete", last["session"])
+    # Ctrl-C: the session run created is deleted (kept with --keep), said on stderr, exit 130.
+    before = [x["name"] for x in json_lines(ctl(srv, "list", json_out=True))]
+    rc, err, lines = interrupt_run(srv, scene)
+    gone = re.search(r"interrupted; deleted (sessions/[\w.-]+)", err)
+    check(rc == 130 and gone and lines and lines[-1].get("interrupted") is True,
+          f"Ctrl-C in run: {rc} {err} {lines[-1:]}")
+    check([x["name"] for x in json_lines(ctl(srv, "list", json_out=True))] == before,
+          "Ctrl-C leaves no session behind")
+    rc, err, lines = interrupt_run(srv, scene, "--keep")
+    kept = re.search(r"interrupted; kept (sessions/[\w.-]+)", err)
+    names = [x["name"] for x in json_lines(ctl(srv, "list", json_out=True))]
+    check(rc == 130 and kept and sorted(names) == sorted(before + [kept.group(1)]),
+          f"Ctrl-C in run --keep: {rc} {err} {names}")
+    if kept:
+        ctl(srv, "delete", kept.group(1))
     check(srv.stop() == 0, "sphd exits 0 on SIGTERM")
 
     # Authentication.
@@ -318,7 +456,8 @@ def main():
         r = ctl(srv, "run", os.path.join(SCENES, f), "--until", until, "--every", every,
                 "--format", "vtp", "--fields", "position,velocity", "--out", out, json_out=True)
         lines = json_lines(r) if r.returncode == 0 else []
-        check(r.returncode == 0 and len(lines) == 3 and os.path.exists(os.path.join(out, "frames.pvd")),
+        check(r.returncode == 0 and len(lines) == 4 and "session" in lines[-1] and
+              os.path.exists(os.path.join(out, "frames.pvd")),
               f"run {f}: {r.returncode} {r.stderr.decode()[-300:]}")
     r = ctl(srv, "list", json_out=True)
     check(json_lines(r) == [], "run deletes its sessions")
