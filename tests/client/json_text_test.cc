@@ -21,11 +21,11 @@ TEST(JsonSyntax, TheErrorHasLineAndColumn) {
   EXPECT_EQ(e->what, "expected ':' after the member name");
   const auto open = find_json_syntax_error("{\"a\": \"never closed");
   ASSERT_TRUE(open);
-  EXPECT_EQ(open->column, 7);  // the string's opening quote
-  EXPECT_TRUE(find_json_syntax_error("{\"a\": 1,}"));     // a trailing comma
-  EXPECT_TRUE(find_json_syntax_error("[01]"));           // a leading zero
-  EXPECT_TRUE(find_json_syntax_error("{} {}"));          // two values
-  EXPECT_TRUE(find_json_syntax_error(""));               // none
+  EXPECT_EQ(open->column, 7);                                     // the string's opening quote
+  EXPECT_TRUE(find_json_syntax_error("{\"a\": 1,}"));             // a trailing comma
+  EXPECT_TRUE(find_json_syntax_error("[01]"));                    // a leading zero
+  EXPECT_TRUE(find_json_syntax_error("{} {}"));                   // two values
+  EXPECT_TRUE(find_json_syntax_error(""));                        // none
   EXPECT_TRUE(find_json_syntax_error(std::string(100000, '[')));  // deep, no crash
 }
 
