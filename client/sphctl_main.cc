@@ -100,7 +100,7 @@ const std::vector<CommandDoc>& commands() {
        "SCENE.json",
        "create a session from a scene file; prints its name",
        {},
-       "name=$(sphctl create scenes/dam_break_2d.json)"},
+       "sphctl create scenes/dam_break_2d.json"},
       {"list", "", "the open sessions", {}, "sphctl --json list"},
       {"get",
        "NAME",
