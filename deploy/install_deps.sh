@@ -19,7 +19,10 @@ build_pkgs=(
   libabsl-dev libspdlog-dev libfmt-dev libgtest-dev libgmock-dev libbenchmark-dev zlib1g-dev
 )
 runtime_pkgs=(libgrpc++1.51 libgrpc29 libprotobuf32 libspdlog1.10 libgomp1 zlib1g)
-test_pkgs=(openssl python3 python3-numpy python3-matplotlib python3-vtk9 python3-grpcio python3-yaml)
+# python3-protobuf, -setuptools, -wheel, -pip, -venv: building and installing sphclient
+# (client/python) offline.
+test_pkgs=(openssl python3 python3-numpy python3-matplotlib python3-vtk9 python3-grpcio python3-yaml
+           python3-protobuf python3-setuptools python3-wheel python3-pip python3-venv)
 hardening_pkgs=(clang-14 libclang-rt-14-dev libomp-14-dev llvm-14)
 
 case "$mode" in
