@@ -31,3 +31,10 @@ add_test(NAME sphctl_checkpoint_test
                  $<TARGET_FILE:sphd> $<TARGET_FILE:sphctl> ${PROJECT_SOURCE_DIR}/scenes
                  ${PROJECT_SOURCE_DIR}/proto)
 set_tests_properties(sphctl_checkpoint_test PROPERTIES LABELS integration TIMEOUT 300)
+# sphclient (client/python), pip-installed offline, against the real sphd: every encoding, probes,
+# errors with status and field, checkpoint and fork, TLS and token, the plot helper, the README's
+# quick start and the example client.
+add_test(NAME sphclient_test
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/sphclient_test.py
+                 $<TARGET_FILE:sphd> ${PROJECT_SOURCE_DIR})
+set_tests_properties(sphclient_test PROPERTIES LABELS integration TIMEOUT 600)
