@@ -1,8 +1,11 @@
 """A private sphd for the validation suite: starts it, generates the Python stubs from the protos,
-checks health, restarts it after a crash, and decodes frames into numpy arrays.
+checks health, restarts it after a crash, and decodes frames into numpy arrays (with the Python
+client's decoder, client/python/sphclient/frames.py, loaded from the checkout by its path, so
+the suite needs no pip install).
 
 Everything goes through the public gRPC API (proto/sph/v1), exactly as any client would.
 """
+import importlib.util
 import os
 import signal
 import subprocess
@@ -14,6 +17,19 @@ import numpy as np
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PROTO_DIR = os.path.join(REPO, "proto")
+
+
+def _load_frame_decoder():
+    """sphclient's frames module (numpy only) from the checkout."""
+    path = os.path.join(REPO, "client", "python", "sphclient", "frames.py")
+    spec = importlib.util.spec_from_file_location("sphclient_frames", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+frames = _load_frame_decoder()
 
 
 def load_stubs(work_dir):
@@ -124,12 +140,8 @@ class Server:
                 header = msg.chunk.header
             payload += msg.chunk.data
         assert header is not None and len(payload) == header.payload_bytes
-        arrays = {}
-        for b in header.blocks:
-            dt = {"f32": "<f4", "f16": "<f2", "u16": "<u2", "u32": "<u4", "u8": "u1"}[b.dtype]
-            a = np.frombuffer(bytes(payload[b.offset:b.offset + b.length]), dtype=dt)
-            arrays[b.field] = a.astype(np.float64).reshape(-1, b.components)
-        return header, arrays
+        blocks = frames.decode_blocks(header, bytes(payload))  # checks the header's layout
+        return header, {field: a.astype(np.float64) for field, a in blocks.items()}
 
 
 def new_work_dir():
