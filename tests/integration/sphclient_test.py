@@ -333,6 +333,21 @@ def test_errors(sphclient, client):
                "float16, quantized16")
         raises(lambda: client.create_session(scene_2d(), session_id=s.name[len("sessions/"):]),
                sphclient.AlreadyExists, "ALREADY_EXISTS", None, "session ")
+    # A run 40x past its time-step limit diverges: the stream ends with the diagnosis, stepping
+    # on is FAILED_PRECONDITION with it, and reset clears it.
+    wild = scene_2d(probes=False)
+    wild["time_step"] = {"fixed": {"dt": 0.02}}
+    with client.create_session(wild) as s:
+        stream = s.stream(every_steps=1, max_frames=100, fields=["position"])
+        frames = list(stream)
+        check(stream.diagnosis is not None and stream.diagnosis.check != 0 and
+              len(frames) < 100, f"diverging stream: {len(frames)} frames, {stream.diagnosis}")
+        raises(lambda: s.step(steps=1), sphclient.FailedPrecondition, "FAILED_PRECONDITION",
+               None, "session diverged: ")
+        check(s.reset().state == 1 and s.info().diagnostics.step == 0, "reset did not clear it")
+        latest = list(s.stream(every_steps=1, max_frames=2, latest_only=True))
+        check(len(latest) == 2 and all(f.frames_missed >= 0 for f in latest),
+              f"latest-only stream: {len(latest)} frames")
     try:
         client.create_session(os.path.join(WORK, "missing.json"))
         check(False, "a missing scene file raised nothing")

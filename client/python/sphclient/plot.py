@@ -34,8 +34,9 @@ def plot_frame(frame, color_by=None, ax=None, vmin=None, vmax=None, cmap="viridi
     """Draws a Frame's particles: 2D as a scatter in x-y, 3D as a 3D scatter, coloured by a
     field (color_by: "pressure", "velocity" (its magnitude), "density", "kind", "id"; default
     the first of pressure, velocity, density the frame has) with a labelled colour bar over
-    [vmin, vmax] (default the frame's range; fix it to compare frames), titled with the time and
-    step. Returns the matplotlib Axes (a new figure from pyplot when ax is None)."""
+    [vmin, vmax] (default the frame's 0.5th to 99.5th percentile, the bar's arrows marking
+    values beyond; fix both to compare frames), titled with the time and step. 3D axes are
+    scaled equally. Returns the matplotlib Axes (a new figure from pyplot when ax is None)."""
     if frame.position is None:
         raise ValueError("plot_frame: the frame has no position; request it in fields")
     x = frame.position
@@ -46,14 +47,27 @@ def plot_frame(frame, color_by=None, ax=None, vmin=None, vmax=None, cmap="viridi
         ax = fig.add_subplot(projection="3d" if frame.dimension == 3 else None)
     if size is None:
         size = float(np.clip(4e4 / max(1, len(x)), 0.5, 30.0))
-    kwargs = dict(s=size, c=values, cmap=cmap, vmin=vmin, vmax=vmax, linewidths=0)
-    if values is None:
-        kwargs = dict(s=size, linewidths=0)
+    kwargs = dict(s=size, linewidths=0)
+    extend = "neither"
+    if values is not None:
+        # Automatic range: the 0.5th to 99.5th percentile, so that a few pressure spikes at a
+        # wall do not wash out the rest; the colour bar's arrows say when values lie beyond.
+        finite = values[np.isfinite(values)]
+        if finite.size:
+            lo, hi = np.percentile(finite, [0.5, 99.5])
+            vmin = lo if vmin is None else vmin
+            vmax = hi if vmax is None else vmax
+            below, above = finite.min() < vmin, finite.max() > vmax
+            extend = {(True, True): "both", (True, False): "min",
+                      (False, True): "max"}.get((below, above), "neither")
+        kwargs.update(c=values, cmap=cmap, vmin=vmin, vmax=vmax)
     if frame.dimension == 3:
         if not hasattr(ax, "zaxis"):
             raise ValueError("plot_frame: a 3D frame needs an Axes with projection='3d'")
         points = ax.scatter(x[:, 0], x[:, 1], x[:, 2], **kwargs)
         ax.set_zlabel("z [m]")
+        extent = np.ptp(x, axis=0) if len(x) else np.ones(3)
+        ax.set_box_aspect(np.maximum(extent, 1e-3 * max(extent.max(), 1e-300)))  # equal axes
     else:
         points = ax.scatter(x[:, 0], x[:, 1], **kwargs)
         ax.set_aspect("equal")
@@ -61,5 +75,6 @@ def plot_frame(frame, color_by=None, ax=None, vmin=None, vmax=None, cmap="viridi
     ax.set_ylabel("y [m]")
     ax.set_title(f"t = {frame.time:.4g} s, step {frame.step}, {frame.num_particles} particles")
     if values is not None:
-        ax.figure.colorbar(points, ax=ax, label=label, shrink=0.8)
+        ax.figure.colorbar(points, ax=ax, label=label, shrink=0.8, extend=extend,
+                           pad=0.12 if frame.dimension == 3 else 0.05)
     return ax
