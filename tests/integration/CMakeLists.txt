@@ -44,3 +44,11 @@ add_test(NAME reflection_buf_test
                  $<TARGET_FILE:sphd> ${PROJECT_SOURCE_DIR}/scenes "${SPH_BUF_PROGRAM}")
 set_tests_properties(reflection_test reflection_buf_test PROPERTIES LABELS integration TIMEOUT 120)
 set_tests_properties(reflection_buf_test PROPERTIES SKIP_RETURN_CODE 77)
+
+# sphclient (client/python), pip-installed offline, against the real sphd: every encoding, probes,
+# errors with status and field, checkpoint and fork, TLS and token, the plot helper, the README's
+# quick start and the example client.
+add_test(NAME sphclient_test
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/sphclient_test.py
+                 $<TARGET_FILE:sphd> ${PROJECT_SOURCE_DIR})
+set_tests_properties(sphclient_test PROPERTIES LABELS integration TIMEOUT 600)
