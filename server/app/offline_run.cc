@@ -53,6 +53,7 @@ absl::Status run(const Model<Dim>& model, const OfflineRunOptions& o) {
       "running {}D scene: {} fluid + {} solid particles, h = {} m, c0 = {:.4g} m/s, "
       "first dt = {:.3g} s",
       Dim, model.num_fluid(), model.num_solid(), model.h, model.c0, model.dt_initial);
+  for (const std::string& w : model.warnings) spdlog::warn("scene: {}", w);
   const int frames = static_cast<int>(std::floor(o.until / o.every + 1e-9));
   const auto t0 = std::chrono::steady_clock::now();
   double wall = 0;

@@ -201,6 +201,7 @@ v1::CompiledFacts compiled_facts(const Model<Dim>& m, int64_t estimated_bytes) {
   if (m.terms.shifting) f.add_active_terms("shifting");
   if (m.terms.probes) f.add_active_terms("probes");
   f.set_estimated_bytes(estimated_bytes);
+  for (const std::string& w : m.warnings) f.add_warnings(w);
   return f;
 }
 

@@ -1,5 +1,6 @@
 #include "server/engine/compile_scene.h"
 
+#include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -11,6 +12,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "server/engine/candidate_test.h"
+#include "server/engine/check.h"
 #include "server/engine/sampling.h"
 #include "server/engine/validate.h"
 
@@ -55,6 +57,82 @@ bool valid_probe_name(const std::string& name) {
   return true;
 }
 
+// A solid face a wall-pressure sensor may sit on: a wall (a non-periodic face of the domain) or
+// a face of an obstacle box.
+struct SolidFace {
+  int axis = 0;      // the face is normal to this axis
+  Real normal = 1;   // +1 or -1: the direction of the fluid side along `axis`
+  Real at = 0;       // the face's coordinate along `axis`, m
+  Vec3 lo, hi;       // the face's extent along the other axes, m
+  std::string what;  // "the wall y = 0", "obstacles[2]'s face x = 0.82"
+};
+
+// The solid faces within `tol` of `p`, p inside their extent along the other axes.
+std::vector<SolidFace> faces_at(const Scene& s, const Vec3& p, Real tol) {
+  const int dim = s.dimension;
+  std::vector<SolidFace> out;
+  const auto add = [&](const SolidFace& f) {
+    if (std::abs(p[f.axis] - f.at) > tol) return;
+    for (int d = 0; d < dim; ++d) {
+      if (d != f.axis && (p[d] < f.lo[d] || p[d] > f.hi[d])) return;
+    }
+    out.push_back(f);
+  };
+  for (int d = 0; d < dim; ++d) {
+    if (s.periodic[d]) continue;
+    for (int side = 0; side < 2; ++side) {
+      const Real at = side == 0 ? s.domain.lo[d] : s.domain.hi[d];
+      add({.axis = d,
+           .normal = side == 0 ? Real(1) : Real(-1),
+           .at = at,
+           .lo = s.domain.lo,
+           .hi = s.domain.hi,
+           .what = absl::StrFormat("the wall %c = %g", "xyz"[d], at)});
+    }
+  }
+  for (size_t k = 0; k < s.obstacles.size(); ++k) {
+    const Box& b = s.obstacles[k].box;
+    for (int d = 0; d < dim; ++d) {
+      for (int side = 0; side < 2; ++side) {
+        const Real at = side == 0 ? b.lo[d] : b.hi[d];
+        add({.axis = d,
+             .normal = side == 0 ? Real(-1) : Real(1),
+             .at = at,
+             .lo = b.lo,
+             .hi = b.hi,
+             .what = absl::StrFormat("obstacles[%d]'s face %c = %g", k, "xyz"[d], at)});
+      }
+    }
+  }
+  return out;
+}
+
+// The sensing points of a wall-pressure disc of diameter `diameter` centred at `centre` on `f`
+// (a segment along the face's tangent in 2D), at a pitch of at most `pitch`; the centre alone
+// for diameter 0.
+std::vector<Vec3> sensor_points(int dim, const SolidFace& f, const Vec3& centre, Real diameter,
+                                Real pitch) {
+  const Real r = 0.5 * diameter;
+  const int n = r > 0 ? static_cast<int>(std::ceil(r / pitch)) : 0;
+  const Real step = n > 0 ? r / n : 0;
+  int tangents[2] = {-1, -1}, nt = 0;
+  for (int d = 0; d < dim; ++d) {
+    if (d != f.axis) tangents[nt++] = d;
+  }
+  std::vector<Vec3> pts;
+  for (int a = -n; a <= n; ++a) {
+    for (int b = (nt == 2 ? -n : 0); b <= (nt == 2 ? n : 0); ++b) {
+      const Real u = a * step, v = b * step;
+      if (u * u + v * v > r * r * (1 + 1e-12)) continue;
+      Vec3 q = centre;
+      q[tangents[0]] += u;
+      if (nt == 2) q[tangents[1]] += v;
+      pts.push_back(q);
+    }
+  }
+  return pts;
+}
+
 // Probe rules beyond each probe's own fields: valid, unique names, points inside the domain, and
 // a water-height line that does not run along a periodic axis.
 void validate_probes(const Scene& s, Checker* c) {
@@ -73,6 +151,41 @@ void validate_probes(const Scene& s, Checker* c) {
       c->fail(p + ".name",
               absl::StrFormat("\"%s\" is already the name of probes[%d]", pr.name, it->second));
       break;
+    }
+    if (const auto* k = std::get_if<WallPressureProbe>(&pr.kind)) {
+      const std::string field = p + ".kind.wall_pressure.point";
+      const Real tol = 0.5 * s.particle_spacing;
+      const std::vector<SolidFace> faces = faces_at(s, k->point, tol);
+      const auto pt = [&](const Vec3& q) {
+        return dim == 2 ? absl::StrFormat("(%g, %g)", q.x, q.y)
+                        : absl::StrFormat("(%g, %g, %g)", q.x, q.y, q.z);
+      };
+      if (faces.empty()) {
+        c->fail(field, absl::StrFormat("%s must lie on a wall or an obstacle face (within half a "
+                                       "particle spacing, %g m)",
+                                       pt(k->point), tol));
+        break;
+      }
+      if (faces.size() > 1) {
+        c->fail(field, absl::StrFormat("%s is on %d faces (%s and %s): a sensor needs one face, "
+                                       "away from edges and corners",
+                                       pt(k->point), faces.size(), faces[0].what, faces[1].what));
+        break;
+      }
+      Vec3 centre = k->point;
+      centre[faces[0].axis] = faces[0].at;
+      for (const Vec3& q : sensor_points(dim, faces[0], centre, k->diameter, s.particle_spacing)) {
+        for (int d = 0; d < dim; ++d) {
+          if (d != faces[0].axis && (q[d] < faces[0].lo[d] || q[d] > faces[0].hi[d])) {
+            c->fail(p + ".kind.wall_pressure.diameter",
+                    absl::StrFormat("the disc of diameter %g m about %s runs off %s along %c",
+                                    k->diameter, pt(centre), faces[0].what, "xyz"[d]));
+            break;
+          }
+        }
+        if (!c->ok()) break;
+      }
+      continue;
     }
     const Vec3* point = nullptr;
     if (const auto* k = std::get_if<PressureProbe>(&pr.kind)) point = &k->point;
@@ -121,6 +234,26 @@ int raw_cell(const GridGeometry<Dim>& g, Real x, int d) {
   return static_cast<int>(std::clamp(c, -kFar, kFar));
 }
 
+// The neighbours a particle inside a full lattice of pitch dx has within the support radius h
+// (itself not counted).
+template <int Dim>
+int lattice_neighbors(Real dx, Real h) {
+  const int K = static_cast<int>(std::ceil(h / dx)) + 1;
+  int count = 0;
+  IVec<Dim> k = IVec<Dim>::Constant(-K);
+  while (true) {
+    Real r2 = 0;
+    for (int d = 0; d < Dim; ++d) r2 += (k[d] * dx) * (k[d] * dx);
+    if (r2 > 0 && r2 < h * h) ++count;
+    int d = 0;
+    for (; d < Dim; ++d) {
+      if (++k[d] <= K) break;
+      k[d] = -K;
+    }
+    if (d == Dim) return count;
+  }
+}
+
 // The compiled probes of a validated scene; needs the model's grid, domain and gravity.
 template <int Dim>
 ProbeSet<Dim> compile_probes(const Scene& s, const Model<Dim>& m) {
@@ -164,6 +297,23 @@ ProbeSet<Dim> compile_probes(const Scene& s, const Model<Dim>& m) {
         const Real s0 = c.point.dot(c.axis);
         c.s_lo = s0 + t_lo;
         c.s_hi = s0 + t_hi;
+        // The floor: the highest top of an obstacle the line meets at or below the point.
+        c.s_floor = c.s_lo;
+        for (const auto& [blo, bhi] : m.obstacle_boxes) {
+          Real e_lo = -std::numeric_limits<Real>::infinity();
+          Real e_hi = std::numeric_limits<Real>::infinity();
+          for (int d = 0; d < Dim; ++d) {
+            if (std::abs(c.axis[d]) < 1e-12) {
+              if (c.point[d] < blo[d] || c.point[d] > bhi[d]) e_hi = -e_lo;  // misses the box
+              continue;
+            }
+            const Real a = (blo[d] - c.point[d]) / c.axis[d];
+            const Real b = (bhi[d] - c.point[d]) / c.axis[d];
+            e_lo = std::max(e_lo, std::min(a, b));
+            e_hi = std::min(e_hi, std::max(a, b));
+          }
+          if (e_lo <= e_hi && e_hi <= 1e-12) c.s_floor = std::max(c.s_floor, s0 + e_hi);
+        }
         const Vec<Dim> lo = c.point + t_lo * c.axis, hi = c.point + t_hi * c.axis;
         for (int d = 0; d < Dim; ++d) {
           c.cell_lo[d] = raw_cell(g, std::min(lo[d], hi[d]), d) - kSlack;
@@ -172,9 +322,35 @@ ProbeSet<Dim> compile_probes(const Scene& s, const Model<Dim>& m) {
         clamp_cells(&c);
         break;
       }
-      case ProbeKind::kFront:
-        c.axis = to_vec<Dim>(std::get<FrontProbe>(pr.kind).direction).normalized();
+      case ProbeKind::kFront: {
+        const FrontProbe& f = std::get<FrontProbe>(pr.kind);
+        c.axis = to_vec<Dim>(f.direction).normalized();
+        c.min_neighbors = static_cast<int>(
+            std::ceil(f.min_neighbor_fraction * lattice_neighbors<Dim>(m.spacing, m.h) - 1e-9));
         break;
+      }
+      case ProbeKind::kWallPressure: {
+        const WallPressureProbe& w = std::get<WallPressureProbe>(pr.kind);
+        const std::vector<SolidFace> faces = faces_at(s, w.point, 0.5 * s.particle_spacing);
+        SPH_CHECK(faces.size() == 1, "compile_probes: a validated sensor is on one face");
+        const SolidFace& f = faces[0];
+        Vec3 centre = w.point;
+        centre[f.axis] = f.at;
+        c.point = to_vec<Dim>(centre);
+        c.axis = Vec<Dim>::Zero();
+        c.axis[f.axis] = f.normal;
+        for (const Vec3& q : sensor_points(Dim, f, centre, w.diameter, 0.25 * s.particle_spacing)) {
+          c.samples.push_back(to_vec<Dim>(q));
+        }
+        for (int d = 0; d < Dim; ++d) {
+          Real lo = c.point[d], hi = c.point[d];
+          for (const Vec<Dim>& q : c.samples) lo = std::min(lo, q[d]), hi = std::max(hi, q[d]);
+          c.cell_lo[d] = raw_cell(g, lo, d) - kSlack;
+          c.cell_hi[d] = raw_cell(g, hi, d) + kSlack;
+        }
+        clamp_cells(&c);
+        break;
+      }
       default:
         break;
     }
@@ -360,6 +536,129 @@ absl::Status validate_scene(const Scene& s, const CompileOptions& options, Scene
 namespace {
 
 // The model of a scene validate_scene() accepted.
+// The volume a block's shape encloses, less what obstacles take from it, m^d.
+Real shape_volume(const Scene& s, const FluidBlock& fb) {
+  const int dim = s.dimension;
+  Real v = 1;
+  if (const auto* b = std::get_if<BoxShape>(&fb.shape)) {
+    for (int d = 0; d < dim; ++d) v *= b->hi[d] - b->lo[d];
+    for (const SolidBox& ob : s.obstacles) {
+      Real overlap = 1;
+      for (int d = 0; d < dim; ++d) {
+        overlap *=
+            std::max<Real>(0, std::min(b->hi[d], ob.box.hi[d]) - std::max(b->lo[d], ob.box.lo[d]));
+      }
+      v -= overlap;
+    }
+    return v;
+  }
+  const Real r = std::get<SphereShape>(fb.shape).radius;
+  return dim == 2 ? std::numbers::pi * r * r : 4.0 / 3.0 * std::numbers::pi * r * r * r;
+}
+
+// A warning when a block's particles (count x dx^d) hold more than 1 % less (or more) water
+// than its shape: a box whose extents are not whole multiples of the spacing loses the rest.
+template <int Dim>
+std::string lattice_volume_warning(const Scene& s, size_t i, Real dx, size_t count) {
+  const FluidBlock& fb = s.fluid_blocks[i];
+  if (!std::holds_alternative<BoxShape>(fb.shape)) return {};  // a sphere's lattice is a sphere's
+  const Real want = shape_volume(s, fb);
+  const Real got = static_cast<Real>(count) * std::pow(dx, Dim);
+  if (!(want > 0) || std::abs(got / want - 1) <= 0.01) return {};
+  const BoxShape& b = std::get<BoxShape>(fb.shape);
+  std::string extents;
+  for (int d = 0; d < Dim; ++d) {
+    const Real n = (b.hi[d] - b.lo[d]) / dx;
+    if (std::abs(n - std::round(n)) > 1e-6) {
+      absl::StrAppendFormat(&extents, "%s%c: %g m = %.4g spacings", extents.empty() ? "" : ", ",
+                            "xyz"[d], b.hi[d] - b.lo[d], n);
+    }
+  }
+  return absl::StrFormat(
+      "fluid_blocks[%d]: its %d particles hold %.1f%% %s water than its box (%.4g vs %.4g m^%d)%s; "
+      "make the box's extents whole multiples of the spacing %g m",
+      i, count, 100 * std::abs(got / want - 1), got < want ? "less" : "more", got, want, Dim,
+      extents.empty() ? "" : " (" + extents + ")", dx);
+}
+
+// Warnings (the session's facts; not errors) where the scene leaves the recipe of
+// docs/recipe.md: a sound speed below ten times the flow's speed scale, an artificial viscosity
+// outside its usual range, continuity density without diffusion.
+template <int Dim>
+void add_recipe_warnings(const Scene& s, const Model<Dim>& m, std::vector<std::string>* out) {
+  // The speed scale U: the fastest a block's water can get by its initial velocity and by
+  // falling from its top to the domain's floor, sqrt(v0^2 + 2 |g| H) (no fall along a periodic
+  // axis). v0 is the largest initial speed over the block (a linear field's is at a corner of a
+  // box; on a ball, at most |v| + sigma_max(G) r; Taylor-Green adds its U).
+  const Vec3 up = up_direction(s);
+  const auto along_up = [&](const Vec3& x) { return x.x * up.x + x.y * up.y + x.z * up.z; };
+  const auto corners = [&](const Vec3& lo, const Vec3& hi, auto&& fn) {
+    for (int corner = 0; corner < (1 << Dim); ++corner) {
+      Vec3 x = lo;
+      for (int d = 0; d < Dim; ++d) {
+        if (corner & (1 << d)) x[d] = hi[d];
+      }
+      fn(x);
+    }
+  };
+  bool falls = m.gravity.squaredNorm() > 0;
+  for (int d = 0; d < Dim; ++d) falls = falls && !(s.periodic[d] && std::abs(up[d]) > 1e-12);
+  Real floor = std::numeric_limits<Real>::infinity();
+  corners(s.domain.lo, s.domain.hi, [&](const Vec3& x) { floor = std::min(floor, along_up(x)); });
+  const Real g = m.gravity.norm();
+  Real u = 0, u_fall_part = 0;
+  for (const FluidBlock& fb : s.fluid_blocks) {
+    Eigen::Matrix3d G;
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 3; ++c) G(r, c) = fb.velocity_gradient[3 * r + c];
+    }
+    const Eigen::Vector3d v0(fb.velocity.x, fb.velocity.y, fb.velocity.z);
+    Real top = -std::numeric_limits<Real>::infinity(), speed = 0;
+    if (const auto* b = std::get_if<BoxShape>(&fb.shape)) {
+      const Eigen::Vector3d c(0.5 * (b->lo.x + b->hi.x), 0.5 * (b->lo.y + b->hi.y),
+                              0.5 * (b->lo.z + b->hi.z));
+      corners(b->lo, b->hi, [&](const Vec3& x) {
+        top = std::max(top, along_up(x));
+        speed = std::max(speed, (v0 + G * (Eigen::Vector3d(x.x, x.y, x.z) - c)).norm());
+      });
+    } else {
+      const auto& sp = std::get<SphereShape>(fb.shape);
+      top = along_up(sp.center) + sp.radius;
+      const Real sigma = Eigen::JacobiSVD<Eigen::Matrix3d>(G).singularValues()(0);
+      speed = v0.norm() + sigma * sp.radius;
+    }
+    if (fb.taylor_green) speed += fb.taylor_green->speed;
+    const Real fall2 = falls ? 2 * g * std::max<Real>(0, top - floor) : 0;
+    const Real ub = std::sqrt(speed * speed + fall2);
+    if (ub > u) u = ub, u_fall_part = std::sqrt(fall2);
+  }
+  if (u > 0 && m.c0 < 10 * u * (1 - 1e-3)) {
+    out->push_back(absl::StrFormat(
+        "fluid.equation_of_state: the sound speed %.4g m/s is below 10 x the flow's speed scale "
+        "U = %.3g m/s (%s), so density errors may pass 1%%; the recipe takes c0 >= 10 U = %.4g "
+        "m/s",
+        m.c0, u,
+        u_fall_part >= 0.5 * u ? "sqrt(v0^2 + 2 |g| H), the fall from the water's top to the floor"
+                               : "the fastest initial velocity",
+        10 * u));
+  }
+  if (const auto* av = std::get_if<ArtificialViscosityParams>(&s.fluid.viscosity)) {
+    if (av->alpha < 0.01 || av->alpha > 0.1) {
+      out->push_back(absl::StrFormat(
+          "fluid.viscosity.artificial.alpha: %g is outside the usual 0.01-0.1 (below it the "
+          "pressure field is noisy, above it the flow is damped beyond the physics)",
+          av->alpha));
+    }
+  }
+  if (const auto* cd = std::get_if<ContinuityDensityParams>(&s.fluid.density)) {
+    if (!(cd->diffusion > 0)) {
+      out->push_back(
+          "fluid.density.continuity: without diffusion the density field gathers noise; the "
+          "recipe sets diffusion = 0.1 (delta-SPH)");
+    }
+  }
+}
+
 template <int Dim>
 absl::StatusOr<ModelPtr<Dim>> build_model(const Scene& s) {
   auto model = std::make_shared<Model<Dim>>();
@@ -460,6 +759,9 @@ absl::StatusOr<ModelPtr<Dim>> build_model(const Scene& s) {
           "fluid_blocks[%d]: holds no particle at spacing %g (too small, or inside obstacles)", i,
           dx));
     }
+    if (std::string w = lattice_volume_warning<Dim>(s, i, dx, m.x0.size() - before); !w.empty()) {
+      m.warnings.push_back(std::move(w));
+    }
   }
   // What the checks above cannot bound on their own (spacing, density and the block's initial
   // pressure together): every mass and initial density must be finite and > 0.
@@ -537,6 +839,7 @@ absl::StatusOr<ModelPtr<Dim>> build_model(const Scene& s) {
     m.dt_initial = adaptive.dt_max > 0 ? std::min(dt0, adaptive.dt_max) : dt0;
   }
   m.dt_floor = adaptive.dt_min > 0 ? adaptive.dt_min : 1e-3 * dt0;
+  add_recipe_warnings(s, m, &m.warnings);
   return ModelPtr<Dim>(std::move(model));
 }
 

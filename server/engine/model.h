@@ -53,15 +53,24 @@ template <int Dim>
 struct CompiledProbe {
   ProbeKind kind = ProbeKind::kPressure;
   Vec<Dim> point = Vec<Dim>::Zero();  // kPressure, kWaterHeight: m
-  // Unit vector: kFront the scene's direction, kWaterHeight "up" (against gravity). Else 0.
+  // Unit vector: kFront the scene's direction, kWaterHeight "up" (against gravity),
+  // kWallPressure the face's normal into the fluid. Else 0.
   Vec<Dim> axis = Vec<Dim>::Zero();
   // kWaterHeight: the vertical through `point` clipped to the domain, as coordinates along
-  // `axis` (s = x . axis), m. s_lo is what the probe reports when there is no fluid.
-  Real s_lo = 0, s_hi = 0;
-  // kPressure, kWaterHeight: the grid cells whose particles are candidates, inclusive bounds of
-  // cell coordinates. Two cells of slack on each side of the support, so particles that moved
-  // since the grid was built (less than one cell per step) are still found. Along periodic axes
-  // the bounds may pass the grid's edges and wrap; along wall axes they are clamped to it.
+  // `axis` (s = x . axis), m; s_floor >= s_lo is where the water column stands (the top of an
+  // obstacle the vertical meets below `point`, else s_lo), and what a dry column reports.
+  Real s_lo = 0, s_hi = 0, s_floor = 0;
+  // kFront: the fewest fluid neighbours (within the support radius) a particle must have to
+  // count; 0 = every particle.
+  int min_neighbors = 0;
+  // kWallPressure: the sensing points on the face (the disc, or the segment in 2D, at a pitch
+  // of a quarter spacing), equally weighted; `point` is the centre, on the face.
+  std::vector<Vec<Dim>> samples;
+  // kPressure, kWaterHeight, kWallPressure: the grid cells whose particles are candidates,
+  // inclusive bounds of cell coordinates. Two cells of slack on each side of the support, so
+  // particles that moved since the grid was built (less than one cell per step) are still
+  // found. Along periodic axes the bounds may pass the grid's edges and wrap; along wall axes
+  // they are clamped to it.
   IVec<Dim> cell_lo = IVec<Dim>::Zero(), cell_hi = IVec<Dim>::Zero();
 };
 
@@ -143,6 +152,10 @@ struct Model {
 
   // Measurements the caller takes between steps (probes.h); step() never reads them.
   ProbeSet<Dim> probes;
+
+  // Where the scene leaves the recipe (docs/recipe.md), one line each: the session's facts
+  // carry them; they are not errors.
+  std::vector<std::string> warnings;
 
   size_t num_fluid() const { return x0.size(); }
   size_t num_solid() const { return solids.size(); }

@@ -7,6 +7,7 @@
 
 #include "server/engine/check.h"
 #include "server/engine/density.h"
+#include "server/engine/forces.h"
 #include "server/engine/neighbor_search.h"
 #include "server/engine/pressure.h"
 #include "server/engine/sort_particles.h"
@@ -17,6 +18,10 @@ namespace {
 // Bisection steps that refine a water height found on the coarse scan (pitch spacing / 4):
 // 2^-10 of the pitch.
 constexpr int kBisections = 10;
+// The rest-volume fraction at which a point is inside the water (water height), and at which a
+// sensing point on a wall is wet (a fifth of a fully wetted face's 0.5).
+constexpr Real kWetFraction = 0.5;
+constexpr Real kSensorWetFraction = 0.1;
 
 // Calls fn(begin, end, shift) for the fluid particles of each cell in [lo, hi] (inclusive cell
 // coordinates). Along periodic axes, coordinates past the grid wrap, and `shift` is the offset
@@ -76,6 +81,7 @@ Real water_height_at(const Model<Dim>& model, const K& kernel, const State<Dim>&
   const Real h = model.h, h2 = h * h;
   const Vec<Dim>& u = probe.axis;
   const Real s_point = probe.point.dot(u);
+  const Real inv_rho0 = 1 / model.rho0;
   std::vector<Candidate>& cand = scratch->candidates;
   cand.clear();
   for_each_cell_in<Dim>(model.grid, s.cells, probe.cell_lo, probe.cell_hi,
@@ -85,10 +91,10 @@ Real water_height_at(const Model<Dim>& model, const K& kernel, const State<Dim>&
                             const Real along = r.dot(u);
                             const Real perp2 = std::max<Real>(0, r.squaredNorm() - along * along);
                             if (!(perp2 < h2)) continue;
-                            cand.push_back({s_point + along, perp2, s.m[j] / s.rho[j]});
+                            cand.push_back({s_point + along, perp2, s.m[j] * inv_rho0});
                           }
                         });
-  if (cand.empty()) return probe.s_lo;
+  if (cand.empty()) return probe.s_floor;
   // Sorted by s (ties by the other fields, so the order never depends on the visiting order).
   std::sort(cand.begin(), cand.end(), [](const Candidate& a, const Candidate& b) {
     return std::tie(a.s, a.r_perp2, a.volume) < std::tie(b.s, b.r_perp2, b.volume);
@@ -104,33 +110,123 @@ Real water_height_at(const Model<Dim>& model, const K& kernel, const State<Dim>&
     }
     return f;
   };
-  // Scan down from just above the highest candidate to the first point inside the fluid.
+  // Up from the floor: the column is wet when the fraction reaches 0.5 within h of it.
   const Real pitch = 0.25 * model.spacing;
-  const Real top = std::min(probe.s_hi, cand.back().s + h);
-  const Real bottom = std::max(probe.s_lo, cand.front().s - h);
-  if (fraction(top) >= 0.5) return top;
-  for (int64_t k = 1;; ++k) {
-    const Real y = std::max(bottom, top - static_cast<Real>(k) * pitch);
-    if (fraction(y) >= 0.5) {
-      // The crossing is in [y, y_above]: bisect it.
-      Real in = y, out = std::min(top, y + pitch);
+  const Real reach = std::min(probe.s_hi, probe.s_floor + h);
+  Real y = probe.s_floor;
+  for (int64_t k = 1; fraction(y) < kWetFraction; ++k) {
+    y = probe.s_floor + static_cast<Real>(k) * pitch;
+    if (y > reach) return probe.s_floor;
+  }
+  // Then up through the water to where the fraction falls below 0.5.
+  while (true) {
+    const Real above = std::min(probe.s_hi, y + pitch);
+    if (fraction(above) < kWetFraction) {
+      // The surface is in [y, above]: bisect it.
+      Real in = y, out = above;
       for (int i = 0; i < kBisections; ++i) {
         const Real mid = 0.5 * (in + out);
-        (fraction(mid) >= 0.5 ? in : out) = mid;
+        (fraction(mid) >= kWetFraction ? in : out) = mid;
       }
       return 0.5 * (in + out);
     }
-    if (y <= bottom) return probe.s_lo;
+    if (above >= probe.s_hi) return probe.s_hi;
+    y = above;
   }
 }
 
+// The neighbours of fluid particle i within the support radius (i itself not counted), found
+// through the grid of the last step, searching two cells past the support.
 template <int Dim>
-Real front_along(const Vec<Dim>& direction, const State<Dim>& s, const Parallel& par) {
+int fluid_neighbors(const Model<Dim>& model, const State<Dim>& s, uint32_t i) {
+  const GridGeometry<Dim>& g = model.grid;
+  const Real h2 = model.h * model.h;
+  IVec<Dim> lo, hi;
+  for (int d = 0; d < Dim; ++d) {
+    const Real c = std::floor((s.x[i][d] - g.origin[d]) * g.inv_cell_size[d]);
+    const int cell = std::isfinite(c) ? static_cast<int>(std::clamp<Real>(c, -1e9, 1e9)) : 0;
+    lo[d] = cell - 2;
+    hi[d] = cell + 2;
+    if (!g.periodic[d]) {
+      lo[d] = std::max(lo[d], 0);
+      hi[d] = std::min(hi[d], g.counts[d] - 1);
+      if (lo[d] > hi[d]) return 0;
+    }
+  }
+  int count = 0;
+  for_each_cell_in<Dim>(g, s.cells, lo, hi, [&](uint32_t b, uint32_t e, const Vec<Dim>& shift) {
+    for (uint32_t j = b; j < e; ++j) {
+      if (j != i && (s.x[i] - (s.x[j] + shift)).squaredNorm() < h2) ++count;
+    }
+  });
+  return count;
+}
+
+// max_i x_i . direction over the particles with at least min_neighbors fluid neighbours; NaN
+// when none has that many. Candidates are tried from the front backwards, in batches.
+template <int Dim>
+Real front_along(const Model<Dim>& model, const CompiledProbe<Dim>& probe, const State<Dim>& s,
+                 const Parallel& par, ProbeScratch<Dim>* scratch) {
   const int64_t n = static_cast<int64_t>(s.num_fluid());
-  Real best = -std::numeric_limits<Real>::infinity();
+  const Vec<Dim>& direction = probe.axis;
+  if (probe.min_neighbors == 0) {
+    Real best = -std::numeric_limits<Real>::infinity();
 #pragma omp parallel for num_threads(par.threads) schedule(static) reduction(max : best)
-  for (int64_t i = 0; i < n; ++i) best = std::max(best, s.x[i].dot(direction));
-  return best;
+    for (int64_t i = 0; i < n; ++i) best = std::max(best, s.x[i].dot(direction));
+    return best;
+  }
+  auto& ranked = scratch->ranked;
+  ranked.resize(n);
+  for (int64_t i = 0; i < n; ++i) ranked[i] = {-s.x[i].dot(direction), static_cast<uint32_t>(i)};
+  // By key, then index: the same order whatever the thread count.
+  size_t done = 0;
+  for (size_t batch = 64; done < ranked.size(); batch *= 4) {
+    const size_t end = std::min(ranked.size(), done + batch);
+    std::partial_sort(ranked.begin() + done, ranked.begin() + end, ranked.end());
+    for (size_t k = done; k < end; ++k) {
+      if (fluid_neighbors(model, s, ranked[k].second) >= probe.min_neighbors) {
+        return -ranked[k].first;
+      }
+    }
+    done = end;
+  }
+  return std::numeric_limits<Real>::quiet_NaN();
+}
+
+// The wall-pressure sensor: at each sensing point y on the face, the fluid's pressure
+// extrapolated to y with the hydrostatic term, sum_j V_j (p_j + rho_j g . (y - x_j)) W /
+// sum_j V_j W (Adami et al. 2012's wall pressure, Shepard-weighted), where the rest-volume
+// fraction sum_j (m_j / rho0) W is at least kSensorWetFraction; the mean over the wet points,
+// NaN when none is wet.
+template <int Dim, class K>
+Real wall_pressure_at(const Model<Dim>& model, const K& kernel, const State<Dim>& s,
+                      const CompiledProbe<Dim>& probe) {
+  const Real h2 = model.h * model.h;
+  const Real inv_rho0 = 1 / model.rho0;
+  const Vec<Dim> g = body_force_at(model, s.time);
+  Real sum = 0;
+  int wet = 0;
+  for (const Vec<Dim>& y : probe.samples) {
+    Real num = 0, den = 0, fraction = 0;
+    for_each_cell_in<Dim>(model.grid, s.cells, probe.cell_lo, probe.cell_hi,
+                          [&](uint32_t b, uint32_t e, const Vec<Dim>& shift) {
+                            for (uint32_t j = b; j < e; ++j) {
+                              const Vec<Dim> r = y - (s.x[j] + shift);
+                              const Real r2 = r.squaredNorm();
+                              if (!(r2 < h2)) continue;
+                              const Real w = kernel.W(std::sqrt(r2));
+                              const Real vw = s.m[j] / s.rho[j] * w;
+                              num += vw * (s.p[j] + s.rho[j] * g.dot(r));
+                              den += vw;
+                              fraction += s.m[j] * inv_rho0 * w;
+                            }
+                          });
+    if (fraction >= kSensorWetFraction && den > 0) {
+      sum += num / den;
+      ++wet;
+    }
+  }
+  return wet > 0 ? sum / wet : std::numeric_limits<Real>::quiet_NaN();
 }
 
 // The formulas of step.cc's fill_diagnostics, so that the probes equal the diagnostics.
@@ -198,7 +294,10 @@ void evaluate_probes(const Model<Dim>& model, const State<Dim>& state, const Par
               v = water_height_at(model, kernel, *s, probe, scratch);
               break;
             case ProbeKind::kFront:
-              v = front_along(probe.axis, *s, par);
+              v = front_along(model, probe, *s, par, scratch);
+              break;
+            case ProbeKind::kWallPressure:
+              v = wall_pressure_at(model, kernel, *s, probe);
               break;
             case ProbeKind::kKineticEnergy:
               v = kinetic_energy(*s, par);

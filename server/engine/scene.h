@@ -254,7 +254,8 @@ struct PressureProbe {
 struct WaterHeightProbe {
   static constexpr std::string_view kName = "water_height";
   static constexpr std::string_view kDoc =
-      "free-surface coordinate along \"up\" on the vertical through `point`, m";
+      "top of the water connected to the floor on the vertical through `point` (spray is not "
+      "water), as a coordinate along \"up\", m";
   Vec3 point;
   template <class V>
   void visit(V& v) {
@@ -263,11 +264,19 @@ struct WaterHeightProbe {
 };
 struct FrontProbe {
   static constexpr std::string_view kName = "front";
-  static constexpr std::string_view kDoc = "max over fluid particles of x . direction, m";
+  static constexpr std::string_view kDoc =
+      "max of x . direction over the fluid particles that are in the water, not spray, m";
   Vec3 direction{1, 0, 0};
+  // A particle counts when it has at least this fraction of the fluid neighbours (within the
+  // support radius) that a particle inside the rest lattice has.
+  Real min_neighbor_fraction = 0.2;
   template <class V>
   void visit(V& v) {
     v("direction", &direction, {.doc = "the axis (normalised when compiled), non-zero"});
+    v("min_neighbor_fraction", &min_neighbor_fraction,
+      {.range = schema::Range::closed(0, 1),
+       .doc = "a particle counts when it has at least this fraction of the fluid neighbours a "
+              "particle inside the rest lattice has (0 = every particle)"});
   }
   void check(Checker* c) const {
     if (direction.x == 0 && direction.y == 0 && direction.z == 0) {
@@ -294,9 +303,31 @@ struct MeanDensityErrorProbe {
   void visit(V&) {}
 };
 
+// A pressure transducer on a solid surface (a wall face or an obstacle face): the mean over a
+// disc (a segment in 2D) of the pressure extrapolated to the surface from the fluid, over the
+// part of the disc that is wet; NaN when all of it is dry.
+struct WallPressureProbe {
+  static constexpr std::string_view kName = "wall_pressure";
+  static constexpr std::string_view kDoc =
+      "mean pressure over the wet part of a sensor disc on a solid face, Pa; NaN when dry";
+  Vec3 point;
+  Real diameter = 0;
+  template <class V>
+  void visit(V& v) {
+    v("point", &point,
+      {.unit = "m",
+       .doc = "the disc's centre: on one wall or obstacle face (within half a spacing; snapped "
+              "to it)"});
+    v("diameter", &diameter,
+      {.unit = "m",
+       .range = schema::Range::closed(0, 1e3),
+       .doc = "the sensing disc (a segment in 2D) on the face; 0 = a point"});
+  }
+};
+
 using ProbeKindChoice =
     std::variant<PressureProbe, WaterHeightProbe, FrontProbe, KineticEnergyProbe,
-                 MaxDensityErrorProbe, MeanDensityErrorProbe>;
+                 MaxDensityErrorProbe, MeanDensityErrorProbe, WallPressureProbe>;
 
 // A quantity measured during the run.
 struct ProbeSpec {
@@ -391,10 +422,11 @@ enum class ProbeKind {
   kKineticEnergy,
   kMaxDensityError,
   kMeanDensityError,
+  kWallPressure,
 };
 inline constexpr std::string_view kProbeKindNames[] = {
-    "pressure", "water_height", "front", "kinetic_energy", "max_density_error",
-    "mean_density_error"};
+    "pressure",          "water_height",       "front",        "kinetic_energy",
+    "max_density_error", "mean_density_error", "wall_pressure"};
 constexpr std::span<const std::string_view> enum_names(ProbeKind) { return kProbeKindNames; }
 inline ProbeKind probe_kind(const ProbeSpec& p) { return static_cast<ProbeKind>(p.kind.index()); }
 

@@ -46,6 +46,7 @@ void log_created(const Session& s, double ms) {
       "{} created: {}D, {} fluid + {} solid particles, h = {} m, dt = {:.3g} s ({:.1f} ms)",
       s.name(), f.dimension(), f.num_fluid(), f.num_solid(), f.support_radius(), f.initial_dt(),
       ms);
+  for (const std::string& w : f.warnings()) spdlog::warn("{}: {}", s.name(), w);
 }
 
 void log_restored(const Session& s, size_t file_bytes, double ms) {

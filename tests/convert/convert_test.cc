@@ -438,7 +438,7 @@ TEST(SceneConvert, ErrorsOfThisLayerNameTheProtoField) {
       {"fluid_blocks[0].shape: name one of box, sphere",
        [](v1::Scene* p) { p->mutable_fluid_blocks(0)->mutable_shape()->Clear(); }},
       {"probes[0].kind: required: one of pressure, water_height, front, kinetic_energy, "
-       "max_density_error, mean_density_error",
+       "max_density_error, mean_density_error, wall_pressure",
        [](v1::Scene* p) { p->add_probes()->set_name("x"); }},
       {"probes[0].name: required",
        [](v1::Scene* p) { p->add_probes()->mutable_kind()->mutable_kinetic_energy(); }},
@@ -556,6 +556,16 @@ TEST(CompiledFacts, NameTheChosenTerms) {
   }
   EXPECT_EQ(f.estimated_bytes(), 1234);
   EXPECT_EQ(f.initial_dt_reason(), v1::DT_REASON_FIXED);
+  // c0 = sqrt(B / rho0) = 10 m/s for water falling 2 m: the facts carry the model's warning.
+  ASSERT_EQ(f.warnings_size(), 1);
+  EXPECT_EQ(f.warnings(0).substr(0, 40), "fluid.equation_of_state: the sound speed");
+  Scene s = ReflectingDamBreak();
+  s.fluid.viscosity = ArtificialViscosityParams{.alpha = 0.5};
+  absl::StatusOr<AnyModel> w = compile_scene(s);
+  ASSERT_TRUE(w.ok()) << w.status();
+  const v1::CompiledFacts fw = convert::compiled_facts(*std::get<ModelPtr<2>>(*w), 0);
+  ASSERT_EQ(fw.warnings_size(), 2);
+  EXPECT_EQ(fw.warnings(1).substr(0, 44), "fluid.viscosity.artificial.alpha: 0.5 is out");
 }
 
 }  // namespace

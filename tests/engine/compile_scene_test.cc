@@ -838,3 +838,91 @@ TEST(CompileSceneTest, MessagesNameTheReceivedValue) {
 
 }  // namespace
 }  // namespace sph
+
+namespace sph {
+namespace {
+
+// The recipe's warnings (docs/recipe.md): each rule fires on the scene that breaks it, names the
+// field, and stays quiet on a scene that keeps it.
+std::vector<std::string> Warnings(const Scene& s) {
+  auto m = compile_scene(s);
+  EXPECT_TRUE(m.ok()) << m.status();
+  if (!m.ok()) return {};
+  return std::visit([](const auto& model) { return model->warnings; }, *m);
+}
+
+bool AnyStartsWith(const std::vector<std::string>& w, const std::string& prefix) {
+  return std::any_of(w.begin(), w.end(),
+                     [&](const std::string& x) { return x.substr(0, prefix.size()) == prefix; });
+}
+
+Scene RecipeScene() {
+  Scene s = BaseScene();  // 0.5 m of water in a 1 m box: U = sqrt(2 g 0.5) = 3.13 m/s
+  s.gravity = {0, -9.81, 0};
+  Tait(s).sound_speed = 32;
+  s.fluid.viscosity = ArtificialViscosityParams{.alpha = 0.05};
+  return s;
+}
+
+TEST(RecipeWarnings, QuietOnTheRecipe) {
+  EXPECT_EQ(Warnings(RecipeScene()), std::vector<std::string>{});
+}
+
+TEST(RecipeWarnings, SoundSpeedBelowTenTimesTheFall) {
+  Scene s = RecipeScene();
+  Tait(s).sound_speed = 30;
+  const std::vector<std::string> w = Warnings(s);
+  ASSERT_EQ(w.size(), 1u);
+  EXPECT_EQ(w[0].substr(0, 74),
+            "fluid.equation_of_state: the sound speed 30 m/s is below 10 x the flow's s");
+  EXPECT_NE(w[0].find("U = 3.13 m/s"), std::string::npos) << w[0];
+  EXPECT_NE(w[0].find("c0 >= 10 U = 31.32 m/s"), std::string::npos) << w[0];
+  // Thrown at 5 m/s the same water needs sqrt(25 + 2 g 0.5) = 5.9 m/s x 10.
+  s = RecipeScene();
+  s.fluid_blocks[0].velocity = {5, 0, 0};
+  EXPECT_TRUE(AnyStartsWith(Warnings(s), "fluid.equation_of_state: the sound speed 32 m/s"));
+  Tait(s).sound_speed = 60;
+  EXPECT_FALSE(AnyStartsWith(Warnings(s), "fluid.equation_of_state"));
+  // No gravity and no motion: no speed scale, no rule.
+  s = RecipeScene();
+  s.gravity = {0, 0, 0};
+  Tait(s).sound_speed = 1;
+  EXPECT_FALSE(AnyStartsWith(Warnings(s), "fluid.equation_of_state"));
+}
+
+TEST(RecipeWarnings, ArtificialViscosityOutsideItsRange) {
+  Scene s = RecipeScene();
+  s.fluid.viscosity = ArtificialViscosityParams{.alpha = 0.25};
+  EXPECT_TRUE(AnyStartsWith(Warnings(s), "fluid.viscosity.artificial.alpha: 0.25 is outside"));
+  s.fluid.viscosity = ArtificialViscosityParams{.alpha = 0.005};
+  EXPECT_TRUE(AnyStartsWith(Warnings(s), "fluid.viscosity.artificial.alpha: 0.005 is outside"));
+  s.fluid.viscosity = ArtificialViscosityParams{.alpha = 0.01};
+  EXPECT_EQ(Warnings(s), std::vector<std::string>{});
+}
+
+TEST(RecipeWarnings, ContinuityWithoutDiffusion) {
+  Scene s = RecipeScene();
+  s.fluid.density = ContinuityDensityParams{};
+  EXPECT_TRUE(AnyStartsWith(Warnings(s), "fluid.density.continuity: without diffusion"));
+  s.fluid.density = ContinuityDensityParams{.diffusion = 0.1};
+  EXPECT_EQ(Warnings(s), std::vector<std::string>{});
+}
+
+// A box whose extent is not a whole number of spacings loses the remainder of the lattice.
+TEST(RecipeWarnings, BlockThatLosesVolumeToTheLattice) {
+  Scene s = RecipeScene();
+  BlockBox(s).hi.x = 0.52;  // 10.4 spacings: 10 columns, 3.8 % short
+  const std::vector<std::string> w = Warnings(s);
+  ASSERT_EQ(w.size(), 1u);
+  EXPECT_EQ(w[0],
+            "fluid_blocks[0]: its 100 particles hold 3.8% less water than its box (0.25 vs 0.26 "
+            "m^2) (x: 0.52 m = 10.4 spacings); make the box's extents whole multiples of the "
+            "spacing 0.05 m");
+  // An obstacle inside the block takes its own volume, not the lattice's.
+  s = RecipeScene();
+  s.obstacles.push_back({.box = {{0.1, 0, 0}, {0.2, 0.1, 0}}});
+  EXPECT_EQ(Warnings(s), std::vector<std::string>{});
+}
+
+}  // namespace
+}  // namespace sph

@@ -38,6 +38,9 @@ ProbeSpec probe(std::string name, ProbeKind kind, Vec3 point = {}, Vec3 directio
     case ProbeKind::kMeanDensityError:
       p.kind = MeanDensityErrorProbe{};
       break;
+    case ProbeKind::kWallPressure:
+      p.kind = WallPressureProbe{point};
+      break;
   }
   return p;
 }
@@ -160,6 +163,124 @@ TEST(Probes, WaterHeightWithoutFluidIsTheDomainFloor) {
   EXPECT_NEAR(v[1], 0.5, 0.5 * 0.05);
 }
 
+// A block of water that is not connected to the floor (a splash above the tank) is not water
+// height, and a lone particle (whose summation density is its own) is not water.
+TEST(Probes, WaterHeightIgnoresSprayAboveTheColumn) {
+  constexpr Real dx = 0.05;
+  Scene scene = scenes::hydrostatic_tank_2d(dx);
+  scene.fluid_blocks[0].shape = BoxShape{{0, 0, 0}, {2, 0.5, 0}};
+  FluidBlock splash;  // 4 x 4 particles, 0.2 m above the surface
+  splash.shape = BoxShape{{0.9, 0.7, 0}, {0.9 + 4 * dx, 0.7 + 4 * dx, 0}};
+  scene.fluid_blocks.push_back(splash);
+  FluidBlock drop;  // one particle over a dry floor
+  drop.shape = BoxShape{{1.7, 0.05, 0}, {1.7 + dx, 0.05 + dx, 0}};
+  scene.fluid_blocks[0].shape = BoxShape{{0, 0, 0}, {1.5, 0.5, 0}};
+  scene.fluid_blocks.push_back(drop);
+  scene.probes.push_back(probe("under_splash", ProbeKind::kWaterHeight, {1.0, 0.1, 0}));
+  scene.probes.push_back(probe("drop", ProbeKind::kWaterHeight, {1.7 + 0.5 * dx, 0.5, 0}));
+  scene.probes.push_back(probe("clear", ProbeKind::kWaterHeight, {0.5, 0.1, 0}));
+  auto model = testing::compile_or_die<2>(scene);
+  const std::vector<Real> v = evaluate(*model, make_initial_state(*model));
+  EXPECT_NEAR(v[0], 0.5, 0.5 * dx) << "the splash 0.2 m above the column is not water";
+  EXPECT_NEAR(v[2], 0.5, 0.5 * dx);
+  EXPECT_NEAR(v[0], v[2], 1e-9) << "the same column with and without the splash";
+  EXPECT_EQ(v[1], 0.0) << "a lone particle over a dry floor";
+}
+
+// Over an obstacle the column stands on the obstacle's top; an obstacle above the water is dry.
+TEST(Probes, WaterHeightStandsOnObstacles) {
+  constexpr Real dx = 0.05;
+  Scene scene = scenes::hydrostatic_tank_2d(dx);
+  scene.fluid_blocks[0].shape = BoxShape{{0, 0, 0}, {2, 0.5, 0}};
+  scene.fluid_blocks[0].hydrostatic = false;
+  scene.obstacles.push_back({.box = {{0.4, 0, 0}, {0.6, 0.3, 0}}});
+  scene.obstacles.push_back({.box = {{1.4, 0, 0}, {1.6, 0.8, 0}}});
+  scene.probes.push_back(probe("wet", ProbeKind::kWaterHeight, {0.5, 0.4, 0}));
+  scene.probes.push_back(probe("dry", ProbeKind::kWaterHeight, {1.5, 0.9, 0}));
+  auto model = testing::compile_or_die<2>(scene);
+  EXPECT_EQ(model->probes.probes[0].s_floor, 0.3);
+  EXPECT_EQ(model->probes.probes[1].s_floor, 0.8);
+  const std::vector<Real> v = evaluate(*model, make_initial_state(*model));
+  EXPECT_NEAR(v[0], 0.5, 0.5 * dx) << "water over the low obstacle";
+  EXPECT_EQ(v[1], 0.8) << "the top of the obstacle that stands out of the water";
+}
+
+// A particle flying ahead of the column is spray: the front with the neighbour filter is the
+// column's face, without it the particle.
+TEST(Probes, FrontIgnoresSprayAhead) {
+  constexpr Real dx = 0.05;
+  Scene scene = scenes::hydrostatic_tank_2d(dx);
+  scene.fluid_blocks[0].shape = BoxShape{{0, 0, 0}, {1, 0.5, 0}};
+  FluidBlock drop;
+  drop.shape = BoxShape{{1.6, 0.3, 0}, {1.6 + dx, 0.3 + dx, 0}};
+  scene.fluid_blocks.push_back(drop);
+  scene.probes.push_back(probe("front", ProbeKind::kFront));
+  ProbeSpec all = probe("all", ProbeKind::kFront);
+  std::get<FrontProbe>(all.kind).min_neighbor_fraction = 0;
+  scene.probes.push_back(all);
+  auto model = testing::compile_or_die<2>(scene);
+  // h = 2 dx: 8 lattice neighbours (|k| < 2), a fifth of them rounded up.
+  EXPECT_EQ(model->probes.probes[0].min_neighbors, 2);
+  EXPECT_EQ(model->probes.probes[1].min_neighbors, 0);
+  const std::vector<Real> v = evaluate(*model, make_initial_state(*model));
+  EXPECT_NEAR(v[0], 1 - 0.5 * dx, 1e-9) << "the column's last particles";
+  EXPECT_NEAR(v[1], 1.6 + 0.5 * dx, 1e-9) << "the drop";
+  EXPECT_EQ(evaluate(*model, make_initial_state(*model), 2), v) << "thread count";
+}
+
+// A sensor on the floor reads the bottom pressure rho0 g H; one on the side wall reads
+// rho0 g (H - y); one above the water is dry (NaN). The plain pressure probe at the floor reads
+// the fluid a third of a support radius up: the extrapolation to the face is what a transducer
+// in the wall measures. (With walls whose particles keep the rest density, the fluid's own
+// pressure next to the wall is too low, and the sensor reads that: the walls of Adami et al.
+// give the fluid the right pressure to read.)
+TEST(Probes, WallPressureSensorReadsTheFacePressure) {
+  constexpr Real dx = 0.02, H = 0.9, g = 1.0;
+  Scene scene = scenes::hydrostatic_tank_2d(dx);
+  scene.boundary.pressure = ExtrapolatedPressure{};
+  scene.probes.push_back(probe("floor", ProbeKind::kWallPressure, {1.0, 0.004, 0}));
+  ProbeSpec disc = probe("floor_disc", ProbeKind::kWallPressure, {1.0, 0, 0});
+  std::get<WallPressureProbe>(disc.kind).diameter = 0.2;
+  scene.probes.push_back(disc);
+  scene.probes.push_back(probe("side", ProbeKind::kWallPressure, {2.0, 0.3, 0}));
+  scene.probes.push_back(probe("dry", ProbeKind::kWallPressure, {0.0, 0.97, 0}));
+  scene.probes.push_back(probe("interp", ProbeKind::kPressure, {1.0, 0.0, 0}));
+  auto model = testing::compile_or_die<2>(scene);
+  const CompiledProbe<2>& c = model->probes.probes[0];
+  EXPECT_EQ(c.point, Vec<2>(1.0, 0.0)) << "snapped onto the floor";
+  EXPECT_EQ(c.axis, Vec<2>(0, 1)) << "the floor's normal into the fluid";
+  EXPECT_EQ(model->probes.probes[2].axis, Vec<2>(-1, 0));
+  EXPECT_EQ(model->probes.probes[1].samples.size(), 41u) << "0.2 m at a quarter of 0.02 m";
+  State<2> s = make_initial_state(*model);
+  const Real p_floor = model->rho0 * g * H, p_side = model->rho0 * g * (H - 0.3);
+  std::vector<Real> v = evaluate(*model, s);
+  EXPECT_TRUE(std::isnan(v[3])) << "above the water: dry, not 0 Pa";
+  // The column breathes acoustically (period 4 H / c0 = 0.38 s): average over two periods.
+  StepOptions o;
+  o.parallel.threads = 2;
+  step_until(*model, &s, 0.4, o);
+  std::vector<Real> mean(5, 0);
+  const int samples = 38;
+  for (int i = 1; i <= samples; ++i) {
+    step_until(*model, &s, 0.4 + 0.02 * i, o);
+    ASSERT_FALSE(s.diverged()) << s.diagnosis.message;
+    v = evaluate(*model, s);
+    EXPECT_TRUE(std::isnan(v[3])) << "dry at t = " << s.time;
+    for (int k : {0, 1, 2, 4}) mean[k] += v[k] / samples;
+  }
+  std::printf(
+      "wall sensors, mean over 0.4-1.16 s: floor %.2f, disc %.2f, side %.2f (exact %.0f, "
+      "%.0f); interpolated at the floor %.2f Pa\n",
+      mean[0], mean[1], mean[2], p_floor, p_side, mean[4]);
+  // A point reads the particle-scale pressure pattern next to the wall (some %); a disc of
+  // ten spacings averages it out, as a transducer's face does.
+  EXPECT_NEAR(mean[0], p_floor, 0.05 * p_floor) << "a point sensor";
+  EXPECT_NEAR(mean[1], p_floor, 0.01 * p_floor) << "the disc";
+  EXPECT_NEAR(mean[2], p_side, 0.01 * p_floor);
+  EXPECT_LT(std::abs(mean[0] - p_floor), std::abs(mean[4] - p_floor))
+      << "extrapolated to the face, not read a third of a support up";
+}
+
 TEST(Probes, ThreeDimensionalUpIsMinusGravity) {
   Scene scene = scenes::dam_break_3d({.spacing = 0.1}, false);
   scene.probes.push_back(probe("h", ProbeKind::kWaterHeight, {0.5, 1.0, 0.5}));
@@ -247,6 +368,40 @@ TEST(Probes, WaterHeightRefusesUpAlongAPeriodicAxis) {
   s.domain.hi.y = 1.0;
   s.probes.push_back(probe("h", ProbeKind::kWaterHeight, {1, 0.5, 0}));
   expect_error(compile_scene(s).status(), "probes[0].kind: water_height");
+}
+
+TEST(Probes, WallPressureSensorMustSitOnOneFace) {
+  const auto sensor = [](Vec3 point, Real diameter) {
+    ProbeSpec p = probe("s", ProbeKind::kWallPressure, point);
+    std::get<WallPressureProbe>(p.kind).diameter = diameter;
+    return p;
+  };
+  EXPECT_TRUE(compile_with({sensor({1, 0, 0}, 0.1)}).ok());
+  EXPECT_TRUE(compile_with({sensor({1, 0.02, 0}, 0)}).ok()) << "within half a spacing (0.025)";
+  expect_error(compile_with({sensor({1, 0.03, 0}, 0)}),
+               "probes[0].kind.wall_pressure.point: (1, 0.03) must lie on a wall or an obstacle "
+               "face");
+  expect_error(compile_with({sensor({0, 0, 0}, 0)}),
+               "probes[0].kind.wall_pressure.point: (0, 0) is on 2 faces (the wall x = 0 and the "
+               "wall y = 0)");
+  expect_error(compile_with({sensor({1.95, 0, 0}, 0.2)}),
+               "probes[0].kind.wall_pressure.diameter: the disc of diameter 0.2 m about (1.95, 0) "
+               "runs off the wall y = 0 along x");
+  expect_error(compile_with({sensor({1, 0, 0}, -1)}),
+               "probes[0].kind.wall_pressure.diameter: must be");
+  // An obstacle's face, in 3D: the disc lies in the face's plane.
+  Scene s = scenes::dam_break_3d({.spacing = 0.1}, true);
+  ASSERT_FALSE(s.obstacles.empty());
+  const Box b = s.obstacles[0].box;
+  s.probes = {sensor({b.hi.x, 0.5 * (b.lo.y + b.hi.y), 0.5 * (b.lo.z + b.hi.z)}, 0.05)};
+  auto m = testing::compile_or_die<3>(s);
+  const CompiledProbe<3>& c = m->probes.probes[0];
+  EXPECT_EQ(c.axis, Vec<3>(1, 0, 0));
+  for (const Vec<3>& q : c.samples) {
+    EXPECT_EQ(q.x(), b.hi.x);
+    EXPECT_LE(std::hypot(q.y() - c.point.y(), q.z() - c.point.z()), 0.025 + 1e-12);
+  }
+  EXPECT_GT(c.samples.size(), 1u);
 }
 
 TEST(Probes, CompiledIntoTheModel) {
