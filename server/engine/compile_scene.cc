@@ -67,7 +67,8 @@ struct SolidFace {
   std::string what;  // "the wall y = 0", "obstacles[2]'s face x = 0.82"
 };
 
-// The solid faces within `tol` of `p`, p inside their extent along the other axes.
+// The solid faces within `tol` of `p` (p inside their extent along the other axes) that are
+// nearest to it: one, or several equally near (an edge or a corner).
 std::vector<SolidFace> faces_at(const Scene& s, const Vec3& p, Real tol) {
   const int dim = s.dimension;
   std::vector<SolidFace> out;
@@ -104,6 +105,11 @@ std::vector<SolidFace> faces_at(const Scene& s, const Vec3& p, Real tol) {
       }
     }
   }
+  Real nearest = std::numeric_limits<Real>::infinity();
+  for (const SolidFace& f : out) nearest = std::min(nearest, std::abs(p[f.axis] - f.at));
+  std::erase_if(out, [&](const SolidFace& f) {
+    return std::abs(p[f.axis] - f.at) > nearest + 1e-9 * std::max<Real>(1, std::abs(f.at));
+  });
   return out;
 }
 
@@ -167,8 +173,8 @@ void validate_probes(const Scene& s, Checker* c) {
         break;
       }
       if (faces.size() > 1) {
-        c->fail(field, absl::StrFormat("%s is on %d faces (%s and %s): a sensor needs one face, "
-                                       "away from edges and corners",
+        c->fail(field, absl::StrFormat("%s is as near to %d faces (%s and %s): a sensor needs "
+                                       "one face, nearer than the others",
                                        pt(k->point), faces.size(), faces[0].what, faces[1].what));
         break;
       }
@@ -302,9 +308,10 @@ ProbeSet<Dim> compile_probes(const Scene& s, const Model<Dim>& m) {
         for (const auto& [blo, bhi] : m.obstacle_boxes) {
           Real e_lo = -std::numeric_limits<Real>::infinity();
           Real e_hi = std::numeric_limits<Real>::infinity();
+          bool misses = false;  // the line runs beside the box
           for (int d = 0; d < Dim; ++d) {
             if (std::abs(c.axis[d]) < 1e-12) {
-              if (c.point[d] < blo[d] || c.point[d] > bhi[d]) e_hi = -e_lo;  // misses the box
+              misses = misses || c.point[d] < blo[d] || c.point[d] > bhi[d];
               continue;
             }
             const Real a = (blo[d] - c.point[d]) / c.axis[d];
@@ -312,7 +319,7 @@ ProbeSet<Dim> compile_probes(const Scene& s, const Model<Dim>& m) {
             e_lo = std::max(e_lo, std::min(a, b));
             e_hi = std::min(e_hi, std::max(a, b));
           }
-          if (e_lo <= e_hi && e_hi <= 1e-12) c.s_floor = std::max(c.s_floor, s0 + e_hi);
+          if (!misses && e_lo <= e_hi && e_hi <= 1e-12) c.s_floor = std::max(c.s_floor, s0 + e_hi);
         }
         const Vec<Dim> lo = c.point + t_lo * c.axis, hi = c.point + t_hi * c.axis;
         for (int d = 0; d < Dim; ++d) {

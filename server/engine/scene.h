@@ -316,8 +316,8 @@ struct WallPressureProbe {
   void visit(V& v) {
     v("point", &point,
       {.unit = "m",
-       .doc = "the disc's centre: on one wall or obstacle face (within half a spacing; snapped "
-              "to it)"});
+       .doc = "the disc's centre: on a wall or obstacle face (within half a spacing; on the "
+              "nearest, moved onto it)"});
     v("diameter", &diameter,
       {.unit = "m",
        .range = schema::Range::closed(0, 1e3),

@@ -35,11 +35,12 @@ const fs::path kScenesDir{SPH_SCENES_DIR};
 // The scene files scenes/README.md documents.
 const std::vector<std::string> kExpectedScenes = {
     "lecture_demo",    "dam_break_2d", "dam_break_3d", "hydrostatic_tank",
-    "elliptical_drop", "taylor_green", "poiseuille",   "drop_into_pool"};
+    "elliptical_drop", "taylor_green", "poiseuille",   "drop_into_pool", "spheric_test2"};
 
 // Steps taken by the smoke test: enough for the first pressure waves of the release or impact
 // to cross a few support radii, few enough that all files together step in about a second.
-const std::map<std::string, int> kSmokeSteps = {{"dam_break_3d", 10}, {"drop_into_pool", 50}};
+const std::map<std::string, int> kSmokeSteps = {
+    {"dam_break_3d", 10}, {"drop_into_pool", 50}, {"spheric_test2", 5}};
 constexpr int kDefaultSmokeSteps = 100;
 
 const StepOptions kTwoThreads{.parallel = {2}};
@@ -246,6 +247,29 @@ TEST(SceneFiles, DamBreak3dHasColumnAndObstacle) {
   }
   EXPECT_GT(in_obstacle, 0u);
   EXPECT_EQ(count_fluid_inside(*m, obstacle), 0u);
+}
+
+// The MARIN tank of SPHERIC Test 2 (refdata/spheric_test2_geometry_sensors.csv): the column
+// 1.228 x 1 x 0.55 m at dx = 0.025 (49 x 40 x 22, 0.24 % short along x: no warning), the box,
+// the sensors on its water-facing face (dry at t = 0: NaN), H2 over a dry floor, H4 in the
+// reservoir at its depth.
+TEST(SceneFiles, SphericTest2IsTheMarinTank) {
+  auto m = load_model<3>("spheric_test2");
+  ASSERT_NE(m, nullptr);
+  EXPECT_EQ(m->num_fluid(), 49u * 40u * 22u);
+  EXPECT_EQ(m->warnings, std::vector<std::string>{});
+  EXPECT_TRUE(m->terms.solid_pressure) << "walls of Adami et al. (2012)";
+  const Box obstacle{{0.6635, 0.2985, 0}, {0.8245, 0.7015, 0.161}};
+  EXPECT_EQ(count_fluid_inside(*m, obstacle), 0u);
+  const CompiledProbe<3>& p1 = m->probes.probes[0];
+  EXPECT_EQ(m->probes.names[0], "P1");
+  EXPECT_EQ(p1.point, Vec<3>(0.8245, 0.5, 0.021));
+  EXPECT_EQ(p1.axis, Vec<3>(1, 0, 0)) << "the box's water-facing face";
+  std::map<std::string, Real> p = probes_at_start(*m);
+  EXPECT_TRUE(std::isnan(p["P1"])) << "dry before the surge";
+  EXPECT_TRUE(std::isnan(p["P3"]));
+  EXPECT_EQ(p["H2"], 0.0) << "a dry floor";
+  EXPECT_NEAR(p["H4"], 0.55, 0.5 * 0.025);
 }
 
 // Hydrostatic start: masses follow rho_eos(rho0 |g| depth) / rho0, so the bottom row is heavier

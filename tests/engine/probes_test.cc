@@ -197,12 +197,15 @@ TEST(Probes, WaterHeightStandsOnObstacles) {
   scene.obstacles.push_back({.box = {{1.4, 0, 0}, {1.6, 0.8, 0}}});
   scene.probes.push_back(probe("wet", ProbeKind::kWaterHeight, {0.5, 0.4, 0}));
   scene.probes.push_back(probe("dry", ProbeKind::kWaterHeight, {1.5, 0.9, 0}));
+  scene.probes.push_back(probe("beside", ProbeKind::kWaterHeight, {1.0, 0.9, 0}));
   auto model = testing::compile_or_die<2>(scene);
   EXPECT_EQ(model->probes.probes[0].s_floor, 0.3);
   EXPECT_EQ(model->probes.probes[1].s_floor, 0.8);
+  EXPECT_EQ(model->probes.probes[2].s_floor, 0.0) << "a vertical beside the obstacles";
   const std::vector<Real> v = evaluate(*model, make_initial_state(*model));
   EXPECT_NEAR(v[0], 0.5, 0.5 * dx) << "water over the low obstacle";
   EXPECT_EQ(v[1], 0.8) << "the top of the obstacle that stands out of the water";
+  EXPECT_NEAR(v[2], 0.5, 0.5 * dx);
 }
 
 // A particle flying ahead of the column is spray: the front with the neighbour filter is the
@@ -382,8 +385,10 @@ TEST(Probes, WallPressureSensorMustSitOnOneFace) {
                "probes[0].kind.wall_pressure.point: (1, 0.03) must lie on a wall or an obstacle "
                "face");
   expect_error(compile_with({sensor({0, 0, 0}, 0)}),
-               "probes[0].kind.wall_pressure.point: (0, 0) is on 2 faces (the wall x = 0 and the "
-               "wall y = 0)");
+               "probes[0].kind.wall_pressure.point: (0, 0) is as near to 2 faces (the wall x = 0 "
+               "and the wall y = 0)");
+  // Near a corner, the nearer face takes it: 0.01 m from x = 0, on y = 0.
+  EXPECT_TRUE(compile_with({sensor({0.01, 0, 0}, 0)}).ok());
   expect_error(compile_with({sensor({1.95, 0, 0}, 0.2)}),
                "probes[0].kind.wall_pressure.diameter: the disc of diameter 0.2 m about (1.95, 0) "
                "runs off the wall y = 0 along x");
