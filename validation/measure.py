@@ -121,6 +121,15 @@ class FrameSource:
         self.lo = np.array([session.scene.domain.lo.x, session.scene.domain.lo.y, session.scene.domain.lo.z])
         self.hi = np.array([session.scene.domain.hi.x, session.scene.domain.hi.y, session.scene.domain.hi.z])
         self.lattice_sum = lattice_kernel_sum(self.kernel, self.h, self.dx, self.dim)
+        # FRONT counts a particle with at least 0.2 of an interior particle's neighbours.
+        n = int(np.ceil(self.h / self.dx)) + 1
+        axis = np.arange(-n, n + 1) * self.dx
+        r = np.sqrt(sum(g ** 2 for g in np.meshgrid(*([axis] * self.dim), indexing="ij")))
+        lattice_neighbors = int(((r > 0) & (r < self.h)).sum())
+        self.min_neighbors = int(np.ceil(0.2 * lattice_neighbors - 1e-9))
+        self.obstacles = [(np.array([b.box.lo.x, b.box.lo.y, b.box.lo.z])[:self.dim],
+                           np.array([b.box.hi.x, b.box.hi.y, b.box.hi.z])[:self.dim])
+                          for b in session.scene.obstacles]
         self.series = Series()
         self.session_name = session.name
         self._sample(session.diagnostics)
@@ -156,12 +165,12 @@ class FrameSource:
                 row[p.name] = diag.mean_density_error
             elif p.kind == FRONT:
                 d = np.asarray(p.direction[:self.dim], dtype=float)
-                row[p.name] = float((x @ (d / np.linalg.norm(d))).max())
+                row[p.name] = self._front(x, d / np.linalg.norm(d))
             elif p.kind == PRESSURE:
                 row[p.name] = self._pressure(x, arrays[pb.FIELD_DENSITY][:, 0],
                                              arrays[pb.FIELD_PRESSURE][:, 0], p.point)
             elif p.kind == WATER_HEIGHT:
-                row[p.name] = self._water_height(x, arrays[pb.FIELD_DENSITY][:, 0], p.point)
+                row[p.name] = self._water_height(x, p.point)
         self.series.add(diag.time, row)
 
     def _pressure(self, x, rho, p, point):
@@ -170,34 +179,61 @@ class FrameSource:
         w = kernel_shape(self.kernel, r / self.h) / rho
         return float((w * p).sum() / w.sum()) if w.sum() > 0 else 0.0
 
-    def _water_height(self, x, rho, point):
-        """Highest position along up, on the vertical line through point, where the fluid
-        fraction sum_j V_j W reaches 0.5; the domain's lower bound when there is none."""
+    def _front(self, x, d):
+        """max x . d over the particles with at least min_neighbors others within h; NaN when
+        none has (the default min_neighbor_fraction, 0.2)."""
+        key = x @ d
+        for i in np.argsort(-key, kind="stable"):
+            r2 = ((x - x[i]) ** 2).sum(axis=1)
+            if int((r2 < self.h ** 2).sum()) - 1 >= self.min_neighbors:
+                return float(key[i])
+        return float("nan")
+
+    def _water_height(self, x, point):
+        """The top of the water column standing on the floor, on the vertical through point:
+        with the rest-volume fraction sum_j (m_j/rho0) W (m_j taken as the lattice mass, so it
+        is sum_j W / the lattice's sum), going up from the floor (the domain's lower bound along
+        up, or the top of an obstacle the vertical meets below the point), the first position
+        where it falls below 0.5, when it reaches 0.5 within h of the floor; the floor when the
+        column is dry."""
         up = self.up[:self.dim]
-        base = np.asarray(point[:self.dim], dtype=float)
-        base = base - (base @ up) * up
+        point = np.asarray(point[:self.dim], dtype=float)
+        base = point - (point @ up) * up
         lo, hi = float(self.lo[:self.dim] @ up), float(self.hi[:self.dim] @ up)
+        floor = lo
+        axis = int(np.argmax(np.abs(up)))
+        if np.count_nonzero(np.abs(up) > 1e-12) == 1:  # obstacles along an axis-aligned vertical
+            for blo, bhi in self.obstacles:
+                others = [k for k in range(self.dim) if k != axis]
+                if all(blo[k] <= point[k] <= bhi[k] for k in others):
+                    top = float(bhi[axis] if up[axis] > 0 else -blo[axis])
+                    if top <= float(point @ up) + 1e-12:
+                        floor = max(floor, top)
         rel = x - base
         along = rel @ up
         lateral = np.linalg.norm(rel - np.outer(along, up), axis=1)
         near = lateral < self.h
         if not near.any():
-            return lo
+            return floor
         ds = self.dx / 8
-        s = np.arange(lo, hi + 1e-12, ds)
+        s = np.arange(floor, hi + 1e-12, ds)
         # Each particle reaches only the samples within h of it along the line.
-        a, lat, vol = along[near], lateral[near], self.rho0 / rho[near]
+        a, lat = along[near], lateral[near]
         offsets = np.arange(int(2 * self.h / ds) + 2)
-        idx = np.floor((a - self.h - lo) / ds).astype(int)[:, None] + offsets[None, :]
+        idx = np.floor((a - self.h - floor) / ds).astype(int)[:, None] + offsets[None, :]
         inside = (idx >= 0) & (idx < len(s))
         idx = np.clip(idx, 0, len(s) - 1)
         dist = np.sqrt(lat[:, None] ** 2 + (a[:, None] - s[idx]) ** 2)
-        w = np.where(inside, kernel_shape(self.kernel, dist / self.h), 0.0) * vol[:, None]
+        w = np.where(inside, kernel_shape(self.kernel, dist / self.h), 0.0)
         frac = np.zeros(len(s))
         np.add.at(frac, idx.ravel(), w.ravel())
         frac /= self.lattice_sum
-        wet = np.nonzero(frac >= 0.5)[0]
-        return float(s[wet[-1]]) if len(wet) else lo
+        wet = frac >= 0.5
+        start = np.nonzero(wet & (s <= floor + self.h))[0]
+        if not len(start):
+            return floor
+        dry = np.nonzero(~wet[start[0]:])[0]
+        return float(s[start[0] + dry[0] - 1]) if len(dry) else float(s[-1])
 
 
 class ProbeSource:
