@@ -619,6 +619,10 @@ absl::StatusOr<v1::Session> create_session(Context& c, const std::string& path) 
         st.error_code() == grpc::StatusCode::INVALID_ARGUMENT ? path + ": " : "";
     return absl::Status(static_cast<absl::StatusCode>(st.error_code()), prefix + describe(c.g, st));
   }
+  // Where the scene leaves the recipe (docs/recipe.md): the session runs, the user is told.
+  for (const std::string& w : resp.session().facts().warnings()) {
+    std::fprintf(stderr, "sphctl: %s: warning: %s\n", path.c_str(), w.c_str());
+  }
   return resp.session();
 }
 

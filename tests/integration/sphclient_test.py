@@ -346,8 +346,12 @@ def test_errors(sphclient, client):
                None, "session diverged: ")
         check(s.reset().state == 1 and s.info().diagnostics.step == 0, "reset did not clear it")
         latest = list(s.stream(every_steps=1, max_frames=2, latest_only=True))
-        check(len(latest) == 2 and all(f.frames_missed >= 0 for f in latest),
-              f"latest-only stream: {len(latest)} frames")
+        # Latest-only may drop frames a slow reader missed (under load it does): what arrives
+        # and what it says it missed make up the two frames.
+        missed = sum(f.frames_missed for f in latest)
+        check(1 <= len(latest) <= 2 and all(f.frames_missed >= 0 for f in latest) and
+              len(latest) + missed == 2,
+              f"latest-only stream: {len(latest)} frames, {missed} missed")
     try:
         client.create_session(os.path.join(WORK, "missing.json"))
         check(False, "a missing scene file raised nothing")

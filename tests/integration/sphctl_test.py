@@ -181,6 +181,23 @@ def main():
     check(int(s["facts"]["num_fluid"]) == 5000, f"create facts: {s['facts']}")
     r = ctl(srv, "create", scene)
     check(r.stdout.decode().strip().startswith("sessions/"), "create prints the name")
+    check(b"warning" not in r.stderr, f"the example keeps the recipe: {r.stderr}")
+    # A scene that leaves the recipe (docs/recipe.md) is created, with its warnings on stderr and
+    # in the facts.
+    with open(scene) as f:
+        off_recipe = json.load(f)
+    off_recipe["fluid"]["viscosity"] = {"artificial": {"alpha": 0.5}}
+    off_path = os.path.join(tempfile.mkdtemp(), "alpha.json")
+    with open(off_path, "w") as f:
+        json.dump(off_recipe, f)
+    r = ctl(srv, "create", off_path, json_out=True)
+    warned = json_lines(r)[0]
+    check(r.returncode == 0 and
+          f"sphctl: {off_path}: warning: fluid.viscosity.artificial.alpha: 0.5 is outside".encode()
+          in r.stderr and
+          warned["facts"]["warnings"][0].startswith("fluid.viscosity.artificial.alpha"),
+          f"create warns off the recipe: {r.returncode} {r.stderr} {warned.get('facts')}")
+    ctl(srv, "delete", warned["name"])
 
     r = ctl(srv, "list", json_out=True)
     names = [x["name"] for x in json_lines(r)]
