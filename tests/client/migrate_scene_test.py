@@ -109,8 +109,10 @@ def main():
     current = sorted(glob.glob(os.path.join(SCENES, "*.json")))
     names = [os.path.basename(p) for p in legacy]
     check("legacy scenes present", len(legacy) == 8, str(names))
-    check("every scenes/*.json file has a legacy version (scenes/benchmarks/ is not read)",
-          [os.path.basename(p) for p in current] == names,
+    # The files written before the new layout each have their legacy version; a scene added
+    # since (spheric_test2.json) was never in the old one.
+    check("every legacy scene is still in scenes/ (scenes/benchmarks/ is not read)",
+          set(names) <= {os.path.basename(p) for p in current},
           f"{[os.path.basename(p) for p in current]} vs {names}")
 
     # (a) each legacy file migrates to its scenes/ file.
