@@ -57,6 +57,16 @@ bool valid_probe_name(const std::string& name) {
   return true;
 }
 
+// The faces of the domain that are walls: not periodic, not open. [axis][0 lower, 1 upper].
+template <int Dim>
+std::array<std::array<bool, 2>, Dim> wall_faces(const Scene& s) {
+  std::array<std::array<bool, 2>, Dim> w{};
+  for (int d = 0; d < Dim; ++d) {
+    w[d] = {!s.periodic[d] && !s.open_faces[2 * d], !s.periodic[d] && !s.open_faces[2 * d + 1]};
+  }
+  return w;
+}
+
 // A solid face a wall-pressure sensor may sit on: a wall (a non-periodic face of the domain) or
 // a face of an obstacle box.
 struct SolidFace {
@@ -82,6 +92,7 @@ std::vector<SolidFace> faces_at(const Scene& s, const Vec3& p, Real tol) {
   for (int d = 0; d < dim; ++d) {
     if (s.periodic[d]) continue;
     for (int side = 0; side < 2; ++side) {
+      if (s.open_faces[2 * d + side]) continue;
       const Real at = side == 0 ? s.domain.lo[d] : s.domain.hi[d];
       add({.axis = d,
            .normal = side == 0 ? Real(1) : Real(-1),
@@ -426,6 +437,17 @@ absl::Status validate_scene(const Scene& s, const CompileOptions& options, Scene
     }
   }
   if (dim == 2 && s.periodic[2]) c.fail("periodic[2]", "must be false in a 2D scene");
+  for (int f = 0; f < 6 && c.ok(); ++f) {
+    if (!s.open_faces[f]) continue;
+    const int d = f / 2;
+    if (d >= dim) {
+      c.fail(absl::StrCat("open_faces[", f, "]"), "must be false in a 2D scene (the z faces)");
+    } else if (s.periodic[d]) {
+      c.fail(absl::StrCat("open_faces[", f, "]"),
+             absl::StrFormat("the %c axis is periodic: its faces are not walls to open",
+                             "xyz"[d]));
+    }
+  }
   if (c.ok() && s.boundary.no_slip &&
       std::holds_alternative<NoViscosityParams>(s.fluid.viscosity)) {
     c.fail("boundary.no_slip", "needs a viscosity term (fluid.viscosity is none)");
@@ -674,6 +696,7 @@ absl::StatusOr<ModelPtr<Dim>> build_model(const Scene& s) {
   m.domain_lo = to_vec<Dim>(s.domain.lo);
   m.domain_hi = to_vec<Dim>(s.domain.hi);
   for (int d = 0; d < Dim; ++d) m.periodic[d] = s.periodic[d];
+  for (int d = 0; d < Dim; ++d) m.open_face[d] = {s.open_faces[2 * d], s.open_faces[2 * d + 1]};
   m.spacing = max_fluid_spacing(s);
   m.h = s.support_factor * m.spacing;
   m.smoothing_length = 0.5 * m.h;
@@ -789,10 +812,14 @@ absl::StatusOr<ModelPtr<Dim>> build_model(const Scene& s) {
   // Solid particles: wall layers and obstacle shells.
   VecArray<Dim> solid_x;
   if (solid_walls) {
-    sample_wall_layers<Dim>(m.domain_lo, m.domain_hi, m.periodic, s.particle_spacing, layers,
-                            &solid_x);
+    sample_wall_layers<Dim>(m.domain_lo, m.domain_hi, wall_faces<Dim>(s), s.particle_spacing,
+                            layers, &solid_x);
   }
-  for (int d = 0; d < Dim; ++d) m.solid_wall_axis[d] = solid_walls && !m.periodic[d];
+  for (int d = 0; d < Dim; ++d) {
+    for (int side = 0; side < 2; ++side) {
+      m.solid_wall_face[d][side] = solid_walls && wall_faces<Dim>(s)[d][side];
+    }
+  }
   m.solid_margin = 0.5 * s.particle_spacing;
   for (const auto& ob : s.obstacles) {
     m.obstacle_boxes.push_back({to_vec<Dim>(ob.box.lo), to_vec<Dim>(ob.box.hi)});
@@ -824,9 +851,10 @@ absl::StatusOr<ModelPtr<Dim>> build_model(const Scene& s) {
   m.terms.shifting = m.shifting.has_value();
   if (m.terms.reflect_walls) {
     bool any_wall = false;
-    for (int d = 0; d < Dim; ++d) any_wall |= !m.periodic[d];
+    for (const auto& faces : wall_faces<Dim>(s)) any_wall |= faces[0] || faces[1];
     m.terms.reflect_walls = any_wall;
   }
+  for (int d = 0; d < Dim; ++d) m.terms.open_faces |= m.open_face[d][0] || m.open_face[d][1];
 
   m.probes = compile_probes(s, m);
   m.terms.probes = !m.probes.empty();

@@ -102,6 +102,7 @@ struct Diagnostics {
   Real kinetic_energy = 0;  // sum 1/2 m |v|^2, J (J/m in 2D)
   int64_t num_fluid = 0;
   int64_t num_solid = 0;
+  int64_t num_removed = 0;  // fluid particles removed at open faces since t = 0
   double wall_seconds = 0;  // of this step
   StageTimes stages;
 
@@ -119,6 +120,7 @@ struct Diagnostics {
     v("num_fluid", &num_fluid);
     v("num_solid", &num_solid);
     v("step_wall_seconds", &wall_seconds, {.unit = "s"});
+    v("num_removed", &num_removed);
   }
 };
 

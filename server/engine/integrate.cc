@@ -1,6 +1,7 @@
 #include "server/engine/integrate.h"
 
 #include <cmath>
+#include <limits>
 
 namespace sph {
 
@@ -36,7 +37,10 @@ void integrate(const Model<Dim>& model, const Parallel& par, Real dt, Real max_s
           if (x[d] >= hi[d]) x[d] -= L;
           // A particle more than one period away is garbage; the monitor reports it.
         } else if (reflect) {
-          walls->apply(lo[d], hi[d], pad, &x[d], &v[d]);
+          // An open face reflects nothing: the commit removes what crosses it.
+          constexpr Real kInf = std::numeric_limits<Real>::infinity();
+          walls->apply(model.open_face[d][0] ? -kInf : lo[d], model.open_face[d][1] ? kInf : hi[d],
+                       pad, &x[d], &v[d]);
         }
       }
     }

@@ -46,6 +46,7 @@ struct ActiveTerms {
   bool density_diffusion = false;  // delta-SPH diffusion in the continuity equation
   bool shifting = false;           // particle shifting after each step
   bool probes = false;         // the scene has probes (evaluated by the caller, not in step())
+  bool open_faces = false;     // some face is open: the commit removes particles past it
 };
 
 // One probe, compiled (see probes.h for what each kind measures).
@@ -101,6 +102,8 @@ struct Model {
   // Geometry.
   Vec<Dim> domain_lo, domain_hi;  // m
   std::array<bool, Dim> periodic{};
+  // Scene.open_faces: [axis][0 lower, 1 upper]; a fluid particle past one is removed.
+  std::array<std::array<bool, 2>, Dim> open_face{};
   GridGeometry<Dim> grid;
   Real spacing = 0;           // base (largest) fluid spacing, m
   Real h = 0;                 // kernel support radius, m
@@ -140,7 +143,7 @@ struct Model {
   SolidParticles<Dim> solids;
   // The solids no fluid particle may enter (the monitor's WALL_PENETRATION): the half-spaces past
   // the domain's faces along the axes with solid-particle walls, and the obstacle boxes. m
-  std::array<bool, Dim> solid_wall_axis{};
+  std::array<std::array<bool, 2>, Dim> solid_wall_face{};  // [axis][0 lower, 1 upper]
   std::vector<std::array<Vec<Dim>, 2>> obstacle_boxes;  // lo, hi
   Real solid_margin = 0;  // half the solid spacing: a face to its first layer's centres, m
 
@@ -162,12 +165,24 @@ struct Model {
   // The first axis along which `x` is outside where a fluid particle may be (the domain box,
   // past a non-periodic face by at most domain_tolerance), or -1 when it is inside. The
   // stability monitor and a checkpoint's restore both judge positions by it.
+  // Past an open face is not outside: the commit removes such a particle (past_open_face).
   int axis_outside_domain(const Vec<Dim>& x) const {
     for (int d = 0; d < Dim; ++d) {
       const Real t = periodic[d] ? 0 : domain_tolerance;
-      if (x[d] < domain_lo[d] - t || x[d] > domain_hi[d] + t) return d;
+      if ((x[d] < domain_lo[d] - t && !open_face[d][0]) ||
+          (x[d] > domain_hi[d] + t && !open_face[d][1])) {
+        return d;
+      }
     }
     return -1;
+  }
+  // Whether `x` has crossed an open face (or is NaN along an axis that has one).
+  bool past_open_face(const Vec<Dim>& x) const {
+    for (int d = 0; d < Dim; ++d) {
+      if (open_face[d][0] && !(x[d] >= domain_lo[d])) return true;
+      if (open_face[d][1] && !(x[d] <= domain_hi[d])) return true;
+    }
+    return false;
   }
 
   // The solid that `x` is inside, if any: among a wall's solid particles (past the face of a
@@ -184,10 +199,9 @@ struct Model {
   SolidAt solid_at(const Vec<Dim>& x) const {
     SolidAt at{.depth = solid_margin};
     for (int d = 0; d < Dim; ++d) {
-      if (!solid_wall_axis[d]) continue;
       const Real below = domain_lo[d] - x[d], above = x[d] - domain_hi[d];
-      if (below > at.depth) at = {.face = 2 * d, .depth = below};
-      if (above > at.depth) at = {.face = 2 * d + 1, .depth = above};
+      if (solid_wall_face[d][0] && below > at.depth) at = {.face = 2 * d, .depth = below};
+      if (solid_wall_face[d][1] && above > at.depth) at = {.face = 2 * d + 1, .depth = above};
     }
     if (at.any()) return at;
     for (size_t k = 0; k < obstacle_boxes.size(); ++k) {

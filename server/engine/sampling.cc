@@ -116,7 +116,7 @@ void sample_fluid_block(const FluidBlock& block, Real dx, Real mass,
 
 template <int Dim>
 void sample_wall_layers(const Vec<Dim>& lo, const Vec<Dim>& hi,
-                        const std::array<bool, Dim>& periodic, Real dx, int layers,
+                        const std::array<std::array<bool, 2>, Dim>& walls, Real dx, int layers,
                         VecArray<Dim>* x) {
   std::array<std::vector<Real>, Dim> coords;
   // Per axis: the interior lattice, plus the wall layers on both sides of a wall axis. A point
@@ -126,7 +126,7 @@ void sample_wall_layers(const Vec<Dim>& lo, const Vec<Dim>& hi,
   for (int d = 0; d < Dim; ++d) {
     const int64_t n = lattice_count(hi[d] - lo[d], dx);
     const Real pitch = (hi[d] - lo[d]) / n;
-    if (!periodic[d]) {
+    if (walls[d][0]) {
       any_wall = true;
       for (int k = layers - 1; k >= 0; --k) {
         coords[d].push_back(lo[d] - (k + 0.5) * dx);
@@ -137,7 +137,8 @@ void sample_wall_layers(const Vec<Dim>& lo, const Vec<Dim>& hi,
       coords[d].push_back(lo[d] + (k + 0.5) * pitch);
       in_wall[d].push_back(false);
     }
-    if (!periodic[d]) {
+    if (walls[d][1]) {
+      any_wall = true;
       for (int k = 0; k < layers; ++k) {
         coords[d].push_back(hi[d] + (k + 0.5) * dx);
         in_wall[d].push_back(true);
@@ -237,8 +238,9 @@ void compute_akinci_weights(const Kernel<Dim>& kernel, const GridGeometry<Dim>& 
 #define SPH_INSTANTIATE(D)                                                                         \
   template void sample_fluid_block<D>(const FluidBlock&, Real, Real, const std::vector<SolidBox>&, \
                                       VecArray<D>*, VecArray<D>*, RealArray*, RealArray*);                     \
-  template void sample_wall_layers<D>(const Vec<D>&, const Vec<D>&, const std::array<bool, D>&,    \
-                                      Real, int, VecArray<D>*);                                    \
+  template void sample_wall_layers<D>(const Vec<D>&, const Vec<D>&,                                \
+                                      const std::array<std::array<bool, 2>, D>&, Real, int,        \
+                                      VecArray<D>*);                                               \
   template void sample_box_shell<D>(const Vec<D>&, const Vec<D>&, Real, int, VecArray<D>*);        \
   template void apply_hydrostatic_masses<D>(const FluidBlock&, const Vec<D>&, const Eos&, Real,    \
                                             size_t, const VecArray<D>&, RealArray*);               \

@@ -23,11 +23,13 @@ template <int Dim>
 void apply_hydrostatic_masses(const FluidBlock& block, const Vec<Dim>& gravity, const Eos& eos,
                               Real rho0, size_t begin, const VecArray<Dim>& x, RealArray* m);
 
-// Appends `layers` layers of solid particles behind every non-periodic face of the domain,
-// corners included, on a lattice of pitch about dx that is continuous across periodic axes.
+// Appends `layers` layers of solid particles behind every face of the domain that is a wall
+// (walls[axis][0 lower, 1 upper]; not a periodic or an open face), corners included, on a
+// lattice of pitch about dx that is continuous across periodic axes. The walls next to an open
+// face end at its plane.
 template <int Dim>
 void sample_wall_layers(const Vec<Dim>& lo, const Vec<Dim>& hi,
-                        const std::array<bool, Dim>& periodic, Real dx, int layers,
+                        const std::array<std::array<bool, 2>, Dim>& walls, Real dx, int layers,
                         VecArray<Dim>* x);
 
 // Appends the outer `layers` lattice layers of the box [lo, hi] (the whole box if it is thinner).

@@ -351,6 +351,9 @@ struct Scene {
   int dimension = 2;               // 2 or 3
   Box domain;                      // the simulation box, metres; fluid must stay inside it
   std::array<bool, 3> periodic{};  // periodic axes (x, y, z); others are walls
+  // Open faces, in order x_min, x_max, y_min, y_max, z_min, z_max: no wall; a fluid particle
+  // that crosses one is removed (and counted). Only on non-periodic axes.
+  std::array<bool, 6> open_faces{};
   Real particle_spacing = 0.02;    // default rest spacing of fluid and solid particles, m
   // Support radius h = support_factor * max fluid spacing. The lecture and SPlisHSPlasH use
   // spacing 2r and support 4r, i.e. 2.
@@ -377,6 +380,10 @@ struct Scene {
       {.unit = "m", .doc = "the simulation box; fluid must stay inside it", .required = true});
     v("periodic", &periodic,
       {.doc = "periodic axes in order x, y, z (missing: false); the others are walls"});
+    v("open_faces", &open_faces,
+      {.doc = "open faces in order x_min, x_max, y_min, y_max, z_min, z_max (missing: false): no "
+              "wall there, and a fluid particle that crosses one is removed and counted "
+              "(Diagnostics.num_removed); only on non-periodic axes"});
     v("particle_spacing", &particle_spacing,
       {.unit = "m",
        .range = schema::Range::positive(),

@@ -42,6 +42,7 @@ State<Dim> copy_state_proper(const State<Dim>& s) {
   c.id = s.id;
   c.rho = s.rho;
   c.pending_rho_dt = s.pending_rho_dt;
+  c.num_removed = s.num_removed;
   c.status = s.status;
   c.diagnosis = s.diagnosis;
   c.last = s.last;
@@ -51,22 +52,26 @@ State<Dim> copy_state_proper(const State<Dim>& s) {
 
 template <int Dim>
 absl::Status complete_restored_state(const Model<Dim>& model, bool has_pressure, State<Dim>* s) {
-  const size_t n = model.num_fluid();
+  const size_t n_model = model.num_fluid();
   const auto bad = [](const char* what, const std::string& why) {
     return absl::InvalidArgumentError(absl::StrFormat("%s: %s", what, why));
   };
-  if (s->x.size() != n) {
-    return bad("position", absl::StrFormat("%d particles, the model has %d", s->x.size(), n));
+  // With open faces the state may hold fewer particles than the model: the rest were removed.
+  const size_t n = s->x.size();
+  if (model.terms.open_faces ? n > n_model : n != n_model) {
+    return bad("position", absl::StrFormat("%d particles, the model has %d%s", n, n_model,
+                                           model.terms.open_faces ? " (at most, with open faces)"
+                                                                  : ""));
   }
   if (s->v.size() != n) {
-    return bad("velocity", absl::StrFormat("%d particles, the model has %d", s->v.size(), n));
+    return bad("velocity", absl::StrFormat("%d particles, the positions have %d", s->v.size(), n));
   }
   if (s->id.size() != n) {
-    return bad("id", absl::StrFormat("%d particles, the model has %d", s->id.size(), n));
+    return bad("id", absl::StrFormat("%d particles, the positions have %d", s->id.size(), n));
   }
   const bool has_rho = !s->rho.empty();
   if (has_rho && s->rho.size() != n) {
-    return bad("density", absl::StrFormat("%d particles, the model has %d", s->rho.size(), n));
+    return bad("density", absl::StrFormat("%d particles, the positions have %d", s->rho.size(), n));
   }
   if (!has_rho && (model.terms.continuity || has_pressure)) {
     return bad("density", model.terms.continuity ? "missing (continuity density integrates it)"
@@ -80,15 +85,17 @@ absl::Status complete_restored_state(const Model<Dim>& model, bool has_pressure,
   if (!std::isfinite(s->pending_rho_dt) || s->pending_rho_dt < 0) {
     return bad("rho_dt", absl::StrFormat("must be finite and >= 0, got %g", s->pending_rho_dt));
   }
-  std::vector<bool> seen(n, false);
+  std::vector<bool> seen(n_model, false);
   for (size_t k = 0; k < n; ++k) {
     const uint32_t i = s->id[k];
-    if (i >= n || seen[i]) {
-      return bad("id", absl::StrFormat("not a permutation of 0..%d: entry %d is %d%s", n - 1, k, i,
-                                       i < n ? " again" : ""));
+    if (i >= n_model || seen[i]) {
+      return bad("id", absl::StrFormat("%s 0..%d: entry %d is %d%s",
+                                       n == n_model ? "not a permutation of" : "not distinct ids among",
+                                       n_model - 1, k, i, i < n_model ? " again" : ""));
     }
     seen[i] = true;
   }
+  s->num_removed = static_cast<int64_t>(n_model - n);
   for (size_t k = 0; k < n; ++k) {
     if (!s->x[k].allFinite()) return bad("position", absl::StrFormat("entry %d is not finite", k));
     // Where the stability monitor lets a committed particle be.

@@ -35,6 +35,8 @@ struct State {
   // the dt of the last committed step (0 at t = 0). The update waits for the next step so that
   // it uses the velocities that moved the particles (density.h).
   Real pending_rho_dt = 0;
+  // Fluid particles removed at open faces since t = 0 (the model's count minus x.size()).
+  int64_t num_removed = 0;
   RunStatus status = RunStatus::kRunning;
   Diagnosis diagnosis;  // set when status == kDiverged
   Diagnostics last;     // diagnostics of the last successful step (set by its commit)
@@ -87,8 +89,9 @@ State<Dim> copy_state_proper(const State<Dim>& state);
 // pressures from rho as the pressure stage makes them, so the state reads as it did when the
 // checkpoint was taken; everything else is rebuilt by the next step, which then gives the same
 // bits as the uninterrupted run. Returns INVALID_ARGUMENT naming the array for a state that does
-// not fit the model: a size other than the model's fluid count, ids that are not a permutation
-// of the model's particles, a non-finite value, a position outside the domain (as the stability
+// not fit the model: a size other than the model's fluid count (with open faces: more than it;
+// the missing particles were removed, and num_removed counts them), ids that are not distinct
+// ids of the model's particles, a non-finite value, a position outside the domain (as the stability
 // monitor bounds it), a non-positive density or one whose pressure is not finite.
 template <int Dim>
 absl::Status complete_restored_state(const Model<Dim>& model, bool has_pressure, State<Dim>* state);

@@ -49,6 +49,7 @@ void fill_diagnostics(const Model<Dim>& model, const Parallel& par, Real dt, DtR
   d.dt = dt;
   d.dt_reason = reason;
   d.num_fluid = n;
+  d.num_removed = s->num_removed;
   d.num_solid = static_cast<int64_t>(model.num_solid());
   Real v2max = 0, emax = 0;
 #pragma omp parallel for num_threads(par.threads) schedule(static) reduction(max : v2max, emax)
@@ -81,6 +82,43 @@ bool diverge(const Model<Dim>& model, const Parallel& par, Diagnosis d, State<Di
   return false;
 }
 
+// Open faces: the particles that crossed one leave the state. Every per-particle array of the
+// step keeps its order (a stable compaction), and the grid's cell ranges are shifted to match,
+// so what reads the state between steps (frames, probes, a checkpoint) sees the particles that
+// are left, in the order the next step's sort starts from.
+template <int Dim>
+void remove_past_open_faces(const Model<Dim>& model, State<Dim>* s) {
+  const size_t n = s->num_fluid();
+  size_t first = 0;
+  while (first < n && !model.past_open_face(s->x[first])) ++first;
+  if (first == n) return;
+  std::vector<uint32_t> removed_before(n + 1, 0);  // removed among [0, k)
+  for (size_t k = 0; k < n; ++k) {
+    removed_before[k + 1] = removed_before[k] + (model.past_open_face(s->x[k]) ? 1 : 0);
+  }
+  const auto compact = [&](auto& a) {
+    if (a.size() != n) return;  // an array this run does not have
+    size_t out = 0;
+    for (size_t k = 0; k < n; ++k) {
+      if (removed_before[k + 1] == removed_before[k]) a[out++] = a[k];
+    }
+    a.resize(out);
+  };
+  // x last: it decides, through removed_before, what the others keep.
+  compact(s->v);
+  compact(s->m);
+  compact(s->id);
+  compact(s->rho);
+  compact(s->rho_before_update);
+  compact(s->p);
+  compact(s->p_over_rho2);
+  compact(s->a);
+  compact(s->shift);
+  compact(s->x);
+  for (uint32_t& start : s->cells.start) start -= removed_before[std::min<size_t>(start, n)];
+  s->num_removed += static_cast<int64_t>(removed_before[n]);
+}
+
 // The commit: the proposed positions and velocities become the state, the clock advances, and
 // the diagnostics describe the new state.
 template <int Dim>
@@ -90,6 +128,7 @@ void commit(const Model<Dim>& model, const Parallel& par, const TimeStepChoice& 
   s->pending_rho_dt = dt.dt;
   s->step += 1;
   s->time += dt.dt;
+  if (model.terms.open_faces) remove_past_open_faces(model, s);
   fill_diagnostics(model, par, dt.dt, dt.reason, s);
 }
 

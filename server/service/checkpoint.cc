@@ -299,7 +299,14 @@ absl::StatusOr<RestoredRun<Dim>> restore_run(const Model<Dim>& m, const Checkpoi
         h.dimension(), h.num_fluid(), h.num_solid(), h.model_crc32(), h.server_version(), Dim,
         m.num_fluid(), m.num_solid(), crc));
   }
-  const int64_t n = static_cast<int64_t>(m.num_fluid());
+  // The particles the run still has: the model's, fewer when open faces removed some (the
+  // engine checks the rest when it completes the state).
+  int64_t n = static_cast<int64_t>(m.num_fluid());
+  if (m.terms.open_faces) {
+    for (const v1::CheckpointSection& sec : h.sections()) {
+      if (sec.name() == "position" && sec.rows() >= 0) n = std::min(n, sec.rows());
+    }
+  }
   const size_t k = m.probes.size();
   std::set<std::string> known = {"position", "velocity", "id", "density"};
   if (!m.probes.empty()) known.insert({"probe_step", "probe_time", "probe_value"});

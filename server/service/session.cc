@@ -306,9 +306,19 @@ std::shared_ptr<const FrameData> Session::snapshot(const FieldMask& mask, Snapsh
           f.domain_hi[d] = m.domain_hi[d];
         }
         f.diagnostics = convert::to_proto(s.last);
-        // Row of particle id k in the state's (cell-sorted) arrays.
-        std::vector<uint32_t> at(nf);
-        for (size_t k = 0; k < nf; ++k) at[s.id[k]] = static_cast<uint32_t>(k);
+        // at[i]: the state's (cell-sorted) row of the frame's row i, the fluid particles in
+        // increasing id order (all of them, or those left when open faces removed some).
+        const size_t n_model = m.num_fluid();
+        std::vector<uint32_t> at;
+        {
+          constexpr uint32_t kGone = UINT32_MAX;
+          std::vector<uint32_t> row_of_id(n_model, kGone);
+          for (size_t k = 0; k < nf; ++k) row_of_id[s.id[k]] = static_cast<uint32_t>(k);
+          at.reserve(nf);
+          for (uint32_t r : row_of_id) {
+            if (r != kGone) at.push_back(r);
+          }
+        }
         // Density and pressure exist once a step has run; at t = 0 they are the rest values, or
         // with continuity density the state's initial densities and their pressures.
         const bool has_rho = s.rho.size() == nf, has_p = s.p.size() == nf;
@@ -351,8 +361,10 @@ std::shared_ptr<const FrameData> Session::snapshot(const FieldMask& mask, Snapsh
           std::fill(f.kind.begin() + static_cast<std::ptrdiff_t>(nf), f.kind.end(), 1);
         }
         if (mask.id) {
+          // A fluid particle's id; the solid particles numbered on from the model's fluid count.
           f.id.resize(n);
-          for (size_t k = 0; k < n; ++k) f.id[k] = static_cast<uint32_t>(k);
+          for (size_t i = 0; i < nf; ++i) f.id[i] = s.id[at[i]];
+          for (size_t b = 0; b < ns; ++b) f.id[nf + b] = static_cast<uint32_t>(n_model + b);
         }
       },
       run_);

@@ -259,6 +259,8 @@ TEST(SceneFiles, SphericTest2IsTheMarinTank) {
   EXPECT_EQ(m->num_fluid(), 49u * 40u * 22u);
   EXPECT_EQ(m->warnings, std::vector<std::string>{});
   EXPECT_TRUE(m->terms.solid_pressure) << "walls of Adami et al. (2012)";
+  EXPECT_TRUE(m->open_face[2][1]) << "the open roof";
+  for (const auto& x : m->solids.x) ASSERT_LT(x.z(), 1.0) << "no solid above the roof's plane";
   const Box obstacle{{0.6635, 0.2985, 0}, {0.8245, 0.7015, 0.161}};
   EXPECT_EQ(count_fluid_inside(*m, obstacle), 0u);
   const CompiledProbe<3>& p1 = m->probes.probes[0];

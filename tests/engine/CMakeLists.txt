@@ -22,3 +22,4 @@ sph_add_test(time_step_test SOURCES time_step_test.cc LIBS sph_engine LABELS uni
 sph_add_test(probes_test SOURCES probes_test.cc LIBS sph_engine sph_scenes LABELS physics)
 sph_add_test(solid_pressure_test SOURCES solid_pressure_test.cc LIBS sph_engine sph_scenes
              LABELS physics)
+sph_add_test(open_faces_test SOURCES open_faces_test.cc LIBS sph_engine LABELS physics)

@@ -186,6 +186,42 @@ TEST(CheckpointContinues, ContinuityDensityDeltaSphShifting) {
   expect_continues_bitwise(s, 20, 20, "continuity, delta-SPH, shifting", 2);
 }
 
+// Water falling out through an open floor: the checkpoint holds only the particles that are
+// left (fewer rows than the model's fluid count), and the restored run removes the rest as the
+// original does.
+TEST(CheckpointContinues, OpenFloorAfterParticlesLeft) {
+  auto s = convert::scene_from_json(R"({
+    "dimension": 2, "domain": {"lo": {"x": 0, "y": 0}, "hi": {"x": 1, "y": 1}},
+    "particle_spacing": 0.05, "gravity": {"x": 0, "y": -9.81, "z": 0},
+    "open_faces": [false, false, true],
+    "fluid": {"equation_of_state": {"tait": {"gamma": 7, "sound_speed": 35}},
+              "viscosity": {"artificial": {"alpha": 0.05}},
+              "density": {"continuity": {"diffusion": 0.1}}},
+    "fluid_blocks": [{"shape": {"box": {"lo": {"x": 0.25, "y": 0}, "hi": {"x": 0.75, "y": 0.5}}}}],
+    "probes": [{"name": "ke", "kind": {"kinetic_energy": {}}}]})");
+  ASSERT_TRUE(s.ok()) << s.status();
+  SessionManager one(roomy_limits(), 1);
+  auto probe = create_or_die(&one, *s);
+  advance(probe.get(), 200);
+  const int64_t removed = probe->describe(false).diagnostics().num_removed();
+  ASSERT_GT(removed, 0) << "the floor let nothing out in 200 steps";
+  ASSERT_LT(removed, 100) << "the column left too soon for the test";
+  // A frame holds the particles left, in increasing id order, each with its own id; the solid
+  // particles are numbered on from the scene's fluid count.
+  const int64_t n_model = probe->facts().num_fluid();
+  const Seen seen = see(probe.get());
+  const FrameData& f = *seen.frame;
+  ASSERT_EQ(f.num_fluid, n_model - removed);
+  ASSERT_EQ(f.id.size(), static_cast<size_t>(f.num_particles));
+  for (int64_t k = 1; k < f.num_fluid; ++k) ASSERT_LT(f.id[k - 1], f.id[k]) << "row " << k;
+  ASSERT_LT(f.id[f.num_fluid - 1], static_cast<uint32_t>(n_model));
+  ASSERT_EQ(f.id[f.num_fluid], static_cast<uint32_t>(n_model)) << "the first solid particle";
+  for (int64_t k = 0; k < f.num_fluid; ++k) ASSERT_GE(f.position[2 * k + 1], 0.0);
+  EXPECT_EQ(seen.file.sections.at("id").size(), f.num_fluid * sizeof(uint32_t))
+      << "the checkpoint keeps the particles left";
+  expect_continues_bitwise(*s, 200, 60, "open floor");
+}
+
 TEST(CheckpointContinues, PeriodicTaylorGreenWithEveryContinuityTerm) {
   expect_continues_bitwise(taylor_green(), 20, 20, "periodic Taylor-Green");
 }
