@@ -444,8 +444,7 @@ absl::Status validate_scene(const Scene& s, const CompileOptions& options, Scene
       c.fail(absl::StrCat("open_faces[", f, "]"), "must be false in a 2D scene (the z faces)");
     } else if (s.periodic[d]) {
       c.fail(absl::StrCat("open_faces[", f, "]"),
-             absl::StrFormat("the %c axis is periodic: its faces are not walls to open",
-                             "xyz"[d]));
+             absl::StrFormat("the %c axis is periodic: its faces are not walls to open", "xyz"[d]));
     }
   }
   if (c.ok() && s.boundary.no_slip &&

@@ -237,7 +237,7 @@ void compute_akinci_weights(const Kernel<Dim>& kernel, const GridGeometry<Dim>& 
 
 #define SPH_INSTANTIATE(D)                                                                         \
   template void sample_fluid_block<D>(const FluidBlock&, Real, Real, const std::vector<SolidBox>&, \
-                                      VecArray<D>*, VecArray<D>*, RealArray*, RealArray*);                     \
+                                      VecArray<D>*, VecArray<D>*, RealArray*, RealArray*);         \
   template void sample_wall_layers<D>(const Vec<D>&, const Vec<D>&,                                \
                                       const std::array<std::array<bool, 2>, D>&, Real, int,        \
                                       VecArray<D>*);                                               \

@@ -59,9 +59,9 @@ absl::Status complete_restored_state(const Model<Dim>& model, bool has_pressure,
   // With open faces the state may hold fewer particles than the model: the rest were removed.
   const size_t n = s->x.size();
   if (model.terms.open_faces ? n > n_model : n != n_model) {
-    return bad("position", absl::StrFormat("%d particles, the model has %d%s", n, n_model,
-                                           model.terms.open_faces ? " (at most, with open faces)"
-                                                                  : ""));
+    return bad("position",
+               absl::StrFormat("%d particles, the model has %d%s", n, n_model,
+                               model.terms.open_faces ? " (at most, with open faces)" : ""));
   }
   if (s->v.size() != n) {
     return bad("velocity", absl::StrFormat("%d particles, the positions have %d", s->v.size(), n));
@@ -89,9 +89,10 @@ absl::Status complete_restored_state(const Model<Dim>& model, bool has_pressure,
   for (size_t k = 0; k < n; ++k) {
     const uint32_t i = s->id[k];
     if (i >= n_model || seen[i]) {
-      return bad("id", absl::StrFormat("%s 0..%d: entry %d is %d%s",
-                                       n == n_model ? "not a permutation of" : "not distinct ids among",
-                                       n_model - 1, k, i, i < n_model ? " again" : ""));
+      return bad("id",
+                 absl::StrFormat("%s 0..%d: entry %d is %d%s",
+                                 n == n_model ? "not a permutation of" : "not distinct ids among",
+                                 n_model - 1, k, i, i < n_model ? " again" : ""));
     }
     seen[i] = true;
   }

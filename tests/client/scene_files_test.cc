@@ -34,8 +34,8 @@ const fs::path kScenesDir{SPH_SCENES_DIR};
 
 // The scene files scenes/README.md documents.
 const std::vector<std::string> kExpectedScenes = {
-    "lecture_demo",    "dam_break_2d", "dam_break_3d", "hydrostatic_tank",
-    "elliptical_drop", "taylor_green", "poiseuille",   "drop_into_pool", "spheric_test2"};
+    "lecture_demo", "dam_break_2d", "dam_break_3d",   "hydrostatic_tank", "elliptical_drop",
+    "taylor_green", "poiseuille",   "drop_into_pool", "spheric_test2"};
 
 // Steps taken by the smoke test: enough for the first pressure waves of the release or impact
 // to cross a few support radii, few enough that all files together step in about a second.

@@ -58,7 +58,8 @@ TEST(OpenFaces, ValidationNamesTheFace) {
   s.open_faces = {false, true, false, false, false, false};
   auto m = compile_scene(s);
   ASSERT_FALSE(m.ok());
-  EXPECT_EQ(std::string(m.status().message()).substr(0, 36), "open_faces[1]: the x axis is periodi");
+  EXPECT_EQ(std::string(m.status().message()).substr(0, 36),
+            "open_faces[1]: the x axis is periodi");
   s = OpenFloorTank();
   s.open_faces = {false, false, false, false, false, true};
   m = compile_scene(s);
