@@ -124,13 +124,20 @@ std::vector<SolidFace> faces_at(const Scene& s, const Vec3& p, Real tol) {
   return out;
 }
 
+// Most sensing points along a disc's radius: a disc wider than 128 pitches is sampled at
+// r / 64 (at most 129 points across, 13 000 in 3D), so no diameter or spacing makes it huge.
+constexpr int kMaxSensorPointsPerRadius = 64;
+
 // The sensing points of a wall-pressure disc of diameter `diameter` centred at `centre` on `f`
-// (a segment along the face's tangent in 2D), at a pitch of at most `pitch`; the centre alone
-// for diameter 0.
+// (a segment along the face's tangent in 2D), at a pitch of at most `pitch` (or r / 64 for a
+// wide disc); the centre alone for diameter 0.
 std::vector<Vec3> sensor_points(int dim, const SolidFace& f, const Vec3& centre, Real diameter,
                                 Real pitch) {
   const Real r = 0.5 * diameter;
-  const int n = r > 0 ? static_cast<int>(std::ceil(r / pitch)) : 0;
+  const Real per_radius = r > 0 ? std::ceil(r / pitch) : 0;
+  const int n = std::isfinite(per_radius)
+                    ? static_cast<int>(std::min<Real>(per_radius, kMaxSensorPointsPerRadius))
+                    : kMaxSensorPointsPerRadius;
   const Real step = n > 0 ? r / n : 0;
   int tangents[2] = {-1, -1}, nt = 0;
   for (int d = 0; d < dim; ++d) {

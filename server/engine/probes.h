@@ -19,7 +19,7 @@
 //                      fluid neighbours within h (a fraction of an interior particle's count,
 //                      so that spray ahead of the front is not counted); NaN when none has.
 //   kWallPressure      a sensor disc on a solid face (a segment in 2D; its points at a quarter
-//                      spacing): at each point y, the pressure extrapolated to the face,
+//                      spacing, or r / 64 for a disc wider than 128 of them): at each point y, the pressure extrapolated to the face,
 //                      sum_j V_j (p_j + rho_j g . (y - x_j)) W / sum_j V_j W (the hydrostatic term
 //                      of Adami et al. 2012's wall pressure), where y is wet (phi(y) >= 0.1, a
 //                      fifth of a fully wetted face's 0.5); the mean over the wet points, Pa.
