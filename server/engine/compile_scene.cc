@@ -817,14 +817,11 @@ absl::StatusOr<ModelPtr<Dim>> build_model(const Scene& s) {
 
   // Solid particles: wall layers and obstacle shells.
   VecArray<Dim> solid_x;
+  const std::array<std::array<bool, 2>, Dim> walls = wall_faces<Dim>(s);
   if (solid_walls) {
-    sample_wall_layers<Dim>(m.domain_lo, m.domain_hi, wall_faces<Dim>(s), s.particle_spacing,
-                            layers, &solid_x);
-  }
-  for (int d = 0; d < Dim; ++d) {
-    for (int side = 0; side < 2; ++side) {
-      m.solid_wall_face[d][side] = solid_walls && wall_faces<Dim>(s)[d][side];
-    }
+    sample_wall_layers<Dim>(m.domain_lo, m.domain_hi, walls, s.particle_spacing, layers,
+                            &solid_x);
+    m.solid_wall_face = walls;
   }
   m.solid_margin = 0.5 * s.particle_spacing;
   for (const auto& ob : s.obstacles) {
@@ -857,7 +854,7 @@ absl::StatusOr<ModelPtr<Dim>> build_model(const Scene& s) {
   m.terms.shifting = m.shifting.has_value();
   if (m.terms.reflect_walls) {
     bool any_wall = false;
-    for (const auto& faces : wall_faces<Dim>(s)) any_wall |= faces[0] || faces[1];
+    for (const auto& faces : walls) any_wall |= faces[0] || faces[1];
     m.terms.reflect_walls = any_wall;
   }
   for (int d = 0; d < Dim; ++d) m.terms.open_faces |= m.open_face[d][0] || m.open_face[d][1];

@@ -141,16 +141,14 @@ template <int Dim>
 int fluid_neighbors(const Model<Dim>& model, const State<Dim>& s, uint32_t i) {
   const GridGeometry<Dim>& g = model.grid;
   const Real h2 = model.h * model.h;
+  const IVec<Dim> cell = g.cell_of(s.x[i]);
   IVec<Dim> lo, hi;
   for (int d = 0; d < Dim; ++d) {
-    const Real c = std::floor((s.x[i][d] - g.origin[d]) * g.inv_cell_size[d]);
-    const int cell = std::isfinite(c) ? static_cast<int>(std::clamp<Real>(c, -1e9, 1e9)) : 0;
-    lo[d] = cell - 2;
-    hi[d] = cell + 2;
+    lo[d] = cell[d] - 2;
+    hi[d] = cell[d] + 2;
     if (!g.periodic[d]) {
       lo[d] = std::max(lo[d], 0);
       hi[d] = std::min(hi[d], g.counts[d] - 1);
-      if (lo[d] > hi[d]) return 0;
     }
   }
   int count = 0;
