@@ -819,8 +819,7 @@ absl::StatusOr<ModelPtr<Dim>> build_model(const Scene& s) {
   VecArray<Dim> solid_x;
   const std::array<std::array<bool, 2>, Dim> walls = wall_faces<Dim>(s);
   if (solid_walls) {
-    sample_wall_layers<Dim>(m.domain_lo, m.domain_hi, walls, s.particle_spacing, layers,
-                            &solid_x);
+    sample_wall_layers<Dim>(m.domain_lo, m.domain_hi, walls, s.particle_spacing, layers, &solid_x);
     m.solid_wall_face = walls;
   }
   m.solid_margin = 0.5 * s.particle_spacing;
