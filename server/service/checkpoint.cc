@@ -334,7 +334,9 @@ absl::StatusOr<RestoredRun<Dim>> restore_run(const Model<Dim>& m, const Checkpoi
   const auto copy_into = [&](const std::string& name, auto* out) {
     const std::string_view b = file.sections.at(name);
     out->resize(b.size() / sizeof((*out)[0]));
-    std::memcpy(static_cast<void*>(out->data()), b.data(), b.size());
+    // A run whose open faces let every fluid particle out has empty sections; memcpy must not
+    // see the null data() of an empty vector.
+    if (!b.empty()) std::memcpy(static_cast<void*>(out->data()), b.data(), b.size());
   };
 
   RestoredRun<Dim> r;

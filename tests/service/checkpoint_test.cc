@@ -222,6 +222,39 @@ TEST(CheckpointContinues, OpenFloorAfterParticlesLeft) {
   expect_continues_bitwise(*s, 200, 60, "open floor");
 }
 
+TEST(CheckpointContinues, OpenFloorAfterEveryFluidParticleLeft) {
+  // A checkpoint of a run with no fluid left has empty particle sections; restoring it must
+  // give the same (empty) run, and stepping on must work (the checkpoint fuzzer found a null
+  // pointer passed to memcpy here).
+  auto s = convert::scene_from_json(R"({
+    "dimension": 2, "domain": {"lo": {"x": 0, "y": 0}, "hi": {"x": 1, "y": 1}},
+    "particle_spacing": 0.05, "gravity": {"x": 0, "y": -30, "z": 0},
+    "open_faces": [false, false, true],
+    "fluid": {"equation_of_state": {"tait": {"gamma": 7, "sound_speed": 35}},
+              "viscosity": {"artificial": {"alpha": 0.05}}},
+    "fluid_blocks": [{"shape": {"box": {"lo": {"x": 0.4, "y": 0}, "hi": {"x": 0.6, "y": 0.1}}}}],
+    "probes": [{"name": "ke", "kind": {"kinetic_energy": {}}}]})");
+  ASSERT_TRUE(s.ok()) << s.status();
+  SessionManager one(roomy_limits(), 1), two(roomy_limits(), 1);
+  auto run = create_or_die(&one, *s);
+  const int64_t n_model = run->facts().num_fluid();
+  int64_t steps = 0;
+  while (run->describe(false).diagnostics().num_removed() < n_model && steps < 2000) {
+    advance(run.get(), 10);
+    steps += 10;
+  }
+  ASSERT_EQ(run->describe(false).diagnostics().num_removed(), n_model)
+      << "the floor kept some water for " << steps << " steps";
+  const std::string file = run->checkpoint("empty");
+  EXPECT_EQ(read_checkpoint_file(file)->sections.at("position").size(), 0u);
+  auto restored = two.restore(file);
+  ASSERT_TRUE(restored.ok()) << restored.status();
+  expect_same(see(run.get()), see(restored->get()), "no fluid left, at the checkpoint");
+  advance(run.get(), 5);
+  advance(restored->get(), 5);
+  expect_same(see(run.get()), see(restored->get()), "no fluid left, 5 steps on");
+}
+
 TEST(CheckpointContinues, PeriodicTaylorGreenWithEveryContinuityTerm) {
   expect_continues_bitwise(taylor_green(), 20, 20, "periodic Taylor-Green");
 }
