@@ -7,6 +7,9 @@
 #include <numbers>
 
 #include "server/engine/compile_scene.h"
+#include "server/engine/density.h"
+#include "server/engine/neighbor_search.h"
+#include "server/engine/sort_particles.h"
 #include "server/engine/step.h"
 #include "server/scenes/example_scenes.h"
 #include "tests/support/sph_test_util.h"
@@ -110,6 +113,36 @@ TEST(DensityDiffusion, HydrostaticTankStaysAtRest) {
   spread /= s.num_fluid();
   EXPECT_LT(std::abs(bias), 0.04);
   EXPECT_LT(spread, 0.06);
+}
+
+// The diffusion's hydrostatic correction: in a hydrostatic density field every pair's bracket
+// rho_j - rho_i + rho0 g . x_ij / c0^2 is zero, so the diffusion leaves the field exactly
+// alone, next to the walls and the free surface too, where the kernel is cut off and a
+// wrongly signed correction (which doubles the pair's difference instead of cancelling it)
+// drains or heaps density. A strongly stratified tank (9 % over the depth: linear equation of
+// state, c0 = 10 m/s, g = 9.81) at rest: d rho/dt is the diffusion alone.
+TEST(DensityDiffusion, LeavesAHydrostaticFieldAloneAtWallsAndSurface) {
+  Scene scene = scenes::hydrostatic_tank_2d(0.04);
+  scene.gravity = {0, -9.81, 0};
+  scene.fluid.equation_of_state = TaitParams{.gamma = 1, .sound_speed = 10};
+  scene.fluid.density = ContinuityDensityParams{.diffusion = 0.1};
+  auto model = testing::compile_or_die<2>(scene);
+  State<2> s = make_initial_state(*model);
+  const Parallel par;
+  sort_particles_by_cell(*model, par, &s);
+  build_neighbor_lists(*model, par, &s);
+  s.pending_rho_dt = 1;  // rho then moves by d rho/dt itself
+  compute_density(*model, par, &s);
+  Real top = 0, bottom = 1e9, worst = 0;
+  for (size_t i = 0; i < s.num_fluid(); ++i) {
+    top = std::max(top, s.rho_before_update[i]);
+    bottom = std::min(bottom, s.rho_before_update[i]);
+    worst = std::max(worst, std::abs(s.rho[i] - s.rho_before_update[i]));
+  }
+  ASSERT_GT(top - bottom, 80) << "the tank is not stratified";
+  // Round-off of the brackets (1e-13 of rho) times the diffusion's weights; a sign error in
+  // the correction gives rates of hundreds of kg/m^3/s at the surface and the floor.
+  EXPECT_LT(worst, 1e-6) << "kg/m^3/s";
 }
 
 // delta is a coefficient of the continuity equation's diffusion term, in [0, 1].

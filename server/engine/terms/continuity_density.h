@@ -1,7 +1,7 @@
 // Continuity density (Monaghan 1992) with, when diffusion > 0, the delta-SPH term (Molteni &
 // Colagrossi 2009) less its hydrostatic part (Fourtakas et al. 2019):
 //   d rho_i/dt = sum_j m_j v_ij . grad W_ij + sum_b psi_b v_i . grad W_ib
-//              + 2 delta l c0 sum_j V_j (rho_j - rho_i - rho0 g . x_ij / c0^2) x_ji . grad W_ij
+//              + 2 delta l c0 sum_j V_j (rho_j - rho_i + rho0 g . x_ij / c0^2) x_ji . grad W_ij
 //                / |x_ij|^2
 // With grad W_ij = F x_ij the last factor is -F. The density is state, integrated by
 // compute_density() (density.cc) with the previous step's dt.
@@ -47,10 +47,11 @@ struct ContinuityDensity {
     t.hydrostatic_gradient = {c.gravity.x * k, c.gravity.y * k, c.gravity.z * k};
     return t;
   }
-  // A fluid pair's share of the diffusion sum: V_j F (rho_j - rho_i - ghyd . r_ij), which the
-  // sum subtracts (x_ji . grad W_ij = -F |x_ij|^2).
+  // A fluid pair's share of the diffusion sum: V_j F (rho_j - rho_i + ghyd . x_ij), which the
+  // sum subtracts (x_ji . grad W_ij = -F |x_ij|^2). In a hydrostatic field rho_j - rho_i =
+  // ghyd . x_ji, so the bracket vanishes.
   static Real diffusion_pair(Real volume, Real F, Real rho_j, Real rho_i, Real ghyd_r) {
-    return volume * F * (rho_j - rho_i - ghyd_r);
+    return volume * F * (rho_j - rho_i + ghyd_r);
   }
 };
 
