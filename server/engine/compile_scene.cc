@@ -857,6 +857,10 @@ absl::StatusOr<ModelPtr<Dim>> build_model(const Scene& s) {
     m.terms.reflect_walls = any_wall;
   }
   for (int d = 0; d < Dim; ++d) m.terms.open_faces |= m.open_face[d][0] || m.open_face[d][1];
+  m.terms.wall_contact = !m.obstacle_boxes.empty();
+  for (int d = 0; d < Dim; ++d) {
+    m.terms.wall_contact |= m.solid_wall_face[d][0] || m.solid_wall_face[d][1];
+  }
 
   m.probes = compile_probes(s, m);
   m.terms.probes = !m.probes.empty();

@@ -103,6 +103,9 @@ struct Diagnostics {
   int64_t num_fluid = 0;
   int64_t num_solid = 0;
   int64_t num_removed = 0;  // fluid particles removed at open faces since t = 0
+  // Fluid particles put back on a wall or obstacle face since t = 0 (Model::put_back_on_face),
+  // once per particle and step.
+  int64_t wall_contacts = 0;
   double wall_seconds = 0;  // of this step
   StageTimes stages;
 
@@ -121,6 +124,7 @@ struct Diagnostics {
     v("num_solid", &num_solid);
     v("step_wall_seconds", &wall_seconds, {.unit = "s"});
     v("num_removed", &num_removed);
+    v("wall_contacts", &wall_contacts);
   }
 };
 

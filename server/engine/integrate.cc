@@ -19,7 +19,9 @@ void integrate(const Model<Dim>& model, const Parallel& par, Real dt, Real max_s
   const ParticleShifting* shifting = model.shifting ? &*model.shifting : nullptr;
   const Real shift = shifting ? shifting->step_factor(max_speed, dt) : 0;
   const Real max_shift2 = shifting ? shifting->max_shift2 : 0;
-#pragma omp parallel for num_threads(par.threads) schedule(static)
+  const bool contact = model.terms.wall_contact;
+  int64_t contacts = 0;
+#pragma omp parallel for num_threads(par.threads) schedule(static) reduction(+ : contacts)
   for (int64_t i = 0; i < n; ++i) {
     Vec<Dim> v = s->v[i] + dt * s->a[i];
     Vec<Dim> x = s->x[i] + dt * v;
@@ -44,9 +46,11 @@ void integrate(const Model<Dim>& model, const Parallel& par, Real dt, Real max_s
         }
       }
     }
+    if (contact && model.put_back_on_face(&x, &v)) ++contacts;
     s->x_next[i] = x;
     s->v_next[i] = v;
   }
+  s->step_wall_contacts = contacts;
 }
 
 template void integrate<2>(const Model<2>&, const Parallel&, Real, Real, State<2>*);

@@ -47,6 +47,8 @@ struct ActiveTerms {
   bool shifting = false;           // particle shifting after each step
   bool probes = false;         // the scene has probes (evaluated by the caller, not in step())
   bool open_faces = false;     // some face is open: the commit removes particles past it
+  bool wall_contact = false;   // solid-particle walls or obstacles: a particle reaching a face
+                               // is put back on it (Model::put_back_on_face)
 };
 
 // One probe, compiled (see probes.h for what each kind measures).
@@ -213,6 +215,52 @@ struct Model {
       if (depth > solid_margin) return {.obstacle = static_cast<int>(k), .depth = depth};
     }
     return {};
+  }
+
+  // The walls' contact rule (terms.wall_contact), the last line behind their pressure: a fluid
+  // particle that has crossed the face of a solid-particle wall, or entered an obstacle box, is
+  // put back on the face (an obstacle's nearest face that is not against a wall) and loses the
+  // part of its velocity that points into the solid. Returns whether it moved `x`. A particle
+  // the pressure holds never reaches a face (at rest the first layer sits half a spacing off
+  // it), so the rule changes nothing there.
+  bool put_back_on_face(Vec<Dim>* x, Vec<Dim>* v) const {
+    bool moved = false;
+    for (int d = 0; d < Dim; ++d) {
+      if (solid_wall_face[d][0] && (*x)[d] < domain_lo[d]) {
+        (*x)[d] = domain_lo[d];
+        (*v)[d] = std::max<Real>((*v)[d], 0);
+        moved = true;
+      }
+      if (solid_wall_face[d][1] && (*x)[d] > domain_hi[d]) {
+        (*x)[d] = domain_hi[d];
+        (*v)[d] = std::min<Real>((*v)[d], 0);
+        moved = true;
+      }
+    }
+    for (const auto& [lo, hi] : obstacle_boxes) {
+      int axis = -1, side = 0;
+      Real best = std::numeric_limits<Real>::infinity();
+      bool inside = true;
+      for (int d = 0; d < Dim && inside; ++d) {
+        const Real below = (*x)[d] - lo[d], above = hi[d] - (*x)[d];
+        inside = below > 0 && above > 0;
+        // A face on (or behind) a wall's face is no way out.
+        const bool lo_open = !(solid_wall_face[d][0] && lo[d] <= domain_lo[d]);
+        const bool hi_open = !(solid_wall_face[d][1] && hi[d] >= domain_hi[d]);
+        if (lo_open && below < best) best = below, axis = d, side = 0;
+        if (hi_open && above < best) best = above, axis = d, side = 1;
+      }
+      if (!inside || axis < 0) continue;
+      if (side == 0) {
+        (*x)[axis] = lo[axis];
+        (*v)[axis] = std::min<Real>((*v)[axis], 0);
+      } else {
+        (*x)[axis] = hi[axis];
+        (*v)[axis] = std::max<Real>((*v)[axis], 0);
+      }
+      moved = true;
+    }
+    return moved;
   }
 };
 

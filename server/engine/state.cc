@@ -43,6 +43,7 @@ State<Dim> copy_state_proper(const State<Dim>& s) {
   c.rho = s.rho;
   c.pending_rho_dt = s.pending_rho_dt;
   c.num_removed = s.num_removed;
+  c.wall_contacts = s.wall_contacts;
   c.status = s.status;
   c.diagnosis = s.diagnosis;
   c.last = s.last;

@@ -37,6 +37,9 @@ struct State {
   Real pending_rho_dt = 0;
   // Fluid particles removed at open faces since t = 0 (the model's count minus x.size()).
   int64_t num_removed = 0;
+  // Fluid particles the walls' contact rule put back on a face since t = 0, counted once per
+  // particle and step (Model::put_back_on_face).
+  int64_t wall_contacts = 0;
   RunStatus status = RunStatus::kRunning;
   Diagnosis diagnosis;  // set when status == kDiverged
   Diagnostics last;     // diagnostics of the last successful step (set by its commit)
@@ -63,6 +66,9 @@ struct State {
   // Integrate: the proposed positions (m) and velocities (m/s), which the monitor checks and the
   // commit swaps into x and v. (The sort uses them as its scratch for x and v.)
   VecArray<Dim> x_next, v_next;
+  // Integrate: how many of them the walls' contact rule put back on a face (the commit counts
+  // them into wall_contacts).
+  int64_t step_wall_contacts = 0;
 
   // --- Scratch of the sort, reused between steps. ---
   std::vector<uint32_t> order, cell_scratch;  // the permutation into cell order; cell of each

@@ -50,6 +50,7 @@ void fill_diagnostics(const Model<Dim>& model, const Parallel& par, Real dt, DtR
   d.dt_reason = reason;
   d.num_fluid = n;
   d.num_removed = s->num_removed;
+  d.wall_contacts = s->wall_contacts;
   d.num_solid = static_cast<int64_t>(model.num_solid());
   Real v2max = 0, emax = 0;
 #pragma omp parallel for num_threads(par.threads) schedule(static) reduction(max : v2max, emax)
@@ -128,6 +129,7 @@ void commit(const Model<Dim>& model, const Parallel& par, const TimeStepChoice& 
   s->pending_rho_dt = dt.dt;
   s->step += 1;
   s->time += dt.dt;
+  s->wall_contacts += s->step_wall_contacts;
   if (model.terms.open_faces) remove_past_open_faces(model, s);
   fill_diagnostics(model, par, dt.dt, dt.reason, s);
 }

@@ -359,6 +359,12 @@ absl::StatusOr<RestoredRun<Dim>> restore_run(const Model<Dim>& m, const Checkpoi
   if (absl::Status st = convert::from_proto(h.diagnostics(), &s.last); !st.ok()) {
     return bad(std::string(st.message()));
   }
+  // The contact count is state proper that the last diagnostics carry.
+  if (s.last.wall_contacts < 0) {
+    return bad(
+        absl::StrFormat("diagnostics.wall_contacts: must be >= 0, got %d", s.last.wall_contacts));
+  }
+  s.wall_contacts = s.last.wall_contacts;
   if (h.diverged()) {
     if (absl::Status st = convert::from_proto(h.diagnosis(), &s.diagnosis); !st.ok()) {
       return bad(std::string(st.message()));
