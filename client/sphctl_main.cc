@@ -14,13 +14,16 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <deque>
 #include <filesystem>
 #include <fstream>
 #include <functional>
 #include <iostream>
+#include <mutex>
 #include <optional>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "absl/strings/match.h"
@@ -35,6 +38,9 @@
 #include "client/output/frame_writers.h"
 #include "client/output/png_render.h"
 #include "client/probe_samples.h"
+#include "client/view/view_frame.h"
+#include "client/view/view_server.h"
+#include "google/protobuf/struct.pb.h"
 #include "google/protobuf/util/json_util.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 
@@ -166,6 +172,28 @@ const std::vector<CommandDoc>& commands() {
              {"--keep", "", "keep the session (and print its name) instead of deleting it"}},
             frame_flags(kRunFieldsDoc, false)),
        "sphctl run scenes/dam_break_2d.json --until 1 --every 0.05 --out frames"},
+      {"view",
+       "(NAME | SCENE.json) [--port P] [--color-by F] [--range LO:HI] [flags]",
+       "watch a session live in a web browser: serves a page (WebGL,\n"
+       "2D and 3D) on 127.0.0.1 and prints its URL; with SCENE.json\n"
+       "creates a session, steps it while the page plays, and deletes it\n"
+       "on Ctrl-C (unless --keep); with NAME watches a session (--play:\n"
+       "steps it too); latest-only, so a slow browser never slows the run",
+       {{"--port", "P", "port of the page (default 8080; 0 = any free port)"},
+        {"--bind", "ADDR", "address to listen on (default 127.0.0.1, this machine only)"},
+        {"--fields", "F", "fields fetched (default position,velocity,density,pressure)"},
+        {"--color-by", "F",
+         "speed (default), vx, vy, vz, density, pressure, id, none (also on the page)"},
+        {"--range", "LO:HI", "fixed colour range in the field's unit (default: automatic)"},
+        {"--every", "S", "a frame every S seconds of simulated time"},
+        {"--every-steps", "N", "a frame every N steps (default 1)"},
+        {"--until", "S", "stop stepping at simulated time S (the page stays)"},
+        {"--fps", "N", "at most N frames a second to the page (default 60)"},
+        {"--encoding", "E", "on the wire from sphd: f32 (default), f16, q16"},
+        {"--play", "", "NAME: start stepping at once (default: watch)"},
+        {"--watch", "", "SCENE.json: start paused (the page's play button steps)"},
+        {"--keep", "", "SCENE.json: keep the session on exit instead of deleting it"}},
+       "sphctl view scenes/dam_break_2d.json --color-by pressure --range 0:20000"},
   };
   return kCommands;
 }
@@ -232,6 +260,7 @@ global flags:
 exit codes:
   0 success   1 error   2 usage   3 not found   4 invalid scene or request
   5 diverged  6 unavailable   7 unauthenticated   130 interrupted (run)
+  (view ends with Ctrl-C or SIGTERM and exits 0)
 )");
   return out;
 }
@@ -1037,6 +1066,474 @@ int cmd_run(Context& c, const Args& a) {
   return rc;
 }
 
+// ---- view: the live view in a browser -----------------------------------------------------
+
+// Between the view's feed (the main thread, reading the frame stream) and the web server's
+// threads (the page's controls and state).
+class ViewFeed {
+ public:
+  ViewFeed(view::ColorField color, std::optional<view::Range> fixed, bool play)
+      : color_(std::move(color)), fixed_(fixed), want_play_(play) {}
+
+  void set_server(view::ViewServer* server) { server_ = server; }
+
+  // A frame from the stream: coloured, encoded and handed to the browsers.
+  void on_frame(client::DecodedFrame f, bool stepping) {
+    std::lock_guard<std::mutex> lock(m_);
+    const double now =
+        std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+    // Steps per second of wall time over the last two seconds of frames.
+    rate_.push_back({now, f.header.step()});
+    while (rate_.size() > 2 && now - rate_.front().first > 2.0) rate_.pop_front();
+    missed_ += static_cast<uint64_t>(std::max<int64_t>(f.header.frames_missed(), 0));
+    stepping_ = stepping && want_play_;
+    last_ = std::move(f);
+    publish_locked();
+  }
+
+  // The page's controls: "play", "pause", "color-by NAME".
+  absl::Status control(const std::string& what, const std::vector<v1::Field>& fetched) {
+    std::lock_guard<std::mutex> lock(m_);
+    if (what == "play" || what == "pause") {
+      if (diverged_ && what == "play") {
+        return absl::FailedPreconditionError("the session diverged; it cannot step on");
+      }
+      want_play_ = what == "play";
+      if (call_ != nullptr) call_->TryCancel();  // the feed starts the other kind of stream
+      if (!want_play_) {
+        stepping_ = false;
+        rate_.clear();
+        publish_locked();  // the page shows it paused
+      }
+      return absl::OkStatus();
+    }
+    if (absl::StartsWith(what, "color-by ")) {
+      auto f = view::find_color_field(what.substr(9));
+      if (!f.ok()) return f.status();
+      if (f->needs != v1::FIELD_UNSPECIFIED &&
+          std::find(fetched.begin(), fetched.end(), f->needs) == fetched.end()) {
+        return absl::InvalidArgumentError("--color-by " + f->name + ": needs the field " +
+                                          v1::Field_Name(f->needs) + ", not in --fields");
+      }
+      color_ = *f;
+      if (last_) publish_locked();
+      return absl::OkStatus();
+    }
+    return absl::InvalidArgumentError("unknown control '" + what +
+                                      "' (play, pause, color-by NAME)");
+  }
+
+  std::string state_json() {
+    std::lock_guard<std::mutex> lock(m_);
+    google::protobuf::Struct state;
+    auto& f = *state.mutable_fields();
+    f["playing"].set_bool_value(want_play_);
+    f["stepping"].set_bool_value(stepping_);
+    f["color_by"].set_string_value(color_.name);
+    f["unit"].set_string_value(color_.unit);
+    f["frames"].set_number_value(static_cast<double>(sequence_));
+    f["step"].set_number_value(last_ ? static_cast<double>(last_->header.step()) : 0.0);
+    f["time"].set_number_value(last_ ? last_->header.time() : 0.0);
+    f["steps_per_second"].set_number_value(steps_per_second_locked());
+    f["frames_missed"].set_number_value(static_cast<double>(missed_));
+    f["browsers"].set_number_value(server_ ? server_->connections() : 0);
+    f["status"].set_string_value(status_);
+    std::string out;
+    (void)google::protobuf::util::MessageToJsonString(state, &out);
+    return out;
+  }
+
+  bool want_play() {
+    std::lock_guard<std::mutex> lock(m_);
+    return want_play_;
+  }
+  void stop_playing(const std::string& status, bool diverged = false) {
+    std::lock_guard<std::mutex> lock(m_);
+    want_play_ = false;
+    status_ = status;
+    diverged_ = diverged_ || diverged;
+  }
+  void set_status(const std::string& status) {
+    std::lock_guard<std::mutex> lock(m_);
+    status_ = status;
+  }
+  bool has_frame() {
+    std::lock_guard<std::mutex> lock(m_);
+    return last_.has_value();
+  }
+  // The stream in progress, cancelled by play and pause (nullptr: none).
+  void set_call(grpc::ClientContext* ctx) {
+    std::lock_guard<std::mutex> lock(m_);
+    call_ = ctx;
+  }
+
+ private:
+  double steps_per_second_locked() const {
+    if (rate_.size() < 2 || rate_.back().first <= rate_.front().first) return 0;
+    return static_cast<double>(rate_.back().second - rate_.front().second) /
+           (rate_.back().first - rate_.front().first);
+  }
+
+  void publish_locked() {
+    if (!last_ || server_ == nullptr) return;
+    const std::vector<float> values = view::color_values(*last_, color_);
+    int64_t fluid = last_->num_particles;
+    if (last_->kind.size() == static_cast<size_t>(last_->num_particles)) {
+      fluid = std::count(last_->kind.begin(), last_->kind.end(), uint8_t{0});
+    }
+    view::MessageInfo info;
+    info.steps_per_second = steps_per_second_locked();
+    info.range = fixed_ ? *fixed_ : view::auto_range(values, fluid);
+    info.stepping = stepping_;
+    info.frames_missed = missed_;
+    info.sequence = static_cast<uint32_t>(++sequence_);
+    auto message = view::encode_message(*last_, values, info);
+    if (message.ok()) server_->publish(*std::move(message));
+  }
+
+  std::mutex m_;
+  view::ColorField color_;
+  std::optional<view::Range> fixed_;
+  bool want_play_;
+  bool stepping_ = false;
+  bool diverged_ = false;
+  std::string status_;
+  grpc::ClientContext* call_ = nullptr;
+  std::optional<client::DecodedFrame> last_;
+  std::deque<std::pair<double, int64_t>> rate_;  // (wall s, step)
+  uint64_t missed_ = 0;
+  int64_t sequence_ = 0;
+  view::ViewServer* server_ = nullptr;
+};
+
+// What the page draws besides the particles, as JSON (GET /api/info).
+std::string view_info_json(const v1::Session& s, bool own, const FrameOutput& fo,
+                           const view::ColorField& color, const std::optional<view::Range>& fixed) {
+  google::protobuf::Struct info;
+  auto& f = *info.mutable_fields();
+  const auto num = [](double v) {
+    google::protobuf::Value x;
+    x.set_number_value(v);
+    return x;
+  };
+  const auto str = [](const std::string& v) {
+    google::protobuf::Value x;
+    x.set_string_value(v);
+    return x;
+  };
+  const auto vec3 = [&](const v1::Vec3& v) {
+    google::protobuf::Value x;
+    for (double c : {v.x(), v.y(), v.z()}) *x.mutable_list_value()->add_values() = num(c);
+    return x;
+  };
+  f["session"] = str(s.name());
+  f["own"].set_bool_value(own);
+  f["dimension"] = num(s.facts().dimension());
+  f["num_fluid"] = num(static_cast<double>(s.facts().num_fluid()));
+  f["num_solid"] = num(static_cast<double>(s.facts().num_solid()));
+  f["particle_spacing"] = num(s.facts().particle_spacing());
+  f["gravity"] = vec3(s.scene().gravity());
+  f["domain_lo"] = vec3(s.scene().domain().lo());
+  f["domain_hi"] = vec3(s.scene().domain().hi());
+  google::protobuf::Value obstacles;
+  for (const v1::SolidBox& b : s.scene().obstacles()) {
+    google::protobuf::Value box;
+    auto& bf = *box.mutable_struct_value()->mutable_fields();
+    bf["lo"] = vec3(b.box().lo());
+    bf["hi"] = vec3(b.box().hi());
+    *obstacles.mutable_list_value()->add_values() = box;
+  }
+  obstacles.mutable_list_value();
+  f["obstacles"] = obstacles;
+  google::protobuf::Value fields;
+  fields.mutable_list_value();
+  for (const view::ColorField& c : view::color_fields()) {
+    const bool have = c.needs == v1::FIELD_UNSPECIFIED ||
+                      std::find(fo.request.fields().begin(), fo.request.fields().end(), c.needs) !=
+                          fo.request.fields().end();
+    if (!have || (c.name == "vz" && s.facts().dimension() < 3)) continue;
+    google::protobuf::Value e;
+    auto& ef = *e.mutable_struct_value()->mutable_fields();
+    ef["name"] = str(c.name);
+    ef["unit"] = str(c.unit);
+    *fields.mutable_list_value()->add_values() = e;
+  }
+  f["color_fields"] = fields;
+  f["color_by"] = str(color.name);
+  if (fixed) {
+    google::protobuf::Value r;
+    *r.mutable_list_value()->add_values() = num(fixed->lo);
+    *r.mutable_list_value()->add_values() = num(fixed->hi);
+    f["range"] = r;
+  } else {
+    f["range"].set_null_value(google::protobuf::NULL_VALUE);
+  }
+  std::string out;
+  (void)google::protobuf::util::MessageToJsonString(info, &out);
+  return out;
+}
+
+// Sleeps `seconds`, waking early on Ctrl-C.
+void nap(const Context& c, double seconds) {
+  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+  while (!c.interrupted() && std::chrono::steady_clock::now() < end) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+}
+
+// The current state as one frame (GetFrame), or the error.
+absl::StatusOr<client::DecodedFrame> fetch_frame(Context& c, const std::string& name,
+                                                 const v1::FrameRequestOptions& options) {
+  auto ctx = c.client->context();
+  v1::GetFrameRequest req;
+  req.set_name(name);
+  *req.mutable_frame() = options;
+  auto reader = c.client->stub()->GetFrame(ctx.get(), req);
+  client::FrameAssembler assembler;
+  v1::GetFrameResponse msg;
+  std::optional<client::DecodedFrame> frame;
+  while (reader->Read(&msg)) {
+    auto f = assembler.add(msg.chunk());
+    if (!f.ok()) {
+      return absl::DataLossError("bad frame from the server: " + std::string(f.status().message()));
+    }
+    if (*f) frame = std::move(**f);
+  }
+  grpc::Status st = reader->Finish();
+  if (!st.ok()) return to_absl(c.g, st);
+  if (!frame) return absl::DataLossError("the server sent no frame");
+  return *std::move(frame);
+}
+
+int cmd_view(Context& c, const Args& a) {
+  if (a.positional.size() != 1) {
+    return fail(c.g, kUsage,
+                "usage: sphctl view (NAME | SCENE.json) [flags] (see sphctl view --help)");
+  }
+  const std::string& target = a.positional[0];
+  const bool from_scene = absl::EndsWith(target, ".json") || std::filesystem::exists(target);
+  FrameOutput fo;
+  if (absl::Status st = parse_frame_output(a, false, &fo, "position,velocity,density,pressure");
+      !st.ok()) {
+    return fail(c.g, kUsage, std::string(st.message()));
+  }
+  auto color = view::find_color_field(a.get("--color-by", "speed"));
+  if (!color.ok()) return fail(c.g, kUsage, std::string(color.status().message()));
+  std::optional<view::Range> fixed;
+  if (a.has("--range")) {
+    auto r = view::parse_range(a.get("--range"));
+    if (!r.ok()) return fail(c.g, kUsage, std::string(r.status().message()));
+    fixed = *r;
+  }
+  int64_t port = 8080;
+  if (a.has("--port") && (!parse_int(a.get("--port"), &port) || port < 0 || port > 65535)) {
+    return fail(c.g, kUsage, "--port: must be a port number 0..65535 (0 = any free port)");
+  }
+  double every = 0, until = 0, max_fps = 60;
+  int64_t every_steps = 0;
+  if (a.has("--every") && (!parse_double(a.get("--every"), &every) || every <= 0)) {
+    return fail(c.g, kUsage, "--every: must be seconds > 0");
+  }
+  if (a.has("--every-steps") &&
+      (!parse_int(a.get("--every-steps"), &every_steps) || every_steps <= 0)) {
+    return fail(c.g, kUsage, "--every-steps: must be an integer > 0");
+  }
+  if (a.has("--every") && a.has("--every-steps")) {
+    return fail(c.g, kUsage, "give --every or --every-steps, not both");
+  }
+  if (!a.has("--every")) every_steps = std::max<int64_t>(every_steps, 1);
+  if (a.has("--until") && (!parse_double(a.get("--until"), &until) || until <= 0)) {
+    return fail(c.g, kUsage, "--until: must be seconds > 0");
+  }
+  if (a.has("--fps") && (!parse_double(a.get("--fps"), &max_fps) || max_fps <= 0)) {
+    return fail(c.g, kUsage, "--fps: must be frames per second > 0");
+  }
+  if (a.has("--play") && a.has("--watch")) {
+    return fail(c.g, kUsage, "give --play or --watch, not both");
+  }
+  // What the stream carries: the asked fields, positions, the colour's field, and the solids
+  // with their kind (drawn grey).
+  auto need = [&](v1::Field f) {
+    if (f == v1::FIELD_UNSPECIFIED) return;
+    for (int x : fo.request.fields()) {
+      if (x == f) return;
+    }
+    fo.request.add_fields(f);
+  };
+  need(v1::FIELD_POSITION);
+  need(v1::FIELD_KIND);
+  need(color->needs);
+  fo.request.set_particles(v1::PARTICLE_SET_ALL);
+  std::vector<v1::Field> fetched;
+  for (int x : fo.request.fields()) fetched.push_back(static_cast<v1::Field>(x));
+
+  ViewFeed feed(*color, fixed, a.has("--play") || (from_scene && !a.has("--watch")));
+  // The web server first, so a port in use is said before a session is made.
+  std::string info_json = "{}";
+  std::mutex info_m;
+  view::ServerOptions so;
+  so.bind = a.get("--bind", "127.0.0.1");
+  so.port = static_cast<int>(port);
+  so.info = [&] {
+    std::lock_guard<std::mutex> lock(info_m);
+    return info_json;
+  };
+  so.state = [&] { return feed.state_json(); };
+  so.control = [&](const std::string& what) { return feed.control(what, fetched); };
+  auto server = view::ViewServer::start(so);
+  if (!server.ok()) return fail(c.g, kError, "view: " + std::string(server.status().message()));
+  feed.set_server(server->get());
+
+  absl::StatusOr<v1::Session> s =
+      from_scene ? create_session(c, target) : fetch_session(c, session_name(target));
+  if (!s.ok()) {
+    if (c.interrupted()) return fail(c.g, kInterrupted, "interrupted; no session was created");
+    return fail(c.g, exit_code_for(s.status()), std::string(s.status().message()));
+  }
+  const std::string name = s->name();
+  {
+    std::lock_guard<std::mutex> lock(info_m);
+    info_json = view_info_json(*s, from_scene, fo, *color, fixed);
+  }
+  const std::string url = (*server)->url();
+  if (c.g.json) {
+    std::printf("{\"url\":\"%s\",\"session\":\"%s\",\"port\":%d}\n", url.c_str(), name.c_str(),
+                (*server)->port());
+  } else {
+    std::printf("%s\n", url.c_str());
+  }
+  std::fflush(stdout);
+  if (!c.g.quiet) {
+    std::fprintf(stderr, "sphctl: %s: the live view is at %s (Ctrl-C to stop%s)\n", name.c_str(),
+                 url.c_str(), from_scene && !a.has("--keep") ? " and delete the session" : "");
+  }
+
+  // The feed: a stream that steps the session while the page plays, one that watches it while
+  // paused; play and pause cancel the one in progress and the loop starts the other.
+  int rc = kOk;
+  int failures = 0;
+  while (!c.interrupted()) {
+    const bool play = feed.want_play();
+    if (!play && !feed.has_frame()) {
+      auto f = fetch_frame(c, name, fo.request);
+      if (!f.ok()) {
+        if (c.interrupted()) break;
+        rc = fail(c.g, exit_code_for(f.status()), std::string(f.status().message()));
+        break;
+      }
+      feed.on_frame(*std::move(f), false);
+    }
+    v1::StreamFramesRequest req;
+    req.set_name(name);
+    *req.mutable_frame() = fo.request;
+    req.set_delivery(v1::DELIVERY_LATEST_ONLY);
+    if (play) {
+      if (every > 0) {
+        req.set_every_time(every);
+      } else {
+        req.set_every_steps(every_steps);
+      }
+      auto now = fetch_session(c, name);
+      if (now.ok() && until > 0 && now->diagnostics().time() < until) {
+        req.set_until_time(until);
+      } else {
+        req.set_max_frames(INT64_MAX);
+      }
+    } else {
+      req.set_watch(true);
+    }
+    feed.set_status(play ? "stepping" : "watching (paused)");
+    auto ctx = c.client->context(0);
+    feed.set_call(ctx.get());
+    std::optional<CancelOnInterrupt> cancel;
+    cancel.emplace(c, ctx.get());
+    if (feed.want_play() != play) ctx->TryCancel();  // changed before the call was registered
+    auto reader = c.client->stub()->StreamFrames(ctx.get(), req);
+    client::FrameAssembler assembler;
+    v1::StreamFramesResponse msg;
+    std::optional<v1::Diagnosis> diagnosis;
+    bool got_frame = false;
+    auto last_publish = std::chrono::steady_clock::now() - std::chrono::seconds(1);
+    while (reader->Read(&msg)) {
+      if (msg.has_diagnosis()) diagnosis = msg.diagnosis();
+      if (!msg.has_chunk()) continue;
+      auto frame = assembler.add(msg.chunk());
+      if (!frame.ok()) {
+        ctx->TryCancel();
+        rc = fail(c.g, kError,
+                  "bad frame from the server: " + std::string(frame.status().message()));
+        break;
+      }
+      if (!*frame) continue;
+      got_frame = true;
+      feed.on_frame(std::move(**frame), play);
+      // At most --fps frames a second are read; the server drops the others (latest-only), so
+      // the run does not wait for this reader.
+      const double since =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - last_publish).count();
+      nap(c, 1.0 / max_fps - since);
+      last_publish = std::chrono::steady_clock::now();
+    }
+    const grpc::Status st = reader->Finish();
+    feed.set_call(nullptr);
+    cancel.reset();
+    if (rc != kOk || c.interrupted()) break;
+    if (st.error_code() == grpc::StatusCode::CANCELLED) continue;  // play or pause
+    if (diagnosis) {
+      feed.stop_playing("diverged: " + diagnosis->message(), true);
+      std::fprintf(stderr, "sphctl: %s diverged: %s\n", name.c_str(), diagnosis->message().c_str());
+      continue;
+    }
+    if (st.ok()) {
+      if (play) feed.stop_playing(absl::StrFormat("reached t = %g s (--until)", until));
+      continue;
+    }
+    switch (st.error_code()) {
+      case grpc::StatusCode::FAILED_PRECONDITION:  // diverged before
+      case grpc::StatusCode::INVALID_ARGUMENT:
+        feed.stop_playing(describe(c.g, st),
+                          st.error_code() == grpc::StatusCode::FAILED_PRECONDITION);
+        continue;
+      case grpc::StatusCode::NOT_FOUND:
+      case grpc::StatusCode::ABORTED:  // deleted while streaming
+      case grpc::StatusCode::UNAVAILABLE:
+      case grpc::StatusCode::UNAUTHENTICATED:
+      case grpc::StatusCode::PERMISSION_DENIED:
+        rc = grpc_fail(c, st, name + ": ");
+        break;
+      default:
+        // Anything else is retried a few times before it ends the view.
+        if (!got_frame && ++failures >= 5) {
+          rc = grpc_fail(c, st, name + ": ");
+          break;
+        }
+        nap(c, 0.2);
+        continue;
+    }
+    break;
+  }
+  const bool interrupted = c.interrupted();
+  server->reset();  // the browsers' connections end here
+  if (from_scene && !a.has("--keep")) {
+    auto ctx = c.client->context(10.0);
+    v1::DeleteSessionRequest req;
+    req.set_name(name);
+    v1::DeleteSessionResponse resp;
+    const grpc::Status st = c.client->stub()->DeleteSession(ctx.get(), req, &resp);
+    if (!st.ok() && st.error_code() != grpc::StatusCode::NOT_FOUND) {
+      const int code = fail(c.g, kError, "could not delete " + name + ": " + describe(c.g, st));
+      if (rc == kOk) rc = code;
+    } else if (st.ok() && !c.g.quiet) {
+      std::fprintf(stderr, "sphctl: deleted %s\n", name.c_str());
+    }
+  } else if (from_scene && !c.g.quiet) {
+    std::fprintf(stderr, "sphctl: kept %s\n", name.c_str());
+  }
+  // Ctrl-C (or SIGTERM) is how a view ends: exit 0 unless something went wrong first.
+  (void)interrupted;
+  return rc;
+}
+
 // "sessions/ID" or "ID" -> "ID".
 std::string session_id_of(const std::string& name) {
   constexpr std::string_view kPrefix = "sessions/";
@@ -1330,7 +1827,7 @@ int main(int argc, char** argv) {
   if (a.has("-q") || a.has("--quiet")) g.quiet = true;
   // run cleans up after Ctrl-C; the signals are taken before gRPC starts its threads.
   std::optional<Interrupts> interrupts;
-  if (command == "run") interrupts.emplace();
+  if (command == "run" || command == "view") interrupts.emplace();
   auto client = Client::connect(g);
   if (!client.ok()) return fail(g, kUsage, std::string(client.status().message()));
   Context c{g, *std::move(client), interrupts ? &*interrupts : nullptr};
@@ -1347,5 +1844,6 @@ int main(int argc, char** argv) {
   if (command == "checkpoint") return cmd_checkpoint(c, a);
   if (command == "restore") return cmd_restore(c, a);
   if (command == "fork") return cmd_fork(c, a);
+  if (command == "view") return cmd_view(c, a);
   return cmd_run(c, a);
 }

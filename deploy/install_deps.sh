@@ -5,9 +5,10 @@
 #   deploy/install_deps.sh [build|runtime|test|hardening]   (default: test = build + test tools)
 #
 #   build    compilers, CMake and the -dev packages (Eigen, gRPC, Protobuf, abseil, spdlog,
-#            GoogleTest, Google Benchmark)
+#            civetweb, GoogleTest, Google Benchmark)
 #   runtime  only the shared libraries the two programs load
-#   test     build, plus the Python packages the tests use as real readers and clients
+#   test     build, plus the Python packages the tests use as real readers and clients, and
+#            headless Chromium for the live view's browser test
 #   hardening  clang with its sanitizer and libFuzzer runtimes, its OpenMP runtime and the
 #            symbolizer, for .ci/hardening.sh (on top of test)
 set -euo pipefail
@@ -17,12 +18,15 @@ build_pkgs=(
   ca-certificates cmake g++ make pkg-config
   libeigen3-dev libgrpc++-dev libprotobuf-dev protobuf-compiler protobuf-compiler-grpc
   libabsl-dev libspdlog-dev libfmt-dev libgtest-dev libgmock-dev libbenchmark-dev zlib1g-dev
+  libcivetweb-dev
 )
-runtime_pkgs=(libgrpc++1.51 libgrpc29 libprotobuf32 libspdlog1.10 libgomp1 zlib1g)
+runtime_pkgs=(libgrpc++1.51 libgrpc29 libprotobuf32 libspdlog1.10 libgomp1 zlib1g libcivetweb1)
 # python3-protobuf, -setuptools, -wheel, -pip, -venv: building and installing sphclient
-# (client/python) offline.
+# (client/python) offline. python3-websocket and chromium: the live view's tests (sphctl view), a
+# WebSocket client and a real browser (headless, software WebGL).
 test_pkgs=(openssl python3 python3-numpy python3-matplotlib python3-vtk9 python3-grpcio python3-yaml
-           python3-protobuf python3-setuptools python3-wheel python3-pip python3-venv)
+           python3-protobuf python3-setuptools python3-wheel python3-pip python3-venv
+           python3-websocket chromium)
 hardening_pkgs=(clang-14 libclang-rt-14-dev libomp-14-dev llvm-14)
 
 case "$mode" in

@@ -15,3 +15,5 @@ set_tests_properties(vtk_readback_test PROPERTIES LABELS unit TIMEOUT 120)
 add_test(NAME migrate_scene_test
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/migrate_scene_test.py ${PROJECT_SOURCE_DIR})
 set_tests_properties(migrate_scene_test PROPERTIES LABELS unit TIMEOUT 120)
+# The live view's frame message (client/view/view_frame.h).
+sph_add_test(view_frame_test SOURCES view_frame_test.cc LIBS sph_view_frame LABELS unit)

@@ -52,3 +52,11 @@ add_test(NAME sphclient_test
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/sphclient_test.py
                  $<TARGET_FILE:sphd> ${PROJECT_SOURCE_DIR})
 set_tests_properties(sphclient_test PROPERTIES LABELS integration TIMEOUT 600)
+
+# sphctl view against the real sphd: the page and assets over HTTP, frames over the WebSocket
+# checked against the scene, latest-only delivery with a stalled browser, the controls, errors.
+add_test(NAME sphctl_view_test
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/sphctl_view_test.py
+                 $<TARGET_FILE:sphd> $<TARGET_FILE:sphctl> ${PROJECT_SOURCE_DIR}/scenes
+                 ${PROJECT_SOURCE_DIR}/third_party/three)
+set_tests_properties(sphctl_view_test PROPERTIES LABELS integration TIMEOUT 300)

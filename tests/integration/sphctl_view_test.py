@@ -1,0 +1,327 @@
+#!/usr/bin/python3
+"""`sphctl view` against the real sphd: the page and its assets over HTTP, frames over the
+WebSocket (Debian's python3-websocket) checked against the scene and the documented message
+layout, latest-only delivery (a browser that stops reading never stalls the run), play, pause and
+colour controls, attaching to a session another client steps, Ctrl-C deleting the session, and
+the errors (port in use, bad field, unknown session, missing file).
+
+usage: sphctl_view_test.py SPHD SPHCTL SCENES_DIR THREE_DIR
+"""
+import json
+import math
+import os
+import signal
+import socket
+import struct
+import subprocess
+import sys
+import tempfile
+import time
+import urllib.error
+import urllib.request
+
+import websocket  # python3-websocket
+
+SPHD, SPHCTL, SCENES, THREE = sys.argv[1:5]
+WORK = tempfile.mkdtemp(prefix="sphctl-view-test-")
+failures = []
+passed = 0
+
+
+def check(cond, what):
+    global passed
+    if cond:
+        passed += 1
+    else:
+        failures.append(what)
+        print("FAIL:", what, file=sys.stderr, flush=True)
+
+
+class Server:
+    def __init__(self):
+        self.port_file = os.path.join(WORK, f"port-{time.time_ns()}")
+        self.log = open(os.path.join(WORK, "sphd.log"), "a")
+        self.proc = subprocess.Popen([SPHD, "--listen", "127.0.0.1:0", "--port_file",
+                                      self.port_file], stdout=self.log, stderr=self.log)
+        for _ in range(1000):
+            if os.path.exists(self.port_file) and open(self.port_file).read().strip():
+                break
+            time.sleep(0.01)
+        self.address = "127.0.0.1:" + open(self.port_file).read().strip()
+
+    def stop(self):
+        self.proc.send_signal(signal.SIGTERM)
+        return self.proc.wait(timeout=15)
+
+
+def ctl(server, *args):
+    return subprocess.run([SPHCTL, "--server", server.address, *args], capture_output=True,
+                          timeout=120)
+
+
+def get_json(server, *args):
+    r = ctl(server, "--json", *args)
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout.decode().splitlines()[0])
+
+
+class View:
+    """A running `sphctl view`; its URL from its first line of --json output."""
+
+    def __init__(self, server, *args):
+        self.err = open(os.path.join(WORK, f"view-{time.time_ns()}.err"), "w+")
+        self.proc = subprocess.Popen([SPHCTL, "--server", server.address, "--json", "view",
+                                      *args], stdout=subprocess.PIPE, stderr=self.err)
+        line = self.proc.stdout.readline().decode()
+        assert line, "sphctl view printed no URL: " + self.stderr()
+        self.info = json.loads(line)
+        self.url = self.info["url"]
+        self.session = self.info["session"]
+
+    def stderr(self):
+        self.err.flush()
+        self.err.seek(0)
+        return self.err.read()
+
+    def http(self, path, body=None):
+        req = urllib.request.Request(self.url.rstrip("/") + path, data=body,
+                                     method="POST" if body is not None else "GET")
+        try:
+            with urllib.request.urlopen(req, timeout=30) as r:
+                return r.status, r.read(), r.headers.get("Content-Type", "")
+        except urllib.error.HTTPError as e:
+            return e.code, e.read(), e.headers.get("Content-Type", "")
+
+    def state(self):
+        return json.loads(self.http("/api/state")[1])
+
+    def control(self, what):
+        return self.http("/api/control", what.encode())
+
+    def socket(self):
+        return websocket.create_connection(self.url.replace("http://", "ws://") + "ws",
+                                           timeout=30)
+
+    def stop(self, sig=signal.SIGINT):
+        self.proc.send_signal(sig)
+        rc = self.proc.wait(timeout=30)
+        return rc
+
+
+def parse(message):
+    """The frame message of client/view/view_frame.h as a dict."""
+    magic = message[:4]
+    version, dim, n = struct.unpack_from("<3I", message, 4)
+    t, step, rate = struct.unpack_from("<3d", message, 16)
+    lo, hi = struct.unpack_from("<2f", message, 40)
+    flags, fluid, missed, seq = struct.unpack_from("<4I", message, 48)
+    at = 64
+    pos = struct.unpack_from(f"<{3 * n}f", message, at)
+    at += 12 * n
+    values = None
+    if flags & 1:
+        values = struct.unpack_from(f"<{n}f", message, at)
+        at += 4 * n
+    kind = None
+    if flags & 2:
+        kind = message[at:at + n]
+        at += (n + 3) // 4 * 4
+    return dict(magic=magic, version=version, dim=dim, n=n, time=t, step=step, rate=rate, lo=lo,
+                hi=hi, flags=flags, fluid=fluid, missed=missed, seq=seq, pos=pos, values=values,
+                kind=kind, size=len(message), end=at)
+
+
+def next_frame(ws):
+    ws.send("next")
+    op, data = ws.recv_data()
+    assert op == websocket.ABNF.OPCODE_BINARY, op
+    return parse(data)
+
+
+def steps_in(server, name, seconds):
+    a = get_json(server, "get", name)["diagnostics"]["step"]
+    time.sleep(seconds)
+    return get_json(server, "get", name)["diagnostics"]["step"] - a
+
+
+def main():
+    server = Server()
+    scene_path = os.path.join(SCENES, "dam_break_2d.json")
+    scene = json.load(open(scene_path))
+    lo = [scene["domain"]["lo"][k] for k in "xyz"]
+    hi = [scene["domain"]["hi"][k] for k in "xyz"]
+
+    # ---- a scene file: created, stepped, shown -------------------------------------------
+    v = View(server, scene_path, "--port", "0")
+    check(v.url.startswith("http://127.0.0.1:") and v.info["port"] > 0, f"url {v.url}")
+    facts = get_json(server, "get", v.session)["facts"]
+    num_fluid, num_solid = int(facts["num_fluid"]), int(facts["num_solid"])
+
+    status, body, mime = v.http("/")
+    check(status == 200 and b"importmap" in body and mime.startswith("text/html"),
+          f"GET / -> {status} {mime}")
+    for path, local in [("/three/three.module.min.js", "three.module.min.js"),
+                        ("/three/three.core.min.js", "three.core.min.js"),
+                        ("/three/addons/controls/OrbitControls.js",
+                         "addons/controls/OrbitControls.js"),
+                        ("/three/LICENSE", "LICENSE")]:
+        status, body, mime = v.http(path)
+        check(status == 200 and body == open(os.path.join(THREE, local), "rb").read(),
+              f"GET {path} is the vendored file")
+    status, body, mime = v.http("/view.js")
+    check(status == 200 and "javascript" in mime and b"OrbitControls" in body, "GET /view.js")
+    check(v.http("/no-such-file")[0] == 404, "unknown path: 404")
+    info = json.loads(v.http("/api/info")[1])
+    check(info["dimension"] == 2 and info["num_fluid"] == num_fluid and info["own"] is True and
+          info["color_by"] == "speed" and info["range"] is None,
+          f"/api/info {info}")
+    check({f["name"]: f["unit"] for f in info["color_fields"]}.get("pressure") == "Pa",
+          "/api/info lists pressure in Pa")
+
+    ws = v.socket()
+    frames = [next_frame(ws) for _ in range(6)]
+    f0 = frames[0]
+    check(f0["magic"] == b"SPHV" and f0["version"] == 1 and f0["dim"] == 2, "message header")
+    check(f0["n"] == num_fluid + num_solid and f0["fluid"] == num_fluid,
+          f"particles {f0['n']} (fluid {f0['fluid']}), scene {num_fluid} + {num_solid}")
+    check(f0["size"] == f0["end"] == 64 + 17 * f0["n"] + (-f0["n"]) % 4,
+          f"message size {f0['size']}, expected from the layout {f0['end']}")
+    check(all(b["step"] > a["step"] for a, b in zip(frames, frames[1:])),
+          f"steps increase: {[f['step'] for f in frames]}")
+    check(all(b["seq"] > a["seq"] for a, b in zip(frames, frames[1:])), "sequence increases")
+    check(all(b["time"] > a["time"] for a, b in zip(frames, frames[1:])), "time increases")
+    last = frames[-1]
+    spacing = scene["particle_spacing"]
+    fluid_ok = solid_ok = True
+    for i in range(last["n"]):
+        p = last["pos"][3 * i:3 * i + 3]
+        if not all(math.isfinite(c) for c in p) or p[2] != 0:
+            fluid_ok = False
+        margin = 1e-6 if last["kind"][i] == 0 else 8 * spacing  # wall layers lie outside
+        if not all(lo[k] - margin <= p[k] <= hi[k] + margin for k in range(2)):
+            if last["kind"][i] == 0:
+                fluid_ok = False
+            else:
+                solid_ok = False
+    check(fluid_ok, "fluid positions finite, z = 0 and inside the domain")
+    check(solid_ok, "solid positions next to the domain")
+    check(list(last["kind"][:num_fluid]) == [0] * num_fluid and
+          list(last["kind"][num_fluid:]) == [1] * num_solid, "kind: fluid then solids")
+    check(all(math.isfinite(x) and x >= 0 for x in last["values"]), "speeds finite, >= 0")
+    check(last["lo"] < last["hi"] and last["flags"] & 4, f"range {last['lo']}..{last['hi']}, stepping")
+    check(last["rate"] > 0, f"steps/s {last['rate']}")
+
+    # ---- latest-only: a browser that stops reading holds up only itself ------------------------
+    base = steps_in(server, v.session, 2.0)
+    stalled = v.socket()
+    for _ in range(300):  # asks for many frames and never reads one
+        stalled.send("next")
+    time.sleep(1.0)
+    during = steps_in(server, v.session, 2.0)
+    check(during > 0 and during >= 0.5 * base,
+          f"steps in 2 s with a stalled browser {during}, without {base}")
+    a = next_frame(ws)
+    time.sleep(0.3)
+    b = next_frame(ws)
+    check(b["step"] > a["step"], "the reading browser still gets new frames beside the stalled one")
+    check(b["missed"] > 0, "frames dropped for the slow reader are counted")
+    check(v.state()["browsers"] == 2, f"two browsers: {v.state()}")
+    stalled.close()
+
+    # ---- controls ------------------------------------------------------------------------------
+    status, body, _ = v.control("pause")
+    check(status == 200 and v.state()["playing"] is False, "pause")
+    time.sleep(0.5)
+    check(steps_in(server, v.session, 1.0) == 0, "paused: no steps")
+    p = next_frame(ws)  # the pause republishes the frame, marked not stepping
+    check(not p["flags"] & 4, "the frame after pause says not stepping")
+    status, body, _ = v.control("color-by pressure")
+    check(status == 200, "color-by pressure")
+    pf = next_frame(ws)
+    check(pf["step"] == p["step"] and pf["values"] != p["values"] and
+          any(x != 0 for x in pf["values"][:num_fluid]), "recoloured by pressure while paused")
+    status, body, _ = v.control("color-by temperature")
+    check(status == 400 and b"temperature" in body and b"speed" in body,
+          f"bad colour field: {status} {body!r}")
+    status, body, _ = v.control("dance")
+    check(status == 400 and b"dance" in body, "unknown control: 400")
+    check(v.http("/api/control")[0] == 400, "GET /api/control: 400")
+    status, body, _ = v.control("play")
+    check(status == 200, "play")
+    time.sleep(0.5)
+    check(steps_in(server, v.session, 1.0) > 0, "playing again: steps")
+    check(next_frame(ws)["step"] > pf["step"], "frames go on after play")
+    ws.close()
+
+    # ---- Ctrl-C: the session is deleted, exit 0 -------------------------------------------------
+    rc = v.stop()
+    check(rc == 0, f"Ctrl-C: exit {rc}, {v.stderr()}")
+    check("deleted " + v.session in v.stderr(), "says it deleted the session")
+    listed = ctl(server, "--json", "list").stdout.decode()
+    check(v.session not in listed, "session gone after Ctrl-C")
+
+    # ---- attach by name: watch what another client steps; play steps it; not deleted ----------
+    name = get_json(server, "create", scene_path)["name"]
+    w = View(server, name, "--port", "0", "--color-by", "density", "--range", "990:1010")
+    check(w.state()["playing"] is False, "NAME: starts watching")
+    ws = w.socket()
+    first = next_frame(ws)
+    check(first["step"] == 0 and first["lo"] == 990 and first["hi"] == 1010,
+          f"NAME: the current state first, fixed range ({first['step']}, {first['lo']}..{first['hi']})")
+    stream = subprocess.Popen([SPHCTL, "--server", server.address, "stream", name,
+                               "--every-steps", "2", "--frames", "40", "--format", "raw"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    watched = next_frame(ws)  # (the other stream's first frame is the state it starts from)
+    for _ in range(20):
+        if watched["step"] > 0:
+            break
+        watched = next_frame(ws)
+    check(watched["step"] > 0 and not watched["flags"] & 4,
+          f"watching another client's stream: step {watched['step']}")
+    stream.wait(timeout=120)
+    check(w.control("play")[0] == 200, "NAME: play")
+    s1 = next_frame(ws)["step"]
+    time.sleep(0.5)
+    s2 = next_frame(ws)["step"]
+    check(s2 > s1 and steps_in(server, name, 0.5) > 0, "NAME: play steps the session")
+    ws.close()
+    rc = w.stop(signal.SIGTERM)
+    check(rc == 0, f"SIGTERM: exit {rc}")
+    check(name in ctl(server, "--json", "list").stdout.decode(), "an attached session is kept")
+
+    # ---- errors --------------------------------------------------------------------------------
+    busy = socket.socket()
+    busy.bind(("127.0.0.1", 0))
+    busy.listen(1)
+    port = busy.getsockname()[1]
+    r = ctl(server, "view", scene_path, "--port", str(port))
+    err = r.stderr.decode()
+    check(r.returncode != 0 and str(port) in err and "in use" in err,
+          f"port in use: exit {r.returncode}, {err}")
+    check("sessions/" not in ctl(server, "list").stdout.decode().replace(name, ""),
+          "port in use: no session left behind")
+    busy.close()
+    r = ctl(server, "view", scene_path, "--port", "0", "--color-by", "temperature")
+    check(r.returncode == 2 and b"temperature" in r.stderr and b"pressure" in r.stderr,
+          f"bad --color-by: {r.returncode} {r.stderr!r}")
+    r = ctl(server, "view", scene_path, "--port", "0", "--fields", "position,heat")
+    check(r.returncode == 2 and b"heat" in r.stderr, f"bad --fields: {r.stderr!r}")
+    r = ctl(server, "view", scene_path, "--port", "0", "--range", "5:1")
+    check(r.returncode == 2 and b"--range" in r.stderr, f"bad --range: {r.stderr!r}")
+    r = ctl(server, "view", "sessions/nosuch", "--port", "0")
+    check(r.returncode == 3 and b"sessions/nosuch" in r.stderr and b"not found" in r.stderr,
+          f"unknown session: {r.returncode} {r.stderr!r}")
+    r = ctl(server, "view", os.path.join(WORK, "missing.json"), "--port", "0")
+    check(r.returncode == 3 and b"missing.json" in r.stderr, f"missing scene: {r.stderr!r}")
+    r = ctl(server, "view", "--help")
+    out = r.stdout.decode()
+    check(r.returncode == 0 and "--port" in out and "--color-by" in out and "--range" in out and
+          "example:" in out, "view --help")
+
+    check(server.stop() == 0, "sphd exits 0")
+    print(f"{passed} checks passed, {len(failures)} failed")
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
