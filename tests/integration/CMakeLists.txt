@@ -60,3 +60,12 @@ add_test(NAME sphctl_view_test
                  $<TARGET_FILE:sphd> $<TARGET_FILE:sphctl> ${PROJECT_SOURCE_DIR}/scenes
                  ${PROJECT_SOURCE_DIR}/third_party/three)
 set_tests_properties(sphctl_view_test PROPERTIES LABELS integration TIMEOUT 300)
+# sphctl view in a real browser: headless Chromium (software WebGL) draws a 2D and a 3D session;
+# the page's pixel statistics, screenshots, the PNG and Pause buttons. Skipped without chromium
+# (deploy/install_deps.sh test installs it); screenshots left in the build folder.
+add_test(NAME sphctl_view_browser_test
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/sphctl_view_browser_test.py
+                 $<TARGET_FILE:sphd> $<TARGET_FILE:sphctl> ${PROJECT_SOURCE_DIR}/scenes
+                 ${CMAKE_CURRENT_BINARY_DIR})
+set_tests_properties(sphctl_view_browser_test PROPERTIES LABELS integration TIMEOUT 300
+                                                         SKIP_RETURN_CODE 77)

@@ -18,6 +18,7 @@ const overlay = document.getElementById('overlay');
 const playButton = document.getElementById('play');
 const colorSelect = document.getElementById('color');
 const holdBox = document.getElementById('hold');
+const solidsBox = document.getElementById('solids');
 const messageLine = document.getElementById('message');
 
 const info = await (await fetch('/api/info')).json();
@@ -38,15 +39,16 @@ const material = new THREE.ShaderMaterial({
   uniforms: {
     lo: { value: 0 }, hi: { value: 1 }, size: { value: spacing }, scale: { value: 1 },
     perspective: { value: dim === 3 }, hasValue: { value: true }, shade: { value: dim === 3 },
-    stops: { value: VIRIDIS.map((c) => new THREE.Vector3(...c)) },
+    alpha: { value: 1 }, roundAbove: { value: dim === 3 ? 3.5 : 6 }, stops: { value: VIRIDIS.map((c) => new THREE.Vector3(...c)) },
   },
   vertexShader: `
     attribute float value;
     attribute float kind;
-    uniform float lo, hi, size, scale;
+    uniform float lo, hi, size, scale, roundAbove;
     uniform bool perspective, hasValue;
     uniform vec3 stops[11];
     varying vec3 vColor;
+    varying float vRound;
     vec3 colormap(float t) {
       t = clamp(t, 0.0, 1.0) * 10.0;
       vec3 c = stops[0];
@@ -58,41 +60,64 @@ const material = new THREE.ShaderMaterial({
     void main() {
       vec4 mv = modelViewMatrix * vec4(position, 1.0);
       gl_Position = projectionMatrix * mv;
-      // A point as wide as the particle spacing, and at least 1.5 pixels.
+      // A point as wide as the particle spacing. Below roundAbove pixels a whole-pixel square a
+      // little wider, so neighbours on a lattice touch and show no moire; round (a sphere in 3D)
+      // above.
       float px = perspective ? size * scale / max(-mv.z, 1e-6) : size * scale;
-      gl_PointSize = clamp(px, 1.5, 96.0);
+      vRound = px >= roundAbove ? 1.0 : 0.0;
+      gl_PointSize = px >= roundAbove ? min(px, 96.0) : max(ceil(px * 1.05), 1.0);
       if (kind > 0.5) vColor = vec3(${SOLID_GREY});
       else if (!hasValue) vColor = vec3(0.35, 0.62, 0.92);
       else vColor = colormap((value - lo) / (hi - lo));
     }`,
   fragmentShader: `
     uniform bool shade;
+    uniform float alpha;
     varying vec3 vColor;
+    varying float vRound;
     void main() {
       vec2 c = gl_PointCoord * 2.0 - 1.0;
-      float r2 = dot(c, c);
+      float r2 = vRound > 0.5 ? dot(c, c) : 0.0;
       if (r2 > 1.0) discard;
       vec3 col = vColor;
-      if (shade) {  // a lit sphere
+      if (shade && vRound > 0.5) {  // a lit sphere
         vec3 n = vec3(c.x, -c.y, sqrt(1.0 - r2));
         col *= 0.35 + 0.75 * max(dot(n, normalize(vec3(0.4, 0.6, 0.7))), 0.0);
       }
-      gl_FragColor = vec4(col, 1.0);
+      gl_FragColor = vec4(col, alpha);
     }`,
 });
-const geometry = new THREE.BufferGeometry();
+// Solids: the same points, grey; in 3D small and faint, so the walls in front hide no fluid.
+const solidMaterial = material.clone();
+solidMaterial.uniforms = THREE.UniformsUtils.clone(material.uniforms);
+if (dim === 3) {
+  solidMaterial.transparent = true;
+  solidMaterial.depthWrite = false;
+  solidMaterial.uniforms.alpha.value = 0.14;
+  solidMaterial.uniforms.size.value = 0.6 * spacing;
+}
+// Fluid particles come first in a frame, solids after: two geometries share the arrays and
+// draw their own ranges of them.
+const geometry = new THREE.BufferGeometry(), solidGeometry = new THREE.BufferGeometry();
 let capacity = 0;
 function ensureCapacity(n) {
   if (n <= capacity) return;
   capacity = Math.max(n, Math.ceil(capacity * 1.5));
-  geometry.setAttribute('position', new THREE.BufferAttribute(new Float32Array(3 * capacity), 3));
-  geometry.setAttribute('value', new THREE.BufferAttribute(new Float32Array(capacity), 1));
-  geometry.setAttribute('kind', new THREE.BufferAttribute(new Float32Array(capacity), 1));
   geometry.dispose();  // the old GPU buffers
+  solidGeometry.dispose();
+  for (const [name, size] of [['position', 3], ['value', 1], ['kind', 1]]) {
+    const a = new THREE.BufferAttribute(new Float32Array(size * capacity), size);
+    geometry.setAttribute(name, a);
+    solidGeometry.setAttribute(name, a);
+  }
 }
 const points = new THREE.Points(geometry, material);
-points.frustumCulled = false;
-scene.add(points);
+const solidPoints = new THREE.Points(solidGeometry, solidMaterial);
+for (const p of [points, solidPoints]) {
+  p.frustumCulled = false;
+  scene.add(p);
+}
+solidPoints.renderOrder = 1;  // after the fluid, which writes depth
 
 const edgeMaterial = new THREE.LineBasicMaterial({ color: 0x8a92a0 });
 function boxEdges(a, b, mat) {
@@ -228,7 +253,8 @@ function applyMessage(buffer) {
     geometry.attributes[name].updateRanges.length = 0;
     geometry.attributes[name].addUpdateRange(0, geometry.attributes[name].itemSize * n);
   }
-  geometry.setDrawRange(0, n);
+  geometry.setDrawRange(0, current.fluid);
+  solidGeometry.setDrawRange(current.fluid, n - current.fluid);
   if (holdBox.checked && held === null) held = [current.lo, current.hi];
   if (!holdBox.checked) held = null;
 }
@@ -243,7 +269,13 @@ function render() {
   material.uniforms.lo.value = a;
   material.uniforms.hi.value = b > a ? b : a + 1;
   material.uniforms.hasValue.value = current.hasValue;
-  material.uniforms.scale.value = pointScale();
+  for (const m of [material, solidMaterial]) {
+    m.uniforms.lo.value = material.uniforms.lo.value;
+    m.uniforms.hi.value = material.uniforms.hi.value;
+    m.uniforms.hasValue.value = current.hasValue;
+    m.uniforms.scale.value = pointScale();
+  }
+  solidPoints.visible = solidsBox.checked;
   renderer.render(scene, camera);
   if (TEST) pixelStatistics();
   drawOverlay();
@@ -336,7 +368,7 @@ function drawOverlay() {
   ctx.fillStyle = '#b8bcc4';
   ctx.fillText(info.range ? 'fixed range' : held ? 'held range' : 'auto range (1-99%)',
                x - 4, y + barH + 14);
-  ctx.fillText('grey: solids', x - 4, y + barH + 32);
+  if (solidsBox.checked) ctx.fillText(dim === 3 ? 'faint grey: solids' : 'grey: solids', x - 4, y + barH + 32);
 }
 
 function publishStatistics() {
@@ -418,6 +450,7 @@ colorSelect.addEventListener('change', async () => {
   }
 });
 holdBox.addEventListener('change', () => { held = null; needsRender = true; });
+solidsBox.addEventListener('change', () => { needsRender = true; });
 playButton.addEventListener('click', () => control(state.playing ? 'pause' : 'play'));
 document.getElementById('home').addEventListener('click', home);
 document.getElementById('png').addEventListener('click', () => {
