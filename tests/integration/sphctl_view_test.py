@@ -289,6 +289,15 @@ def main():
     check(rc == 0, f"SIGTERM: exit {rc}")
     check(name in ctl(server, "--json", "list").stdout.decode(), "an attached session is kept")
 
+    # ---- the session deleted by someone else ends the view ----------------------------------
+    d = View(server, name, "--port", "0")
+    ws = d.socket()
+    next_frame(ws)
+    check(ctl(server, "delete", name).returncode == 0, "delete under the view")
+    rc = d.proc.wait(timeout=30)
+    check(rc != 0 and "deleted" in d.stderr(), f"deleted session: exit {rc}, {d.stderr()}")
+    ws.close()
+
     # ---- errors --------------------------------------------------------------------------------
     busy = socket.socket()
     busy.bind(("127.0.0.1", 0))
@@ -298,7 +307,7 @@ def main():
     err = r.stderr.decode()
     check(r.returncode != 0 and str(port) in err and "in use" in err,
           f"port in use: exit {r.returncode}, {err}")
-    check("sessions/" not in ctl(server, "list").stdout.decode().replace(name, ""),
+    check("sessions/" not in ctl(server, "list").stdout.decode(),
           "port in use: no session left behind")
     busy.close()
     r = ctl(server, "view", scene_path, "--port", "0", "--color-by", "temperature")

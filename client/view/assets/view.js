@@ -26,7 +26,7 @@ const dim = info.dimension;
 document.title = `sphctl view: ${info.session}`;
 
 // ---- the scene: points, the domain's outline, the obstacles -------------------------------
-const renderer = new THREE.WebGLRenderer({ canvas: glCanvas, antialias: true });
+const renderer = new THREE.WebGLRenderer({ canvas: glCanvas, antialias: false });
 renderer.setPixelRatio(window.devicePixelRatio);
 renderer.setClearColor(BACKGROUND);
 const scene = new THREE.Scene();
@@ -217,7 +217,7 @@ const current = { step: 0, time: 0, n: 0, fluid: 0, rate: 0, lo: 0, hi: 1, hasVa
 let held = null;        // the colour range "hold range" keeps
 let pending = null;     // the newest message not yet drawn
 let needsRender = true;
-let drawn = 0, changes = 0, lastHash = -1, lit = 0;
+let drawn = 0, changes = 0, lastHash = -1, lit = 0, drawMs = 0;  // drawMs: per frame, averaged
 const drawTimes = [];
 let state = { playing: false, status: '' };
 let colorField = info.color_fields.find((f) => f.name === info.color_by) ||
@@ -381,6 +381,7 @@ function publishStatistics() {
   d.lit = lit;
   d.changes = changes;
   d.fps = fps().toFixed(1);
+  d.drawMs = drawMs.toFixed(1);
   d.stepping = current.stepping;
   document.title = `sphctl view: ${info.session} step ${current.step}`;
 }
@@ -390,10 +391,12 @@ function loop() {
     const message = pending;
     pending = null;
     try {
+      const t0 = performance.now();
       applyMessage(message);
       // The next frame travels while this one is drawn: one in flight, never more.
       if (socket && socket.readyState === WebSocket.OPEN) socket.send('next');
       render();
+      drawMs = drawn === 0 ? performance.now() - t0 : 0.9 * drawMs + 0.1 * (performance.now() - t0);
       ++drawn;
       drawTimes.push(performance.now());
       publishStatistics();
