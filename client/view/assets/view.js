@@ -314,6 +314,13 @@ function fps() {
   return (drawTimes.length - 1) * 1000 / (drawTimes[drawTimes.length - 1] - drawTimes[0]);
 }
 
+// Stepping, watching another client step it (frames still coming), or paused.
+function runText() {
+  if (current.stepping) return `${Math.round(current.rate)} steps/s`;
+  const recent = drawTimes.length > 0 && performance.now() - drawTimes[drawTimes.length - 1] < 1500;
+  return recent && current.rate > 0 ? `watching, ${Math.round(current.rate)} steps/s` : 'paused';
+}
+
 // The colour bar (field, unit, range) and the run's numbers, in CSS pixels scaled to the canvas.
 function drawOverlay() {
   const ctx = overlay.getContext('2d');
@@ -328,7 +335,7 @@ function drawOverlay() {
     info.session,
     `t = ${current.time.toFixed(4)} s    step ${current.step}`,
     `${current.fluid} fluid` + (solid > 0 ? ` + ${solid} solid particles` : ' particles'),
-    `${current.stepping ? Math.round(current.rate) + ' steps/s' : 'paused'}    ${fps().toFixed(0)} frames/s drawn`,
+    `${runText()}    ${fps().toFixed(0)} frames/s drawn`,
   ];
   if (state.status && !state.status.startsWith('stepping') && !state.status.startsWith('watching')) {
     lines.push(state.status);
