@@ -77,6 +77,7 @@ std::vector<FlagDoc> frame_flags(absl::string_view fields_doc, bool single_file)
       {"--encoding", "E", "on the wire: f32 (default), f16, q16 (positions quantised to 16 bits)"},
       {"--solids", "", "include the solid boundary particles"},
       {"--color-by", "F", "png: speed (default), density, pressure, vx, vy, vz, kind, id, none"},
+      {"--range", "LO:HI", "png: fixed colour range in the field's unit (default: the frame's)"},
       {"--size", "WxH", "png: image size (default 800x600)"},
   };
   return f;
@@ -358,6 +359,12 @@ absl::Status parse_frame_output(const Args& a, bool single_file, FrameOutput* fo
                                       fo->format);
   }
   fo->render.color_field = a.get("--color-by", "speed");
+  if (a.has("--range")) {
+    auto r = view::parse_range(a.get("--range"));
+    if (!r.ok()) return r.status();
+    fo->render.lo = r->lo;
+    fo->render.hi = r->hi;
+  }
   if (a.has("--size")) {
     int w = 0, h = 0;
     if (std::sscanf(a.get("--size").c_str(), "%dx%d", &w, &h) != 2 || w < 16 || h < 16 ||
@@ -849,6 +856,12 @@ int stream_frames(Context& c, const std::string& name, const Args& a, const Fram
 
 std::array<double, 3> vec(const v1::Vec3& v) { return {v.x(), v.y(), v.z()}; }
 
+// A 3D PNG's up: against the scene's gravity (y without gravity).
+void set_png_up(const v1::Scene& scene, FrameOutput* fo) {
+  const v1::Vec3& g = scene.gravity();
+  if (g.x() != 0 || g.y() != 0 || g.z() != 0) fo->render.up = {-g.x(), -g.y(), -g.z()};
+}
+
 // Every probe sample of `name` from sample `since` on, paging through GetProbes.
 absl::StatusOr<v1::ProbeSamples> fetch_probes(Context& c, const std::string& name, int64_t since) {
   v1::ProbeSamples all;
@@ -962,6 +975,7 @@ int cmd_stream(Context& c, const Args& a) {
   }
   auto s = fetch_session(c, session_name(a.positional[0]));
   if (!s.ok()) return fail(c.g, exit_code_for(s.status()), std::string(s.status().message()));
+  set_png_up(s->scene(), &fo);
   FrameSink sink(fo, vec(s->scene().domain().lo()), vec(s->scene().domain().hi()));
   if (absl::Status st = sink.open(); !st.ok()) return fail(c.g, kError, std::string(st.message()));
   return stream_frames(c, s->name(), a, fo, until, &sink);
@@ -995,6 +1009,7 @@ int cmd_run(Context& c, const Args& a) {
                  static_cast<long>(s->facts().num_solid()));
   }
   const auto wall_start = std::chrono::steady_clock::now();
+  set_png_up(s->scene(), &fo);
   FrameSink sink(fo, vec(s->scene().domain().lo()), vec(s->scene().domain().hi()));
   int rc = kOk;
   int64_t frames = 0;
@@ -1733,6 +1748,7 @@ int cmd_snapshot(Context& c, const Args& a) {
     absl::Status ws = client::write_raw(*frame, std::cout);
     return ws.ok() ? kOk : fail(c.g, kError, std::string(ws.message()));
   }
+  set_png_up(s->scene(), &fo);
   const absl::Status ws = write_frame_file(fo.format, *frame, path, vec(s->scene().domain().lo()),
                                            vec(s->scene().domain().hi()), fo.render);
   if (!ws.ok()) return fail(c.g, exit_code_for(ws), std::string(ws.message()));

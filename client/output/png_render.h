@@ -1,6 +1,8 @@
-// Quick-look PNG renders of one decoded frame: the particles as filled discs coloured by a
-// field through a viridis-like colour map, the domain box outline, and a colour bar with its
-// range. Self-contained (zlib only); the same frame and options always give the same bytes.
+// Quick-look PNG renders of one decoded frame: the particles as filled discs (squares when
+// under 5 pixels wide) coloured by a field through a viridis-like colour map, the domain box
+// outline, a colour bar with its range, and a row of text with the frame's time and step and
+// the colour field with its unit. Self-contained (zlib only); the same frame and options always
+// give the same bytes.
 #pragma once
 
 #include <array>
@@ -19,11 +21,17 @@ struct RenderOptions {
   // "vy", "vz" (m/s; vz only in 3D), "kind" (0 fluid, 1 solid), "id", or "none" (one colour,
   // no colour bar).
   std::string color_field = "speed";
-  // Colour range in the field's unit; NAN = the data's minimum / maximum. lo < hi when both
-  // are given.
+  // Colour range in the field's unit; NAN = the data's minimum / maximum (a field that is zero
+  // everywhere: 0 .. 1; another constant c: c -/+ 0.5 %). lo < hi when both are given.
   double lo = NAN, hi = NAN;
-  // 3D only: the axis the view looks along. 2: x right, y up, seen from +z; 1: x right, z up,
-  // seen from -y; 0: y right, z up, seen from +x. Nearer particles are drawn over farther ones.
+  // 3D only: a perspective view (the default) from in front of the domain, raised and turned a
+  // little, the particles shaded spheres drawn far to near, `up` pointing up the image; false:
+  // a flat projection along view_axis.
+  bool perspective = true;
+  std::array<double, 3> up = {0, 1, 0};  // (need not be unit length; zero = y)
+  // 3D, perspective false: the axis the view looks along. 2: x right, y up, seen from +z; 1: x
+  // right, z up, seen from -y; 0: y right, z up, seen from +x. Nearer particles are drawn over
+  // farther ones.
   int view_axis = 2;
   // Disc diameter, pixels; 0 = from the particles' mean spacing (their bounding box over their
   // count) so that neighbours about touch.
@@ -35,7 +43,9 @@ struct RenderOptions {
 // frame's dimension ignored) outlined in grey and fitted into the image with equal scale on
 // both axes, y up; particles outside it are drawn too, as far as the image reaches. Where the
 // box is empty or not finite on a drawn axis the particles' bounding box is used instead. The
-// colour bar on the right runs from lo (bottom) to hi (top) with tick marks and labels.
+// colour bar on the right runs from lo (bottom) to hi (top) with five labelled ticks; the row
+// on top reads "t = 0.5 s   step 1234" on the left and "pressure (Pa)" on the right (text
+// twice as large from 600 x 400 on; left out where it does not fit).
 //
 // Errors: INVALID_ARGUMENT for an inconsistent frame, a frame without positions, an unknown
 // color_field or one whose data the frame lacks (naming it, e.g. "speed" needs velocity), bad

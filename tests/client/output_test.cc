@@ -643,9 +643,10 @@ std::array<int, 3> pixel(const Png& png, int x, int y) {
 constexpr std::array<int, 3> kWhitePx = {255, 255, 255};
 
 // Where a point of the unit box lands in an 800 x 600 render with a colour bar: 12 px margins,
-// a 92 px panel on the right, the 576 px square box centred in the 684 x 576 plot area.
+// a 20 px text row on top, a 92 px panel on the right, the 556 px square box centred in the
+// 684 x 556 plot area.
 std::pair<int, int> unit_box_pixel(double u, double v) {
-  return {static_cast<int>(66 + 576 * u), static_cast<int>(12 + 576 * (1 - v))};
+  return {static_cast<int>(76 + 556 * u), static_cast<int>(32 + 556 * (1 - v))};
 }
 
 TEST_F(OutputTest, PngRender2D) {
@@ -666,8 +667,8 @@ TEST_F(OutputTest, PngRender2D) {
     const auto [x, y] = unit_box_pixel(fr.position[2 * i], fr.position[2 * i + 1]);
     EXPECT_NE(pixel(png, x, y), kWhitePx) << i;
   }
-  // The colour bar's top is viridis' yellow end.
-  const auto top = pixel(png, 800 - 92 + 10, 18);
+  // The colour bar's top (below the text row) is viridis' yellow end.
+  const auto top = pixel(png, 800 - 92 + 10, 40);
   EXPECT_GT(top[0], 200);
   EXPECT_GT(top[1], 200);
   EXPECT_LT(top[2], 90);
@@ -675,6 +676,141 @@ TEST_F(OutputTest, PngRender2D) {
   // Deterministic.
   ASSERT_TRUE(render_png(fr, {0, 0, 0}, {1, 1, 0}, RenderOptions{}, path("b.png")).ok());
   EXPECT_EQ(read_file(path("b.png")), file);
+}
+
+// Black pixels (text) in the rectangle [x0, x1) x [y0, y1).
+int black_pixels(const Png& png, int x0, int y0, int x1, int y1) {
+  int n = 0;
+  for (int y = y0; y < y1; ++y) {
+    for (int x = x0; x < x1; ++x) n += pixel(png, x, y) == std::array<int, 3>{0, 0, 0};
+  }
+  return n;
+}
+
+TEST_F(OutputTest, PngLabelsTimeStepAndTheColourFieldWithItsUnit) {
+  const DecodedFrame fr = make_frame(2, 300);
+  RenderOptions o;
+  o.color_field = "pressure";
+  ASSERT_TRUE(render_png(fr, {0, 0, 0}, {1, 1, 0}, o, path("l.png")).ok());
+  const Png png = decode_png(read_file(path("l.png")));
+  // "t = 0.125 s   step 7" on the left of the text row, "pressure (Pa)" on the right; each
+  // glyph pixel 2 x 2 at this size.
+  EXPECT_GT(black_pixels(png, 12, 12, 300, 26), 100);
+  EXPECT_GT(black_pixels(png, 800 - 12 - 160, 12, 800 - 12, 26), 100);
+  EXPECT_EQ(black_pixels(png, 320, 12, 600, 26), 0);  // nothing in between
+  // Five labelled ticks beside the bar: text at its middle too, not only at the ends.
+  EXPECT_GT(black_pixels(png, 800 - 92 + 27, 300, 800, 320), 10);
+  // The labels change with the field: speed (m/s) is shorter than pressure (Pa).
+  o.color_field = "speed";
+  ASSERT_TRUE(render_png(fr, {0, 0, 0}, {1, 1, 0}, o, path("s.png")).ok());
+  const Png speed = decode_png(read_file(path("s.png")));
+  EXPECT_NE(black_pixels(speed, 800 - 12 - 160, 12, 800 - 12, 26),
+            black_pixels(png, 800 - 12 - 160, 12, 800 - 12, 26));
+  // Without a colour field only the time and step.
+  o.color_field = "none";
+  ASSERT_TRUE(render_png(fr, {0, 0, 0}, {1, 1, 0}, o, path("n.png")).ok());
+  const Png none = decode_png(read_file(path("n.png")));
+  EXPECT_GT(black_pixels(none, 12, 12, 300, 26), 100);
+  EXPECT_EQ(black_pixels(none, 800 - 12 - 160, 12, 800 - 12, 26), 0);
+}
+
+TEST_F(OutputTest, PngZeroFieldIsTheLowEndOfZeroToOne) {
+  DecodedFrame fr = make_frame(2, 50);
+  std::fill(fr.velocity.begin(), fr.velocity.end(), 0.0f);  // at rest: speed 0 everywhere
+  RenderOptions o;
+  o.point_size_px = 12;
+  ASSERT_TRUE(render_png(fr, {0, 0, 0}, {1, 1, 0}, o, path("z.png")).ok());
+  const Png png = decode_png(read_file(path("z.png")));
+  const auto [x, y] = unit_box_pixel(fr.position[2 * 3], fr.position[2 * 3 + 1]);
+  EXPECT_EQ(pixel(png, x, y), (std::array<int, 3>{68, 1, 84}));  // viridis(0), not the middle
+}
+
+// The pixels of the plot area (below the text row, left of the colour bar) that are coloured:
+// not white, grey (the box) or black.
+std::vector<std::pair<int, int>> coloured_pixels(const Png& png) {
+  std::vector<std::pair<int, int>> out;
+  for (uint32_t y = 32; y < png.height; ++y) {
+    for (uint32_t x = 0; x < 800 - 92; ++x) {
+      const auto p = pixel(png, x, y);
+      if (p[0] != p[1] || p[1] != p[2]) out.push_back({static_cast<int>(x), static_cast<int>(y)});
+    }
+  }
+  return out;
+}
+
+TEST_F(OutputTest, Png3DIsAShadedPerspectiveViewWithNearParticlesInFront) {
+  // One particle of a unit box near the camera's side (+z), one far: in perspective the near one
+  // looks larger; spheres are shaded (many tones of one colour).
+  DecodedFrame one;
+  one.dimension = 3;
+  one.num_particles = 1;
+  one.density = {1000};
+  RenderOptions o;
+  o.color_field = "density";
+  o.lo = 990, o.hi = 1010;
+  o.point_size_px = 60;
+  const auto render = [&](const DecodedFrame& fr, const char* name) {
+    EXPECT_TRUE(render_png(fr, {0, 0, 0}, {1, 1, 1}, o, path(name)).ok());
+    return decode_png(read_file(path(name)));
+  };
+  one.position = {0.5f, 0.5f, 0.9f};
+  const Png near = render(one, "near.png");
+  one.position = {0.5f, 0.5f, 0.1f};
+  const Png far = render(one, "far.png");
+  const auto near_px = coloured_pixels(near), far_px = coloured_pixels(far);
+  EXPECT_GT(near_px.size(), 1.5 * far_px.size());
+  std::set<std::array<int, 3>> tones;
+  for (const auto& [x, y] : near_px) tones.insert(pixel(near, x, y));
+  EXPECT_GT(tones.size(), 30u);
+  // Both, overlapping on the screen (z 0.55 and 0.45): the near one is drawn over the far one,
+  // whichever value each has, so its centre shows its colour.
+  DecodedFrame two;
+  two.dimension = 3;
+  two.num_particles = 2;
+  two.position = {0.5f, 0.5f, 0.45f, 0.5f, 0.5f, 0.55f};
+  one.position = {0.5f, 0.5f, 0.55f};
+  const auto alone = coloured_pixels(render(one, "alone.png"));
+  ASSERT_FALSE(alone.empty());
+  double cx = 0, cy = 0;
+  for (const auto& [x, y] : alone) cx += x, cy += y;
+  cx /= alone.size(), cy /= alone.size();
+  for (const float near_value : {1010.0f, 990.0f}) {
+    two.density = {2000 - near_value, near_value};
+    const Png both = render(two, "both.png");
+    const auto p = pixel(both, static_cast<int>(cx), static_cast<int>(cy));
+    // viridis' high end is yellow (red and green over blue), its low end purple (blue over green).
+    if (near_value > 1000) {
+      EXPECT_GT(p[1], p[2]) << p[0] << "," << p[1] << "," << p[2];
+    } else {
+      EXPECT_GT(p[2], p[1]) << p[0] << "," << p[1] << "," << p[2];
+    }
+  }
+  // Deterministic.
+  render(one, "again.png");
+  EXPECT_EQ(read_file(path("again.png")), read_file(path("alone.png")));
+}
+
+TEST_F(OutputTest, PngLatticeOfSmallParticlesHasNoGaps) {
+  // 200 x 200 particles on a lattice filling the unit box: under 3 px apart, drawn as touching
+  // squares, so no background shows between them (discs left a moire of white specks).
+  DecodedFrame fr;
+  fr.dimension = 2;
+  fr.num_particles = 200 * 200;
+  for (int j = 0; j < 200; ++j) {
+    for (int i = 0; i < 200; ++i) {
+      fr.position.push_back(static_cast<float>((i + 0.5) / 200));
+      fr.position.push_back(static_cast<float>((j + 0.5) / 200));
+      fr.velocity.push_back(1);
+      fr.velocity.push_back(0);
+    }
+  }
+  ASSERT_TRUE(render_png(fr, {0, 0, 0}, {1, 1, 0}, RenderOptions{}, path("g.png")).ok());
+  const Png png = decode_png(read_file(path("g.png")));
+  int white = 0;
+  for (int y = 40; y < 580; ++y) {
+    for (int x = 84; x < 624; ++x) white += pixel(png, x, y) == kWhitePx;
+  }
+  EXPECT_EQ(white, 0);
 }
 
 TEST_F(OutputTest, PngNearParticlesCoverFarOnes) {
@@ -687,6 +823,7 @@ TEST_F(OutputTest, PngNearParticlesCoverFarOnes) {
   RenderOptions o;
   o.color_field = "density";
   o.point_size_px = 30;
+  o.perspective = false;  // the flat projections along an axis
   const std::array<double, 3> lo{0, 0, 0}, hi{1, 1, 1};
   // Seen from +z the particle at z = 0.9 is near; from -y both are seen side by side.
   ASSERT_TRUE(render_png(fr, lo, hi, o, path("z.png")).ok());

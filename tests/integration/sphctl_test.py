@@ -104,7 +104,7 @@ def help_checks():
     text = r.stdout.decode()
     commands = [l.split()[0] for l in text.split("commands:\n")[1].split("\n\n")[0].splitlines()
                 if l.startswith("  ") and not l.startswith("   ")]
-    check(r.returncode == 0 and len(commands) == 15 and "run" in commands,
+    check(r.returncode == 0 and len(commands) == 16 and "run" in commands and "view" in commands,
           f"sphctl --help lists the commands: {commands}")
     for c in commands:
         for flag in ("--help", "-h"):
@@ -307,6 +307,19 @@ def main():
                for i in range(0, dims[0] * dims[1], 37)}
     check(r.returncode == 0 and dims[0] == 800 and dims[1] == 600 and len(colours) > 5,
           f"png: {r.returncode} {r.stderr} {dims} {len(colours)} colours")
+    # --range: a fixed colour range; a range far above every pressure paints all fluid with the
+    # map's low end (viridis(0) = 68, 1, 84).
+    ranged = os.path.join(WORK, "ranged.png")
+    r = ctl(srv, "snapshot", name, "--format", "png", "--color-by", "pressure", "--range",
+            "1e9:2e9", "--out", ranged)
+    ir.SetFileName(ranged)
+    ir.Update()
+    sc = ir.GetOutput().GetPointData().GetScalars()
+    low = sum(1 for i in range(0, dims[0] * dims[1], 7)
+              if tuple(int(sc.GetComponent(i, c)) for c in range(3)) == (68, 1, 84))
+    check(r.returncode == 0 and low > 2000, f"png --range: {r.returncode} {r.stderr} {low}")
+    r = ctl(srv, "snapshot", name, "--format", "png", "--range", "5:1", "--out", ranged)
+    check(r.returncode == 2 and b"--range" in r.stderr, f"png --range 5:1: {r.returncode} {r.stderr}")
     r = subprocess.run([SPHCTL, "--server", srv.address, "snapshot", name, "--format", "raw"],
                        capture_output=True, timeout=60)
     check(r.returncode == 0 and r.stdout[:4] == b"SPHF", f"raw: {r.returncode} {r.stdout[:8]}")
