@@ -13,15 +13,6 @@
 namespace sph::view {
 namespace {
 
-// civetweb's library state, set up once for the process (it keeps no per-server globals after).
-void init_library() {
-  static const bool once = [] {
-    mg_init_library(MG_FEATURES_WEBSOCKET);
-    return true;
-  }();
-  (void)once;
-}
-
 void reply(mg_connection* conn, int code, const char* mime, const std::string& body) {
   mg_printf(conn,
             "HTTP/1.1 %d %s\r\nContent-Type: %s\r\nContent-Length: %zu\r\n"
@@ -41,8 +32,10 @@ struct Connection {
 }  // namespace
 
 absl::StatusOr<std::unique_ptr<ViewServer>> ViewServer::start(ServerOptions options) {
-  init_library();
+  // civetweb counts these calls; each server holds the library for its life.
+  mg_init_library(MG_FEATURES_WEBSOCKET);
   std::unique_ptr<ViewServer> s(new ViewServer());
+  s->library_held_ = true;
   s->options_ = std::move(options);
   const std::string ports = absl::StrCat(s->options_.bind, ":", s->options_.port);
   // A worker thread per connection: a WebSocket keeps its thread while it is open.
@@ -84,6 +77,7 @@ ViewServer::~ViewServer() {
   }
   cv_.notify_all();
   if (ctx_ != nullptr) mg_stop(ctx_);
+  if (library_held_) mg_exit_library();
 }
 
 std::string ViewServer::url() const {

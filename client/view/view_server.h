@@ -70,6 +70,7 @@ class ViewServer {
 
   ServerOptions options_;
   mg_context* ctx_ = nullptr;
+  bool library_held_ = false;  // mg_init_library called, mg_exit_library owed
   int port_ = 0;
   mutable std::mutex m_;
   std::condition_variable cv_;
