@@ -2,6 +2,7 @@
 
 #include <pthread.h>
 #include <signal.h>
+#include <sys/statvfs.h>
 
 #include <chrono>
 #include <condition_variable>
@@ -16,11 +17,16 @@
 #include "grpcpp/health_check_service_interface.h"
 #include "server/app/reflection_service.h"
 #include "server/service/simulation_service.h"
+#include "server/service/state_store.h"
 #include "server/service/step_pool.h"
 #include "spdlog/spdlog.h"
 
 namespace sph {
 namespace {
+
+// The health service's name for the state directory: SERVING while every session's last write
+// succeeded.
+constexpr char kStateDirHealth[] = "sph.v1.StateDir";
 
 absl::StatusOr<std::string> read_file(const std::string& path, const char* what) {
   std::ifstream f(path);
@@ -67,9 +73,45 @@ absl::Status run_server(const ServerOptions& o) {
     creds = grpc::SslServerCredentials(ssl);
   }
 
-  service::SessionManager sessions(o.limits, o.threads_per_session);
-  service::StepPool pool(cores / o.threads_per_session);
+  if (o.checkpoint_every_seconds < 0 || o.checkpoint_every_steps < 0) {
+    return absl::InvalidArgumentError(
+        absl::StrFormat("--checkpoint_every, --checkpoint_every_steps: must be >= 0, got %g and %d",
+                        o.checkpoint_every_seconds, o.checkpoint_every_steps));
+  }
   service::ServiceOptions so;
+  // The state directory is locked before anything else, so a second server on it stops here.
+  std::unique_ptr<service::StateStore> store;
+  service::Limits limits = o.limits;
+  if (!o.state_dir.empty()) {
+    absl::StatusOr<std::unique_ptr<service::StateStore>> opened =
+        service::StateStore::open(o.state_dir);
+    if (!opened.ok()) return opened.status();
+    store = *std::move(opened);
+    if (limits.max_state_bytes == 0) {
+      struct statvfs fs {};
+      int64_t have = 0;
+      if (::statvfs(store->dir().c_str(), &fs) == 0) {
+        have = static_cast<int64_t>(fs.f_bavail) * static_cast<int64_t>(fs.f_frsize);
+      }
+      for (const auto& f : store->list()) have += f.bytes;
+      limits.max_state_bytes = std::max<int64_t>(have, 1);
+    }
+  }
+  service::DurableOptions durable;
+  durable.store = store.get();
+  durable.every_seconds = o.checkpoint_every_seconds;
+  durable.every_steps = o.checkpoint_every_steps;
+  durable.server_version = so.version;
+  service::SessionManager sessions(limits, o.threads_per_session, durable);
+  if (store) {
+    const service::SessionManager::StartupRestore r = sessions.restore_from_store();
+    spdlog::info(
+        "state dir {}: {} sessions restored, {} files moved to quarantine/ ({:.2f} s); writing "
+        "each session every {} s and every {} steps (0: not), {} bytes at most",
+        store->dir(), r.restored, r.quarantined, r.seconds, o.checkpoint_every_seconds,
+        o.checkpoint_every_steps, limits.max_state_bytes);
+  }
+  service::StepPool pool(cores / o.threads_per_session);
   so.frame_chunk_bytes = o.frame_chunk_bytes;
   so.auth_token = o.auth_token;
   so.core_budget = cores;
@@ -93,6 +135,7 @@ absl::Status run_server(const ServerOptions& o) {
     return absl::UnavailableError("cannot listen on " + o.listen + " (bad address or port in use)");
   }
   server->GetHealthCheckService()->SetServingStatus(true);
+  if (store) server->GetHealthCheckService()->SetServingStatus(kStateDirHealth, true);
   if (!o.port_file.empty()) {
     std::ofstream pf(o.port_file + ".tmp");
     pf << port << "\n";
@@ -112,10 +155,30 @@ absl::Status run_server(const ServerOptions& o) {
       o.limits.max_session_bytes, o.limits.max_total_bytes, o.limits.max_steps_per_call,
       o.limits.idle_timeout_seconds, o.frame_chunk_bytes, o.limits.max_probe_samples);
 
-  // Expire idle sessions once a second until shutdown.
   std::mutex m;
   std::condition_variable cv;
   bool stopping = false;
+  // Write the sessions that are due, a few times a second, until shutdown; the health service
+  // kStateDirHealth is NOT_SERVING while some session's last write failed.
+  std::thread checkpointer;
+  if (store) {
+    checkpointer = std::thread([&] {
+      bool healthy = true;
+      std::unique_lock lock(m);
+      while (!cv.wait_for(lock, std::chrono::milliseconds(200), [&] { return stopping; })) {
+        lock.unlock();
+        sessions.save_due();
+        const bool now_healthy = sessions.state_dir_status().sessions_failing() == 0;
+        if (now_healthy != healthy) {
+          server->GetHealthCheckService()->SetServingStatus(kStateDirHealth, now_healthy);
+          healthy = now_healthy;
+        }
+        lock.lock();
+      }
+    });
+  }
+
+  // Expire idle sessions once a second until shutdown.
   std::thread reaper([&] {
     std::unique_lock lock(m);
     while (!cv.wait_for(lock, std::chrono::seconds(1), [&] { return stopping; })) {
@@ -149,8 +212,22 @@ absl::Status run_server(const ServerOptions& o) {
   }
   cv.notify_all();
   reaper.join();
+  if (checkpointer.joinable()) checkpointer.join();
   spdlog::debug("calls drained; waiting for the server's threads");
   server->Wait();
+  if (store) {
+    // No call runs now: every session's state is final.
+    const service::SessionManager::SaveAll w = sessions.save_all();
+    if (w.failed > 0) {
+      spdlog::error(
+          "state dir {}: {} sessions written, {} could not be (their files keep an "
+          "older step), {:.2f} s",
+          store->dir(), w.written, w.failed, w.seconds);
+    } else {
+      spdlog::info("state dir {}: all {} sessions on disk at their last step ({:.2f} s)",
+                   store->dir(), w.written, w.seconds);
+    }
+  }
   spdlog::info("sphd stopped");
   return absl::OkStatus();
 }

@@ -21,11 +21,21 @@ struct ServerOptions {
   std::string auth_token;                   // empty: no authentication
   std::string tls_cert_file, tls_key_file;  // both or neither
   double shutdown_grace_seconds = 5;        // open calls get this long after SIGTERM
+  // Sessions kept on disk: empty, none. Otherwise each session is a checkpoint file in this
+  // directory, written every checkpoint_every_seconds of wall time and every
+  // checkpoint_every_steps steps (0: not by that measure) and at shutdown, and restored when the
+  // server starts. limits.max_state_bytes 0: the file system's free space at start plus the
+  // files already there.
+  std::string state_dir;
+  double checkpoint_every_seconds = 300;
+  int64_t checkpoint_every_steps = 0;
 };
 
 // Builds and starts the server, serves until SIGTERM or SIGINT, then shuts down gracefully
-// (streams end with UNAVAILABLE, no new calls, at most shutdown_grace_seconds). Returns an
-// error if it cannot start (bad address, unreadable TLS files, port in use).
+// (streams end with UNAVAILABLE, no new calls, at most shutdown_grace_seconds; with a state
+// directory every session is then written). With a state directory it restores the sessions
+// found there before it listens. Returns an error if it cannot start (bad address, unreadable
+// TLS files, port in use, a state directory it cannot create or that another server holds).
 absl::Status run_server(const ServerOptions& options);
 
 }  // namespace sph

@@ -1,6 +1,7 @@
 // sphd: the WCSPH simulation server (sph.v1.SimulationService over gRPC).
 //
-//   sphd [--listen HOST:PORT] [--port_file F] [--core_budget N] [--threads_per_session N] ...
+//   sphd [--listen HOST:PORT] [--port_file F] [--core_budget N] [--threads_per_session N]
+//        [--state_dir DIR [--checkpoint_every S]] ...
 //   sphd --example NAME [--until S] [--every S] [--out DIR]   (offline: no server, CSV frames)
 #include <malloc.h>
 #include <unistd.h>
@@ -55,6 +56,21 @@ ABSL_FLAG(
 ABSL_FLAG(std::string, tls_cert_file, "", "TLS certificate chain (PEM); with --tls_key_file");
 ABSL_FLAG(std::string, tls_key_file, "", "TLS private key (PEM); with --tls_cert_file");
 ABSL_FLAG(double, shutdown_grace, 5, "seconds open calls get after SIGTERM/SIGINT");
+ABSL_FLAG(std::string, state_dir, "",
+          "keep every session as a checkpoint file in this directory (created if missing, locked "
+          "against a second sphd), written every --checkpoint_every seconds and at shutdown, "
+          "removed on delete; on start, restore the sessions found there before serving (empty: "
+          "sessions live in memory only)");
+ABSL_FLAG(double, checkpoint_every, 300,
+          "with --state_dir: wall-clock seconds between writes of a session that changed (0 = "
+          "not by time)");
+ABSL_FLAG(int64_t, checkpoint_every_steps, 0,
+          "with --state_dir: also write a session whenever its step count reaches a multiple of "
+          "this (0 = not by steps)");
+ABSL_FLAG(int64_t, max_state_bytes, 0,
+          "with --state_dir: estimated checkpoint bytes of all sessions together, plus room to "
+          "rewrite the largest (0 = the file system's free space at start plus the files "
+          "already there); a session past it is refused");
 ABSL_FLAG(std::string, log_level, "info", "trace, debug, info, warn, error or off");
 ABSL_FLAG(std::string, example, "", "offline: run this example scene in-process, no server");
 ABSL_FLAG(double, until, 1.0, "offline: simulated end time, seconds");
@@ -119,6 +135,7 @@ int main(int argc, char** argv) {
   absl::SetProgramUsageMessage(
       "WCSPH simulation server: hosts sph.v1.SimulationService sessions over gRPC.\n\n"
       "  sphd [--listen HOST:PORT] [--core_budget N] [--threads_per_session N] [limits...]\n"
+      "       [--state_dir DIR [--checkpoint_every S]]   (sessions kept on disk, restored)\n"
       "  sphd --example NAME [--until S] [--every S] [--out DIR]   (offline, no server)\n\n"
       "Examples: " +
       absl::StrJoin(sph::scenes::names(), ", ") + ".");
@@ -149,6 +166,10 @@ int main(int argc, char** argv) {
   o.tls_cert_file = absl::GetFlag(FLAGS_tls_cert_file);
   o.tls_key_file = absl::GetFlag(FLAGS_tls_key_file);
   o.shutdown_grace_seconds = absl::GetFlag(FLAGS_shutdown_grace);
+  o.state_dir = absl::GetFlag(FLAGS_state_dir);
+  o.checkpoint_every_seconds = absl::GetFlag(FLAGS_checkpoint_every);
+  o.checkpoint_every_steps = absl::GetFlag(FLAGS_checkpoint_every_steps);
+  o.limits.max_state_bytes = absl::GetFlag(FLAGS_max_state_bytes);
   if (const std::string f = absl::GetFlag(FLAGS_auth_token_file); !f.empty()) {
     std::ifstream in(f);
     if (!in) {
@@ -168,8 +189,10 @@ int main(int argc, char** argv) {
   if (o.limits.max_sessions < 1 || o.limits.max_particles_per_session < 1 ||
       o.limits.max_total_particles < 1 || o.limits.max_steps_per_call < 1 ||
       o.limits.max_probe_samples < 1 || o.limits.idle_timeout_seconds < 0 ||
-      o.limits.max_session_bytes < 1 || o.limits.max_total_bytes < 1) {
-    spdlog::error("limits must be positive (idle_timeout >= 0, max_total_bytes >= 0)");
+      o.limits.max_session_bytes < 1 || o.limits.max_total_bytes < 1 ||
+      o.limits.max_state_bytes < 0) {
+    spdlog::error(
+        "limits must be positive (idle_timeout >= 0, max_total_bytes >= 0, max_state_bytes >= 0)");
     return 2;
   }
   const absl::Status st = sph::run_server(o);

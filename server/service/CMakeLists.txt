@@ -10,6 +10,7 @@ add_library(sph_service
   frame_hub.cc
   frame_stream.cc
   memory_estimate.cc
+  state_store.cc
   probe_log.cc
   session.cc
   session_manager.cc

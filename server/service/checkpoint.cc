@@ -262,6 +262,12 @@ std::string write_checkpoint(const CheckpointSource<Dim>& src) {
   *h.mutable_diagnostics() = convert::to_proto(s.last);
   h.set_has_pressure(s.p.size() == n && n > 0);
   h.set_total_wall_seconds(src.total_wall_seconds);
+  h.set_session_parent(src.session_parent);
+  h.set_session_parent_step(src.session_parent_step);
+  if (src.session_create_unix_nanos != 0) {
+    *h.mutable_session_create_time() =
+        google::protobuf::util::TimeUtil::NanosecondsToTimestamp(src.session_create_unix_nanos);
+  }
 
   std::vector<SectionBytes> sections = {
       {"position", "f64", Dim, static_cast<int64_t>(n), bytes_of(s.x)},

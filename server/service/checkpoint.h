@@ -44,6 +44,11 @@ struct CheckpointSource {
   double total_wall_seconds = 0;
   std::string server_version;
   std::string session;  // "sessions/{id}"
+  // The session's own provenance (CheckpointHeader.session_parent, ...): what it continues, and
+  // when it was created (nanoseconds since the epoch; 0: not given).
+  std::string session_parent;
+  int64_t session_parent_step = 0;
+  int64_t session_create_unix_nanos = 0;
 };
 
 // The checkpoint file of `source`.
@@ -82,6 +87,9 @@ struct RestoredRun {
   double total_wall_seconds = 0;
   std::string parent;  // the session it continues
   int64_t parent_step = 0;
+  // When the session was created, nanoseconds since the epoch; 0: now (a new session). Set for
+  // a session restored as itself (from a server's state directory).
+  int64_t create_unix_nanos = 0;
 };
 
 // The run stored in `file`, for `model`, compiled from file.header.scene(). INVALID_ARGUMENT

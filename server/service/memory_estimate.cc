@@ -1,5 +1,7 @@
 #include "server/service/memory_estimate.h"
 
+#include <cmath>
+
 #include "absl/strings/str_format.h"
 #include "server/service/probe_log.h"
 
@@ -31,6 +33,18 @@ double estimate_session_bytes(const SessionSize& s, int64_t max_probe_samples) {
       s.probes == 0 ? 0
                     : static_cast<double>(ProbeLog::bytes_at_capacity(s.probes, max_probe_samples));
   return estimate_state_bytes(c).total() + frames + probes;
+}
+
+double estimate_checkpoint_bytes(const SessionSize& s, int64_t max_probe_samples,
+                                 size_t scene_bytes) {
+  // The header: the scene, the diagnostics and provenance, the probe names and one entry of
+  // about 40 bytes per section, within 4 KiB beside the scene; each section padded to 8 bytes.
+  const double header = 24 + static_cast<double>(scene_bytes) + 4096 + 64.0 * s.probes;
+  const double d = s.state.dimension, n = s.state.fluid;
+  const double particles = n * (2 * 8 * d + 8) + 8 * std::ceil(n * 4 / 8);
+  const double probes =
+      s.probes == 0 ? 0 : static_cast<double>(max_probe_samples) * (8 + 8 + 8.0 * s.probes) + 3 * 8;
+  return header + particles + probes + 7 * 8;
 }
 
 std::string human_bytes(double b) {

@@ -35,6 +35,14 @@ SessionSize session_size(const Model<Dim>& model);
 // (a double: the estimate of a hostile scene may pass any integer type).
 double estimate_session_bytes(const SessionSize& size, int64_t max_probe_samples);
 
+// Bytes the checkpoint file of a session of this size may take (proto/sph/v1/checkpoint.proto):
+// its preamble and header (the scene's `scene_bytes` serialized, and a bound for the rest), the
+// position, velocity, id and density sections of every fluid particle, and the probe sections
+// with `max_probe_samples` samples kept (an upper bound: a run keeps fewer until it has taken
+// that many). What --max_state_bytes counts.
+double estimate_checkpoint_bytes(const SessionSize& size, int64_t max_probe_samples,
+                                 size_t scene_bytes);
+
 // "1.5 GiB", "800 MiB", "12 KiB", "512 B": for messages.
 std::string human_bytes(double bytes);
 

@@ -7,6 +7,7 @@
 #include "server/convert/convert.h"
 #include "server/engine/step.h"
 #include "server/service/memory_estimate.h"
+#include "spdlog/spdlog.h"
 
 namespace sph::service {
 namespace {
@@ -78,6 +79,8 @@ void Session::init(const ModelPtr<Dim>& m, int64_t max_probe_samples) {
   }
   num_particles_ = static_cast<int64_t>(m->num_fluid() + m->num_solid());
   estimated_bytes_ = facts_.estimated_bytes();
+  checkpoint_bytes_ = static_cast<int64_t>(
+      estimate_checkpoint_bytes(session_size(*m), max_probe_samples, scene_.ByteSizeLong()));
   last_use_ = std::chrono::steady_clock::now();
   last_use_wall_ = created_;
 }
@@ -120,6 +123,11 @@ Session::Session(std::string name, v1::Scene scene, AnyContinuation start, int t
           // A cursor older than the samples kept here starts at the oldest kept (as GetProbes).
           frame_probe_cursor_ = std::max(c.run.probe_frame_cursor, probe_log_->first_kept());
         }
+        if (c.run.create_unix_nanos != 0) {
+          created_ = std::chrono::system_clock::time_point(
+              std::chrono::duration_cast<std::chrono::system_clock::duration>(
+                  std::chrono::nanoseconds(c.run.create_unix_nanos)));
+        }
         run_ = Run<D>{std::move(c.model), std::move(c.run.state), {}, {}};
       },
       start);
@@ -129,6 +137,10 @@ Session::Session(std::string name, v1::Scene scene, AnyContinuation start, int t
 
 std::string Session::checkpoint(const std::string& server_version) {
   std::lock_guard lock(run_mutex_);
+  return checkpoint_locked(server_version);
+}
+
+std::string Session::checkpoint_locked(const std::string& server_version) {
   std::lock_guard probe_lock(probe_mutex_);
   double wall;
   {
@@ -147,6 +159,11 @@ std::string Session::checkpoint(const std::string& server_version) {
         src.total_wall_seconds = wall;
         src.server_version = server_version;
         src.session = name_;
+        src.session_parent = parent_;
+        src.session_parent_step = parent_step_;
+        src.session_create_unix_nanos =
+            std::chrono::duration_cast<std::chrono::nanoseconds>(created_.time_since_epoch())
+                .count();
         return write_checkpoint(src);
       },
       run_);
@@ -203,6 +220,11 @@ void Session::advance_run(Run<Dim>* run, int64_t max_steps, double until_time,
     if constexpr (kProbes) {
       if (s.step % every == 0) take_probe_sample(run);
     }
+    // The file is written here, between steps, so that a long call keeps it current.
+    if (store_ != nullptr && (save_requested_.load(std::memory_order_relaxed) ||
+                              (save_every_steps_ > 0 && s.step % save_every_steps_ == 0))) {
+      (void)save_locked();
+    }
   }
 }
 
@@ -234,6 +256,7 @@ void Session::reset() {
   std::visit(
       [&](auto& run) {
         run.state = make_initial_state(*run.model);
+        ++resets_;
         if (probe_log_) {
           {
             std::lock_guard probe_lock(probe_mutex_);
@@ -428,6 +451,7 @@ double Session::idle_seconds() const {
 
 v1::Session Session::describe(bool with_scene) const {
   v1::Session out;
+  if (store_) *out.mutable_durability() = durability();
   out.set_name(name_);
   if (with_scene) *out.mutable_scene() = scene_;
   *out.mutable_facts() = facts_;
@@ -440,6 +464,149 @@ v1::Session Session::describe(bool with_scene) const {
   out.set_total_wall_seconds(total_wall_);
   out.set_parent(parent_);
   out.set_parent_step(parent_step_);
+  return out;
+}
+
+void Session::make_durable(StateStore* store, int64_t every_steps, std::string server_version) {
+  store_ = store;
+  save_every_steps_ = every_steps;
+  server_version_ = std::move(server_version);
+}
+
+Session::SaveKey Session::save_key_locked() const {
+  return std::visit([&](const auto& run) { return SaveKey{run.state.step, resets_}; }, run_);
+}
+
+void Session::mark_saved(int64_t file_bytes) {
+  std::lock_guard lock(run_mutex_);
+  saved_key_ = save_key_locked();
+  std::lock_guard d(durable_mutex_);
+  saved_step_ = saved_key_.step;
+  saved_time_ = std::chrono::system_clock::now();
+  saved_bytes_ = file_bytes;
+  ever_attempted_ = true;
+  last_attempt_ = std::chrono::steady_clock::now();
+}
+
+absl::Status Session::save() {
+  if (!store_) return absl::OkStatus();
+  std::lock_guard lock(run_mutex_);
+  return save_locked();
+}
+
+absl::Status Session::save_locked() {
+  if (!store_) return absl::OkStatus();
+  save_requested_.store(false, std::memory_order_relaxed);
+  const SaveKey key = save_key_locked();
+  {
+    std::lock_guard d(durable_mutex_);
+    ever_attempted_ = true;
+    last_attempt_ = std::chrono::steady_clock::now();
+  }
+  if (key == saved_key_) return absl::OkStatus();
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::string bytes = checkpoint_locked(server_version_);
+  absl::Status st;
+  {
+    std::lock_guard f(file_mutex_);
+    if (removed_) return absl::OkStatus();
+    st = store_->write(name_, bytes);
+  }
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  int64_t failed_before = 0, kept_step = -1;
+  {
+    std::lock_guard d(durable_mutex_);
+    failed_before = failed_writes_;
+    if (st.ok()) {
+      saved_step_ = key.step;
+      saved_time_ = std::chrono::system_clock::now();
+      saved_bytes_ = static_cast<int64_t>(bytes.size());
+      saved_write_seconds_ = seconds;
+      last_error_.clear();
+      failed_writes_ = 0;
+    } else {
+      last_error_ = std::string(st.message());
+      last_error_time_ = std::chrono::system_clock::now();
+      ++failed_writes_;
+    }
+    kept_step = saved_step_;
+  }
+  if (st.ok()) {
+    saved_key_ = key;
+    spdlog::debug("{} written at step {}: {} bytes in {:.1f} ms", name_, key.step, bytes.size(),
+                  1e3 * seconds);
+    if (failed_before > 0) {
+      spdlog::info("{} written again at step {} after {} failed writes", name_, key.step,
+                   failed_before);
+    }
+  } else {
+    spdlog::error("{}: checkpoint at step {} not written; {}: {}", name_, key.step,
+                  kept_step < 0 ? std::string("there is no file yet")
+                                : "the file keeps step " + std::to_string(kept_step),
+                  std::string(st.message()));
+  }
+  return st;
+}
+
+void Session::save_if_due(double every_seconds) {
+  if (!store_) return;
+  {
+    std::lock_guard d(durable_mutex_);
+    if (ever_attempted_) {
+      const double since =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - last_attempt_).count();
+      if (every_seconds <= 0 || since < every_seconds) return;
+    }
+  }
+  std::unique_lock lock(run_mutex_, std::try_to_lock);
+  if (!lock.owns_lock()) {
+    save_requested_.store(true, std::memory_order_relaxed);
+    return;
+  }
+  (void)save_locked();
+}
+
+void Session::forget_file() {
+  if (!store_) return;
+  std::lock_guard f(file_mutex_);
+  removed_ = true;
+  if (absl::Status st = store_->remove(name_); !st.ok()) {
+    spdlog::error("{} deleted, but its file stays: {}", name_, std::string(st.message()));
+  }
+}
+
+bool Session::last_save_failed() const {
+  std::lock_guard d(durable_mutex_);
+  return failed_writes_ > 0;
+}
+
+std::string Session::last_save_error() const {
+  std::lock_guard d(durable_mutex_);
+  return last_error_;
+}
+
+v1::Durability Session::durability() const {
+  v1::Durability out;
+  if (!store_) return out;
+  int64_t step;
+  {
+    std::lock_guard lock(summary_mutex_);
+    step = diagnostics_.step();
+  }
+  out.set_path(store_->path_of(name_));
+  out.set_estimated_bytes(checkpoint_bytes_);
+  std::lock_guard d(durable_mutex_);
+  out.set_saved_step(saved_step_);
+  if (saved_step_ >= 0) {
+    *out.mutable_saved_time() = to_timestamp(saved_time_);
+    out.set_saved_bytes(saved_bytes_);
+    out.set_saved_write_seconds(saved_write_seconds_);
+  }
+  out.set_unsaved_steps(std::max<int64_t>(0, step - std::max<int64_t>(0, saved_step_)));
+  out.set_last_error(last_error_);
+  if (!last_error_.empty()) *out.mutable_last_error_time() = to_timestamp(last_error_time_);
+  out.set_failed_writes(failed_writes_);
   return out;
 }
 

@@ -23,6 +23,7 @@
 #include "server/service/frame_data.h"
 #include "server/service/frame_hub.h"
 #include "server/service/probe_log.h"
+#include "server/service/state_store.h"
 #include "sph/v1/simulation_service.pb.h"
 
 namespace sph::service {
@@ -103,6 +104,31 @@ class Session {
   // `server_version`. Takes the run lock (waits for a step in progress).
   std::string checkpoint(const std::string& server_version);
 
+  // Durability (sphd --state_dir). make_durable() keeps the session as a file in `store` (which
+  // outlives it), before anyone else can see the session: save() writes it there; advance()
+  // writes it after a step when `every_steps` (> 0) steps passed since the file's step, or when
+  // save_if_due() asked it to.
+  void make_durable(StateStore* store, int64_t every_steps, std::string server_version);
+  bool durable() const { return store_ != nullptr; }
+  // The estimated size of its checkpoint file (estimate_checkpoint_bytes()), bytes.
+  int64_t estimated_checkpoint_bytes() const { return checkpoint_bytes_; }
+  // The session was just restored from its file of `file_bytes` bytes: its state is saved.
+  void mark_saved(int64_t file_bytes);
+  // Writes the file now, unless the state is the one last written or the session was deleted
+  // (then OK). A failed write leaves the previous file, is logged and shows in durability().
+  // Takes the run lock (waits for a call in progress).
+  absl::Status save();
+  // For the server's timer: when the state was never written, or changed and `every_seconds`
+  // (> 0) of wall time passed since the last write, writes it now if no call holds the run, or
+  // else asks the call's stepping loop to write it after its next step.
+  void save_if_due(double every_seconds);
+  // The session is deleted: removes its file; later saves do nothing.
+  void forget_file();
+  // How the session's file stands (unset when not durable).
+  v1::Durability durability() const;
+  bool last_save_failed() const;
+  std::string last_save_error() const;
+
   // A copy of this session's complete state, probe samples and stream cursor, with its compiled
   // model (shared): a session started from it (a fork) steps on bit for bit as this one would.
   // Takes the run lock.
@@ -162,6 +188,15 @@ class Session {
                    const std::function<bool()>& should_stop, AdvanceResult* r);
   template <int Dim>
   void take_probe_sample(Run<Dim>* run);  // run_mutex_ held
+  std::string checkpoint_locked(const std::string& server_version);  // run_mutex_ held
+  absl::Status save_locked();                                        // run_mutex_ held
+  // What distinguishes one state of the run from another for saving: its step, and the resets.
+  struct SaveKey {
+    int64_t step = -1;
+    int64_t resets = -1;
+    bool operator==(const SaveKey&) const = default;
+  };
+  SaveKey save_key_locked() const;  // run_mutex_ held
 
   const std::string name_;
   const v1::Scene scene_;
@@ -169,7 +204,7 @@ class Session {
   v1::CompiledFacts facts_;
   int64_t num_particles_ = 0;
   int64_t estimated_bytes_ = 0;
-  const std::chrono::system_clock::time_point created_;
+  std::chrono::system_clock::time_point created_;  // set once, in the constructor
   std::string parent_;  // restored or forked: the session it continues, at parent_step_
   int64_t parent_step_ = 0;
 
@@ -192,6 +227,30 @@ class Session {
 
   std::atomic<int> busy_{0};
   FrameHub hub_;
+
+  int64_t checkpoint_bytes_ = 0;
+  // Durability: set by make_durable() before the session is shared, then constant.
+  StateStore* store_ = nullptr;
+  int64_t save_every_steps_ = 0;
+  std::string server_version_;
+  // Under run_mutex_: the run's resets, and the state last written.
+  int64_t resets_ = 0;
+  SaveKey saved_key_;
+  std::atomic<bool> save_requested_{false};
+  // Serialises this session's writes with the removal of its file.
+  std::mutex file_mutex_;
+  bool removed_ = false;  // under file_mutex_
+  // What durability() reports.
+  mutable std::mutex durable_mutex_;
+  int64_t saved_step_ = -1;
+  std::chrono::system_clock::time_point saved_time_;
+  int64_t saved_bytes_ = 0;
+  double saved_write_seconds_ = 0;
+  std::string last_error_;
+  std::chrono::system_clock::time_point last_error_time_;
+  int64_t failed_writes_ = 0;
+  bool ever_attempted_ = false;
+  std::chrono::steady_clock::time_point last_attempt_;
 };
 
 }  // namespace sph::service

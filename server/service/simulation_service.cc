@@ -330,6 +330,10 @@ void SimulationServiceImpl::fill_server_info(v1::GetServerInfoResponse* resp) co
   lim->set_max_probe_samples(l.max_probe_samples);
   lim->set_max_session_bytes(l.max_session_bytes);
   lim->set_max_total_bytes(l.max_total_bytes);
+  if (sessions_->durable()) {
+    lim->set_max_state_bytes(l.max_state_bytes);
+    *resp->mutable_state_dir() = sessions_->state_dir_status();
+  }
   resp->set_sessions(sessions_->size());
   resp->set_total_particles(sessions_->total_particles());
   resp->set_total_bytes(sessions_->total_bytes());

@@ -6,6 +6,12 @@ foreach(t service_test streaming_test probe_service_test checkpoint_service_test
   target_compile_definitions(${t} PRIVATE SPHD_BINARY="$<TARGET_FILE:sphd>")
   add_dependencies(${t} sphd)
 endforeach()
+# Sessions that survive a restart (--state_dir): kill -9, SIGTERM under load, faults, the lock.
+sph_add_test(durable_service_test SOURCES durable_service_test.cc
+             LIBS sph_client_core sph_service sph_scenes sph_health_proto LABELS integration
+             TIMEOUT 300)
+target_compile_definitions(durable_service_test PRIVATE SPHD_BINARY="$<TARGET_FILE:sphd>")
+add_dependencies(durable_service_test sphd)
 
 # A Python client generated from the protos runs a scene end to end.
 add_test(NAME python_client_test

@@ -54,8 +54,9 @@ class SphdProcess {
       std::ifstream pf(port_file);
       if (pf >> port_ && port_ > 0) break;
       int status = 0;
-      if (::waitpid(pid_, &status, WNOHANG) == pid_) {
+      if (::waitpid(pid_, &status, WNOHANG) == pid_) {  // it exited without listening
         pid_ = -1;
+        exit_status_ = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
         break;
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
@@ -84,8 +85,9 @@ class SphdProcess {
     return v1::SimulationService::NewStub(channel());
   }
 
-  // Sends `sig` and waits for the exit (at most `timeout`); returns the exit status, or -1 if
-  // it had to be killed.
+  // Sends `sig` and waits for the exit (at most `timeout`); returns the exit status (128 + the
+  // signal for one that killed it), or -1 if it had to be killed. For a process that already
+  // exited, its exit status.
   int stop(int sig = SIGTERM, std::chrono::seconds timeout = std::chrono::seconds(15)) {
     if (pid_ <= 0) return exit_status_;
     ::kill(pid_, sig);

@@ -11,3 +11,5 @@ sph_add_test(checkpoint_chunks_test SOURCES checkpoint_chunks_test.cc LIBS sph_s
              LABELS unit)
 sph_add_test(checkpoint_upload_test SOURCES checkpoint_upload_test.cc LIBS sph_service sph_scenes
              LABELS unit)
+# The state directory (sphd --state_dir) on real file systems, full and read-only ones included.
+sph_add_test(state_store_test SOURCES state_store_test.cc LIBS sph_service LABELS unit)

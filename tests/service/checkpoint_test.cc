@@ -91,6 +91,9 @@ void expect_same(const Seen& a, const Seen& b, const std::string& what) {
   auto strip = [](v1::CheckpointHeader h) {
     h.clear_session();
     h.clear_create_time();
+    h.clear_session_parent();
+    h.clear_session_parent_step();
+    h.clear_session_create_time();
     h.clear_total_wall_seconds();
     h.mutable_diagnostics()->clear_step_wall_seconds();
     return h.SerializeAsString();
