@@ -17,7 +17,7 @@ services:
       context: ..
       dockerfile: deploy/Dockerfile
     image: localhost/sphd:latest
-    # Appended to the image's entrypoint (sphd --listen=0.0.0.0:50051).
+    # Appended to the image's entrypoint (sphd --listen=0.0.0.0:50051 --state_dir=/var/lib/sphd).
     command:
       - --core_budget=2
       - --threads_per_session=2
@@ -25,6 +25,7 @@ services:
       - --tls_cert_file=/run/secrets/sphd_tls_cert
       - --tls_key_file=/run/secrets/sphd_tls_key
       - --shutdown_grace=5
+      - --state_dir=/var/lib/sphd  # the named volume below: sessions survive restarts and `down`
     cpus: 2
     ports:
       - "127.0.0.1:50051:50051"
@@ -33,6 +34,8 @@ services:
       - sphd_tls_cert
       - sphd_tls_key
       - sphd_tls_ca
+    volumes:
+      - sphd_state:/var/lib/sphd
     # The image's check speaks plaintext; this server speaks TLS, with a certificate for
     # "localhost" (and "sphd", the name the example job dials).
     healthcheck:
@@ -78,6 +81,10 @@ services:
     cap_drop: [ALL]
     security_opt: ["no-new-privileges:true"]
     restart: "no"
+
+# The sessions' checkpoints; `docker compose down -v` deletes them.
+volumes:
+  sphd_state: {}
 
 # Files written by deploy/dev_secrets.sh (paths relative to this file).
 secrets:

@@ -8,9 +8,24 @@
 # (or let cert-manager write sphd-tls: a Certificate's Secret has the same three keys). The
 # certificate must name "localhost" (the probes dial it inside the pod) and the names clients
 # dial (sphd, sphd.<namespace>.svc, ...). Sessions live in the memory of the pod that created
-# them, so this workload has exactly one replica; deploy/k8s/statefulset.yaml scales out.
+# them, so this workload has exactly one replica; deploy/k8s/statefulset.yaml scales out. They
+# are also kept on the PersistentVolumeClaim sphd-state (--state_dir), so a restarted or
+# rescheduled pod comes back with them.
 # tests/deploy/check_deploy_yaml.py checks this file against sphd's real flags and the image;
 # .ci/container.sh runs the image with these args, secrets and probe commands.
+# The sessions' checkpoints (--state_dir): one pod writes them (strategy Recreate), so a
+# ReadWriteOnce volume does. Size it for the checkpoints of --max_total_particles: 44 bytes per
+# 2D and 60 per 3D fluid particle, plus the probe logs, plus room to rewrite the largest.
+apiVersion: v1
+kind: PersistentVolumeClaim
+metadata:
+  name: sphd-state
+  labels: {app.kubernetes.io/name: sphd, app.kubernetes.io/instance: sphd}
+spec:
+  accessModes: [ReadWriteOnce]
+  resources:
+    requests: {storage: 10Gi}
+---
 apiVersion: apps/v1
 kind: Deployment
 metadata:
@@ -42,7 +57,7 @@ spec:
         - name: sphd
           image: sphd:0.1.0  # deploy/Dockerfile, pushed to your registry
           imagePullPolicy: IfNotPresent
-          # Appended to the image's entrypoint: sphd --listen=0.0.0.0:50051
+          # Appended to the image's entrypoint: sphd --listen=0.0.0.0:50051 --state_dir=/var/lib/sphd
           args:
             - --core_budget=4  # = the CPU limit: sphd cannot see the cgroup's quota
             - --threads_per_session=2
@@ -51,6 +66,9 @@ spec:
             - --tls_cert_file=/etc/sphd/tls/tls.crt
             - --tls_key_file=/etc/sphd/tls/tls.key
             - --shutdown_grace=10
+            # Sessions kept on the volume below, written every 300 s and at SIGTERM, restored at
+            # start (docs/service.md, "Sessions that survive a restart").
+            - --state_dir=/var/lib/sphd
           ports:
             - {name: grpc, containerPort: 50051, protocol: TCP}
           # About 350 bytes per particle (docs/benchmarks.md measured at most 290 from 100k
@@ -83,11 +101,14 @@ spec:
           volumeMounts:
             - {name: auth, mountPath: /etc/sphd/auth, readOnly: true}
             - {name: tls, mountPath: /etc/sphd/tls, readOnly: true}
+            - {name: state, mountPath: /var/lib/sphd}
       volumes:
         - name: auth
           secret: {secretName: sphd-auth, defaultMode: 0440}
         - name: tls
           secret: {secretName: sphd-tls, defaultMode: 0440}
+        - name: state
+          persistentVolumeClaim: {claimName: sphd-state}
 ---
 apiVersion: v1
 kind: Service

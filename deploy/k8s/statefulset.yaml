@@ -5,14 +5,15 @@
 #    *.sphd-replicas.<namespace>.svc.cluster.local)
 #   kubectl apply -f deploy/k8s/statefulset.yaml
 #
-# A session lives in one replica's memory; there is no shared store and no forwarding. The
+# A session lives in one replica's memory, and on that replica's own volume (--state_dir, a
+# PersistentVolumeClaim per replica); there is no shared store and no forwarding. The
 # headless Service gives each pod a DNS name of its own,
 #   sphd-0.sphd-replicas.<namespace>.svc.cluster.local:50051, sphd-1..., sphd-2...
 # A client creates a session on a replica it picks and keeps the pair (replica address,
 # session name), e.g. "sphd-1.sphd-replicas.sim.svc.cluster.local:50051 sessions/0123abcdef01",
-# as its handle; every later call goes to that address. When a replica goes away its sessions
-# are gone: calls fail UNAVAILABLE while it is down and NOT_FOUND once it is back (empty, under
-# the same name); the client creates the session again from its scene
+# as its handle; every later call goes to that address. When a replica restarts (a crash, an OOM
+# kill, a rollout, a node drain, a deleted pod) calls fail UNAVAILABLE while it is down; it comes
+# back under the same name with its volume and its sessions, each at its last checkpoint
 # (docs/deployment.md, Scaling out).
 # The pod template is the same as deployment.yaml's (tests/deploy/check_deploy_yaml.py
 # checks that, and checks both against sphd's real flags).
@@ -69,7 +70,7 @@ spec:
         - name: sphd
           image: sphd:0.1.0  # deploy/Dockerfile, pushed to your registry
           imagePullPolicy: IfNotPresent
-          # Appended to the image's entrypoint: sphd --listen=0.0.0.0:50051
+          # Appended to the image's entrypoint: sphd --listen=0.0.0.0:50051 --state_dir=/var/lib/sphd
           args:
             - --core_budget=4  # = the CPU limit: sphd cannot see the cgroup's quota
             - --threads_per_session=2
@@ -78,6 +79,9 @@ spec:
             - --tls_cert_file=/etc/sphd/tls/tls.crt
             - --tls_key_file=/etc/sphd/tls/tls.key
             - --shutdown_grace=10
+            # Sessions kept on the volume below, written every 300 s and at SIGTERM, restored at
+            # start (docs/service.md, "Sessions that survive a restart").
+            - --state_dir=/var/lib/sphd
           ports:
             - {name: grpc, containerPort: 50051, protocol: TCP}
           resources:
@@ -105,11 +109,23 @@ spec:
           volumeMounts:
             - {name: auth, mountPath: /etc/sphd/auth, readOnly: true}
             - {name: tls, mountPath: /etc/sphd/tls, readOnly: true}
+            - {name: state, mountPath: /var/lib/sphd}
       volumes:
         - name: auth
           secret: {secretName: sphd-auth, defaultMode: 0440}
         - name: tls
           secret: {secretName: sphd-tls, defaultMode: 0440}
+  # One volume per replica, kept across restarts, rollouts and rescheduling: sphd-N's sessions
+  # come back on sphd-N. Size it for the checkpoints of --max_total_particles: 44 bytes per 2D
+  # and 60 per 3D fluid particle, plus the probe logs, plus room to rewrite the largest.
+  volumeClaimTemplates:
+    - metadata:
+        name: state
+        labels: {app.kubernetes.io/name: sphd, app.kubernetes.io/instance: sphd-replicas}
+      spec:
+        accessModes: [ReadWriteOnce]
+        resources:
+          requests: {storage: 10Gi}
 ---
 # Voluntary disruptions (node drains, cluster upgrades) take one replica's sessions at a time.
 apiVersion: policy/v1

@@ -210,6 +210,16 @@ class Checker:
             bad("no health check")
         for name, argv in t.probes.items():
             self.probe(f"{t.name} {name}", argv, port, ca_paths, problems)
+        # Sessions kept on a volume that outlives the container (the root file system is
+        # read-only, and a restarted container starts from the image).
+        state = dc.flag_value((d.get("entrypoint") or [])[1:] + t.args, "--state_dir")
+        if not state:
+            bad("no --state_dir: its sessions would not survive a restart")
+        else:
+            under = [p for p in t.writable_mounts if state == p or state.startswith(p.rstrip("/") + "/")]
+            kind = t.writable_mounts[max(under, key=len)] if under else None
+            if not kind or not kind.startswith(("named volume", "claim")):
+                bad(f"--state_dir={state} is not on a persistent volume (mounted there: {kind})")
         grace = float(dc.flag_value(t.args, "--shutdown_grace") or self.sphd_flags["--shutdown_grace"])
         if t.stop_grace is None or t.stop_grace <= grace + 1:
             bad(f"stop grace {t.stop_grace} s is not longer than --shutdown_grace {grace} s + 1 s")
@@ -393,8 +403,11 @@ def live_target(t, tmp, secrets, sphd, sphctl, sphd_flags, port):
     port_file = os.path.join(tmp, "port")
     if os.path.exists(port_file):
         os.remove(port_file)
-    args = [remap(a) for a in t.args] + ["--listen=127.0.0.1:0", "--port_file=" + port_file,
-                                         "--log_level=warn"]
+    # The state directory: one of the test's own, not the container's path on this machine.
+    state = os.path.join(tmp, "state-" + re.sub(r"[^A-Za-z0-9]+", "-", t.name))
+    args = [remap(a) for a in t.args if not a.startswith("--state_dir")]
+    args += ["--state_dir=" + state, "--listen=127.0.0.1:0", "--port_file=" + port_file,
+             "--log_level=warn"]
     proc = subprocess.Popen([sphd] + args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         for _ in range(200):
@@ -462,9 +475,12 @@ def self_test(checker, d):
         fn(m)
         return checker.all(m)
 
-    def k8s_container(m, fname="deployment.yaml"):
+    def pod_spec(m, fname="deployment.yaml"):
         return [w for w in m["k8s"][fname] if w["kind"] in ("Deployment", "StatefulSet")][0][
-            "spec"]["template"]["spec"]["containers"][0]
+            "spec"]["template"]["spec"]
+
+    def k8s_container(m, fname="deployment.yaml"):
+        return pod_spec(m, fname)["containers"][0]
 
     def dockerfile(m, old, new):
         text = open(os.path.join(m["root"], "deploy/Dockerfile")).read()
@@ -501,7 +517,8 @@ def self_test(checker, d):
         ("EXPOSE differs", "sphd listens on 0.0.0.0:50051, want 0.0.0.0:9000",
          lambda m: dockerfile(m, "EXPOSE 50051", "EXPOSE 9000")),
         ("shell-form entrypoint", "want exec form",
-         lambda m: dockerfile(m, 'ENTRYPOINT ["/usr/local/bin/sphd", "--listen=0.0.0.0:50051"]',
+         lambda m: dockerfile(m, 'ENTRYPOINT ["/usr/local/bin/sphd", "--listen=0.0.0.0:50051", '
+                              '"--state_dir=/var/lib/sphd"]',
                               "ENTRYPOINT /usr/local/bin/sphd --listen=0.0.0.0:50051")),
         ("root user", "non-root uid", lambda m: dockerfile(m, "USER 10001:10001", "USER 0")),
         ("scenes from before the move", "the image does not carry scenes/",
@@ -512,6 +529,12 @@ def self_test(checker, d):
          lambda m: m["compose"]["services"]["example"]["command"].__setitem__(0, "--server=sphd:50052")),
         ("two pod specs", "containers differ",
          lambda m: k8s_container(m, "statefulset.yaml")["args"].append("--log_level=debug")),
+        ("state dir on the read-only root", "is not on a persistent volume",
+         lambda m: k8s_container(m, "statefulset.yaml")["volumeMounts"].pop()),
+        ("state dir on a bind mount", "is not on a persistent volume (mounted there: bind mount)",
+         lambda m: compose_sphd(m).update(volumes=["./state:/var/lib/sphd"])),
+        ("state dir on an emptyDir", "(mounted there: emptyDir)",
+         lambda m: pod_spec(m)["volumes"].__setitem__(-1, {"name": "state", "emptyDir": {}})),
         ("not headless", "not a headless Service",
          lambda m: [s for s in m["k8s"]["statefulset.yaml"] if s["kind"] == "Service"][0][
              "spec"].pop("clusterIP")),

@@ -120,6 +120,9 @@ class Target:
         self.probes = {}  # probe name -> argv run inside the container
         self.container_port = None  # the port the workload exposes for gRPC
         self.stop_grace = None  # seconds between SIGTERM and SIGKILL
+        # Writable mounts: path in the container -> what backs it ("named volume NAME",
+        # "bind mount", "claim template NAME", "claim NAME", "emptyDir", ...).
+        self.writable_mounts = {}
 
 
 def load_all(root):
@@ -176,6 +179,18 @@ def compose_target(d, service="sphd"):
         t.container_port = int(str(p).rsplit(":", 1)[-1].split("/")[0])
     if "stop_grace_period" in svc:
         t.stop_grace = parse_seconds(svc["stop_grace_period"])
+    named = c.get("volumes") or {}
+    for v in svc.get("volumes") or []:
+        if isinstance(v, str):
+            parts = v.split(":")
+            src, dst, mode = parts[0], parts[1] if len(parts) > 1 else parts[0], parts[2:]
+            if "ro" in mode:
+                continue
+        else:
+            src, dst = v.get("source", ""), v.get("target", "")
+            if v.get("read_only"):
+                continue
+        t.writable_mounts[dst] = f"named volume {src}" if src in named else "bind mount"
     return t
 
 
@@ -217,6 +232,18 @@ def k8s_target(d, fn, w):
     for port in c.get("ports", []):
         if port.get("name") == "grpc":
             t.container_port = int(port["containerPort"])
+    templates = {v["metadata"]["name"] for v in w["spec"].get("volumeClaimTemplates") or []}
+    for m in c.get("volumeMounts", []):
+        if m.get("readOnly"):
+            continue
+        v = volumes.get(m["name"], {})
+        if m["name"] in templates:
+            kind = f"claim template {m['name']}"
+        elif "persistentVolumeClaim" in v:
+            kind = f"claim {v['persistentVolumeClaim'].get('claimName')}"
+        else:
+            kind = next((k for k in v if k != "name"), "nothing")
+        t.writable_mounts[m["mountPath"]] = kind
     if "terminationGracePeriodSeconds" in spec:
         t.stop_grace = float(spec["terminationGracePeriodSeconds"])
     return t
