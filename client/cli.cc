@@ -269,4 +269,13 @@ void Progress::update(double t, int64_t frames, int64_t steps) {
   std::fflush(stderr);
 }
 
+int64_t first_frame_on_grid(double origin, double every_time, double time) {
+  const double k = std::ceil((time - origin) / every_time - 1e-6);
+  return k > 0 ? static_cast<int64_t>(k) : 0;
+}
+
+int64_t first_frame_on_step_grid(int64_t origin, int64_t every_steps, int64_t step) {
+  return step > origin ? (step - origin + every_steps - 1) / every_steps : 0;
+}
+
 }  // namespace sph::cli

@@ -116,6 +116,14 @@ int fail(const Globals& g, int code, const std::string& message);
 // A protobuf message as one line of JSON (proto field names).
 std::string to_json_line(const google::protobuf::Message& m);
 
+// The frame grid of a stream (StreamFramesRequest.every_time_origin, every_steps_origin): the
+// index k of the first frame time origin + k every_time at or after `time` (within 1e-6
+// intervals past one counts as on it), or of the first step origin + k every_steps at or after
+// `step`; 0 before the origin. The same formulas as sphd's (server/service/frame_stream.h), so
+// that a resumed stream numbers its frames as the server lands them.
+int64_t first_frame_on_grid(double origin, double every_time, double time);
+int64_t first_frame_on_step_grid(int64_t origin, int64_t every_steps, int64_t step);
+
 // Progress on stderr, only when stderr is a terminal and not --quiet.
 class Progress {
  public:

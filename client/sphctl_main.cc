@@ -21,6 +21,7 @@
 #include <optional>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "absl/strings/match.h"
@@ -88,6 +89,12 @@ constexpr absl::string_view kRunFieldsDoc =
 const FlagDoc kLatestFlag = {
     "--latest", "", "latest-only delivery (a slow writer skips frames instead of slowing the run)"};
 
+const FlagDoc kResumeFlag = {
+    "--resume", "",
+    "if the server goes away, wait for it and go on from the session's last checkpoint"};
+const FlagDoc kResumeTimeoutFlag = {"--resume-timeout", "S",
+                                    "with --resume: wait at most S seconds (default 300)"};
+
 const std::vector<CommandDoc>& commands() {
   static const std::vector<CommandDoc> kCommands = {
       {"health", "", "is the server serving? (exit 0 yes, 6 no)", {}, "sphctl health"},
@@ -119,7 +126,9 @@ const std::vector<CommandDoc>& commands() {
              {"--until", "S", "stop at simulated time S, seconds"},
              {"--frames", "N", "stop after N frames"},
              {"--watch", "", "watch frames another client produces instead of advancing"},
-             kLatestFlag},
+             kLatestFlag,
+             kResumeFlag,
+             kResumeTimeoutFlag},
             frame_flags(kFieldsDoc, false)),
        "sphctl stream sessions/abc --every 0.05 --until 1 --fields position,pressure --out frames"},
       {"snapshot", "NAME [--fields F] [--format FMT] [--out FILE]",
@@ -163,7 +172,9 @@ const std::vector<CommandDoc>& commands() {
              {"--frames", "N", "stop after N frames"},
              kLatestFlag,
              {"--probes", "FILE", "write every probe sample to FILE as CSV"},
-             {"--keep", "", "keep the session (and print its name) instead of deleting it"}},
+             {"--keep", "", "keep the session (and print its name) instead of deleting it"},
+             kResumeFlag,
+             kResumeTimeoutFlag},
             frame_flags(kRunFieldsDoc, false)),
        "sphctl run scenes/dam_break_2d.json --until 1 --every 0.05 --out frames"},
   };
@@ -420,6 +431,12 @@ class FrameSink {
     return path;
   }
 
+  // The next frame written is frame `index` (a resumed stream): the collection forgets the
+  // frames from there on, which are written again.
+  void rewind(int64_t index) {
+    if (fo_.format == "vtp") pvd_.keep_first(static_cast<size_t>(index));
+  }
+
  private:
   FrameOutput fo_;
   std::array<double, 3> lo_, hi_;
@@ -591,7 +608,14 @@ int cmd_info(Context& c, const Args&) {
           resp.limits().max_sessions(), resp.limits().max_particles_per_session(),
           resp.limits().max_session_bytes() / 1048576.0,
           resp.limits().max_total_bytes() / 1048576.0, resp.limits().max_steps_per_call(),
-          resp.auth_required() ? "required" : "off"));
+          resp.auth_required() ? "required" : "off") +
+          (resp.has_state_dir()
+               ? absl::StrFormat("; state dir %s, %d sessions failing to write%s",
+                                 resp.state_dir().path(), resp.state_dir().sessions_failing(),
+                                 resp.state_dir().last_error().empty()
+                                     ? ""
+                                     : " (" + resp.state_dir().last_error() + ")")
+               : ""));
   if (!c.g.json && resp.scene_choices_size() > 0) {
     std::printf("scene choices:\n");
     for (const v1::SceneChoice& choice : resp.scene_choices()) {
@@ -649,7 +673,17 @@ int cmd_get(Context& c, const Args& a) {
   if (a.positional.size() != 1) return fail(c.g, kUsage, "usage: sphctl get NAME");
   auto s = fetch_session(c, session_name(a.positional[0]));
   if (!s.ok()) return fail(c.g, exit_code_for(s.status()), std::string(s.status().message()));
-  print_line(c, *s, describe_session(*s));
+  std::string line = describe_session(*s);
+  // With sphd --state_dir: where the session stands on disk.
+  if (s->has_durability()) {
+    const v1::Durability& d = s->durability();
+    line += d.saved_step() < 0 ? "  not on disk yet"
+                               : absl::StrFormat("  on disk at step %d", d.saved_step());
+    if (!d.last_error().empty()) {
+      line += absl::StrFormat(" (%d writes failed: %s)", d.failed_writes(), d.last_error());
+    }
+  }
+  print_line(c, *s, line);
   return kOk;
 }
 
@@ -765,11 +799,24 @@ int stream_frames(Context& c, const std::string& name, const Args& a, const Fram
   }
   if (a.has("--latest")) req.set_delivery(v1::DELIVERY_LATEST_ONLY);
   if (a.has("--watch")) req.set_watch(true);
-  auto ctx = c.client->context();
-  const CancelOnInterrupt cancel(c, ctx.get());
-  auto reader = c.client->stub()->StreamFrames(ctx.get(), req);
-  client::FrameAssembler assembler;
-  v1::StreamFramesResponse msg;
+  const bool resume = a.has("--resume");
+  double resume_timeout = 300;
+  if (a.has("--resume-timeout") &&
+      (!parse_double(a.get("--resume-timeout"), &resume_timeout) || resume_timeout < 0)) {
+    return fail(c.g, kUsage, "--resume-timeout: must be a number of seconds >= 0");
+  }
+  if (resume && req.watch()) return fail(c.g, kUsage, "--resume: not with --watch");
+  // Where the frame grid starts (frame k at t0 + k every, or step s0 + k every_steps), so that a
+  // resumed stream lands its frames where this one would have.
+  double t0 = 0;
+  int64_t s0 = 0;
+  if (resume) {
+    auto s = fetch_session(c, name);
+    if (!s.ok()) return fail(c.g, exit_code_for(s.status()), std::string(s.status().message()));
+    t0 = s->diagnostics().time();
+    s0 = s->diagnostics().step();
+  }
+  const int64_t max_frames = req.max_frames();
   Progress progress(c.g, until);
   int64_t frames = 0;
   struct Count {  // reports the frames written on every way out
@@ -780,37 +827,94 @@ int stream_frames(Context& c, const std::string& name, const Args& a, const Fram
     }
   } count{frames_written, frames};
   std::optional<v1::Diagnosis> diagnosis;
-  while (reader->Read(&msg)) {
-    if (msg.has_diagnosis()) diagnosis = msg.diagnosis();
-    if (!msg.has_chunk()) continue;
-    auto frame = assembler.add(msg.chunk());
-    if (!frame.ok()) {
-      ctx->TryCancel();
-      return fail(c.g, kError,
-                  "bad frame from the server: " + std::string(frame.status().message()));
+  while (true) {  // one pass per stream: the first, then one per resume
+    auto ctx = c.client->context();
+    const CancelOnInterrupt cancel(c, ctx.get());
+    auto reader = c.client->stub()->StreamFrames(ctx.get(), req);
+    client::FrameAssembler assembler;
+    v1::StreamFramesResponse msg;
+    while (reader->Read(&msg)) {
+      if (msg.has_diagnosis()) diagnosis = msg.diagnosis();
+      if (!msg.has_chunk()) continue;
+      auto frame = assembler.add(msg.chunk());
+      if (!frame.ok()) {
+        ctx->TryCancel();
+        return fail(c.g, kError,
+                    "bad frame from the server: " + std::string(frame.status().message()));
+      }
+      if (!*frame) continue;
+      auto file = sink->write(**frame, frames);
+      if (!file.ok()) {
+        ctx->TryCancel();
+        return fail(c.g, kError, std::string(file.status().message()));
+      }
+      const v1::FrameHeader& h = (*frame)->header;
+      if (c.g.json && fo.format != "raw") {
+        std::printf(
+            "{\"frame\":%ld,\"step\":%ld,\"time\":%.17g,\"particles\":%ld,"
+            "\"frames_missed\":%ld,\"file\":\"%s\",\"diagnostics\":%s}\n",
+            static_cast<long>(frames), static_cast<long>(h.step()), h.time(),
+            static_cast<long>(h.num_particles()), static_cast<long>(h.frames_missed()),
+            file->c_str(), to_json_line(h.diagnostics()).c_str());
+        std::fflush(stdout);
+      }
+      ++frames;
+      progress.update(h.time(), frames, h.step());
     }
-    if (!*frame) continue;
-    auto file = sink->write(**frame, frames);
-    if (!file.ok()) {
-      ctx->TryCancel();
-      return fail(c.g, kError, std::string(file.status().message()));
+    grpc::Status st = reader->Finish();
+    if (c.interrupted()) return kInterrupted;
+    if (st.ok() || !resume || st.error_code() != grpc::StatusCode::UNAVAILABLE) {
+      if (!st.ok()) return grpc_fail(c, st);
+      break;
     }
-    const v1::FrameHeader& h = (*frame)->header;
-    if (c.g.json && fo.format != "raw") {
-      std::printf(
-          "{\"frame\":%ld,\"step\":%ld,\"time\":%.17g,\"particles\":%ld,"
-          "\"frames_missed\":%ld,\"file\":\"%s\",\"diagnostics\":%s}\n",
-          static_cast<long>(frames), static_cast<long>(h.step()), h.time(),
-          static_cast<long>(h.num_particles()), static_cast<long>(h.frames_missed()), file->c_str(),
-          to_json_line(h.diagnostics()).c_str());
-      std::fflush(stdout);
+    // The server went away: wait for it, find the session at its last checkpoint, and stream on
+    // from the first frame at or after it, numbered as the uninterrupted stream numbered it.
+    std::fprintf(stderr,
+                 "sphctl: %s: the stream ended (%s); waiting up to %g s for it (--resume)\n",
+                 name.c_str(), describe(c.g, st).c_str(), resume_timeout);
+    const auto give_up = std::chrono::steady_clock::now() +
+                         std::chrono::milliseconds(static_cast<int64_t>(1000 * resume_timeout));
+    absl::StatusOr<v1::Session> back;
+    while (true) {
+      back = fetch_session(c, name);
+      if (back.ok() || exit_code_for(back.status()) != kUnavailable || c.interrupted() ||
+          std::chrono::steady_clock::now() >= give_up) {
+        break;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(250));
     }
-    ++frames;
-    progress.update(h.time(), frames, h.step());
+    if (c.interrupted()) return kInterrupted;
+    if (!back.ok()) {
+      const bool gone = back.status().code() == absl::StatusCode::kNotFound;
+      return fail(c.g, exit_code_for(back.status()),
+                  gone ? name +
+                             ": the server is back without the session (it keeps sessions "
+                             "across a restart only with sphd --state_dir)"
+                       : "--resume: " + std::string(back.status().message()));
+    }
+    const double t = back->diagnostics().time();
+    const int64_t step = back->diagnostics().step();
+    int64_t k = 0;
+    if (req.every_time() > 0) {
+      k = first_frame_on_grid(t0, req.every_time(), t);
+      req.set_every_time_origin(t0);
+    } else {
+      k = first_frame_on_step_grid(s0, req.every_steps(), step);
+      req.set_every_steps_origin(s0);
+    }
+    if (max_frames > 0) {
+      if (k >= max_frames) break;
+      req.set_max_frames(max_frames - k);
+    }
+    std::fprintf(stderr,
+                 "sphctl: %s: back at step %ld, t = %.6g s; resuming at frame %ld (%ld written "
+                 "before)\n",
+                 name.c_str(), static_cast<long>(step), t, static_cast<long>(k),
+                 static_cast<long>(frames));
+    frames = k;
+    sink->rewind(k);
+    diagnosis.reset();
   }
-  grpc::Status st = reader->Finish();
-  if (c.interrupted()) return kInterrupted;
-  if (!st.ok()) return grpc_fail(c, st);
   if (diagnosis) return fail(c.g, kDiverged, "diverged: " + diagnosis->message());
   if (interactive(c.g) && !c.g.json && fo.format != "raw" && c.interrupts == nullptr) {
     std::fprintf(stderr, "%ld frames written to %s\n", static_cast<long>(frames), fo.out.c_str());

@@ -245,6 +245,14 @@ void PvdCollection::add(double time, const std::string& vtp_file_name) {
   ++size_;
 }
 
+void PvdCollection::keep_first(size_t n) {
+  if (n >= size_) return;
+  size_t at = 0;  // each entry is one line
+  for (size_t i = 0; i < n; ++i) at = datasets_xml_.find('\n', at) + 1;
+  datasets_xml_.resize(at);
+  size_ = n;
+}
+
 std::string PvdCollection::path() const {
   if (dir_.empty()) return absl::StrCat(basename_, ".pvd");
   if (dir_.back() == '/') return absl::StrCat(dir_, basename_, ".pvd");

@@ -79,6 +79,8 @@ class PvdCollection {
   std::string path() const;
   // Frames added so far.
   size_t size() const { return size_; }
+  // Forgets the frames after the first n (a resumed stream writes them again).
+  void keep_first(size_t n);
 
  private:
   std::string dir_;

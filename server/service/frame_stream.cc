@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <future>
+#include <optional>
 
 #include "absl/strings/str_format.h"
 #include "server/service/frame_encoder.h"
@@ -14,12 +15,26 @@ namespace {
 
 using std::chrono::milliseconds;
 
-// Publishes a snapshot, advances one interval (every_time of simulated time after the stream's
-// start, or every_steps steps), repeats; until the stop signal, max_frames, until_time or a
-// divergence.
+// Publishes a snapshot, advances one interval (to the next time origin + k every_time, the origin
+// being the stream's start unless given, or every_steps steps), repeats; until the stop signal,
+// max_frames, until_time or a divergence.
 void drive(Session* s, const StopSignal& stop, double until, int64_t max_frames, double every_time,
-           int64_t every_steps) {
-  const double t0 = s->time();
+           int64_t every_steps, std::optional<double> time_origin,
+           std::optional<int64_t> steps_origin) {
+  const double t0 = time_origin.value_or(s->time());
+  // The grid index of the first frame; with an origin, the session first lands on it.
+  int64_t k0 = 0;
+  AdvanceResult r;
+  if (time_origin && every_time > 0) {
+    k0 = first_frame_on_grid(t0, every_time, s->time());
+    r = s->advance(INT64_MAX, std::min(until, t0 + static_cast<double>(k0) * every_time),
+                   std::ref(stop));
+  } else if (steps_origin && every_steps > 0) {
+    const int64_t now = s->current_step();
+    k0 = first_frame_on_step_grid(*steps_origin, every_steps, now);
+    r = s->advance(*steps_origin + k0 * every_steps - now, until, std::ref(stop));
+  }
+  if (r.reason == StopReason::kStopped) return;
   int64_t frames = 0;
   while (!stop()) {
     if (!s->hub().publish(s->snapshot(s->hub().wanted(), SnapshotProbes::kSinceLastFrame),
@@ -29,9 +44,9 @@ void drive(Session* s, const StopSignal& stop, double until, int64_t max_frames,
     ++frames;
     if (frames >= max_frames || s->diverged()) break;
     if (s->time() >= until - 1e-12 * std::max(1.0, std::abs(until))) break;
-    AdvanceResult r;
     if (every_time > 0) {
-      r = s->advance(INT64_MAX, std::min(until, t0 + frames * every_time), std::ref(stop));
+      r = s->advance(INT64_MAX, std::min(until, t0 + static_cast<double>(k0 + frames) * every_time),
+                     std::ref(stop));
     } else {
       r = s->advance(every_steps, until, std::ref(stop));
     }
@@ -40,6 +55,17 @@ void drive(Session* s, const StopSignal& stop, double until, int64_t max_frames,
 }
 
 }  // namespace
+
+int64_t first_frame_on_step_grid(int64_t origin, int64_t every_steps, int64_t step) {
+  return step > origin ? (step - origin + every_steps - 1) / every_steps : 0;
+}
+
+int64_t first_frame_on_grid(double origin, double every_time, double time) {
+  // A time within a millionth of an interval past a grid time is on it (a step that lands on a
+  // time may miss it by an ulp).
+  const double k = std::ceil((time - origin) / every_time - 1e-6);
+  return k > 0 ? static_cast<int64_t>(k) : 0;
+}
 
 FrameStream::FrameStream(StepPool* pool, int64_t max_steps_per_call, int64_t chunk_bytes)
     : pool_(pool), max_steps_per_call_(max_steps_per_call), chunk_bytes_(chunk_bytes) {}
@@ -58,6 +84,30 @@ absl::Status FrameStream::check(const Session& s, const v1::StreamFramesRequest&
   if (every_steps > max_steps_per_call_) {
     return absl::InvalidArgumentError(absl::StrFormat(
         "every_steps: at most %d (max_steps_per_call), got %d", max_steps_per_call_, every_steps));
+  }
+  if (req.has_every_time_origin()) {
+    const double origin = req.every_time_origin();
+    if (watch || every_time <= 0) {
+      return absl::InvalidArgumentError(
+          "every_time_origin: only for a stream that advances the session with every_time > 0");
+    }
+    if (!std::isfinite(origin) || origin > s.time() + 1e-6 * every_time) {
+      return absl::InvalidArgumentError(
+          absl::StrFormat("every_time_origin: must be finite and at most the session's time %g "
+                          "s, got %g",
+                          s.time(), origin));
+    }
+  }
+  if (req.has_every_steps_origin()) {
+    if (watch || every_steps <= 0) {
+      return absl::InvalidArgumentError(
+          "every_steps_origin: only for a stream that advances the session with every_steps > 0");
+    }
+    if (req.every_steps_origin() < 0 || req.every_steps_origin() > s.current_step()) {
+      return absl::InvalidArgumentError(
+          absl::StrFormat("every_steps_origin: must be in [0, the session's step %d], got %d",
+                          s.current_step(), req.every_steps_origin()));
+    }
   }
   if (!(req.until_time() >= 0) || !std::isfinite(req.until_time()) || req.max_frames() < 0) {
     return absl::InvalidArgumentError("until_time, max_frames: must be >= 0");
@@ -88,11 +138,18 @@ absl::Status FrameStream::run(const std::shared_ptr<Session>& session,
   if (!watch) {
     const double until = req.until_time() > 0 ? req.until_time() : INFINITY;
     const int64_t max_frames = req.max_frames() > 0 ? req.max_frames() : INT64_MAX;
-    driver = pool_->submit([session, stop, driver_done, until, max_frames,
-                            every_time = req.every_time(), every_steps = req.every_steps()] {
-      drive(session.get(), *stop, until, max_frames, every_time, every_steps);
-      *driver_done = true;
-    });
+    const std::optional<double> time_origin =
+        req.has_every_time_origin() ? std::optional<double>(req.every_time_origin()) : std::nullopt;
+    const std::optional<int64_t> steps_origin =
+        req.has_every_steps_origin() ? std::optional<int64_t>(req.every_steps_origin())
+                                     : std::nullopt;
+    driver =
+        pool_->submit([session, stop, driver_done, until, max_frames, time_origin, steps_origin,
+                       every_time = req.every_time(), every_steps = req.every_steps()] {
+          drive(session.get(), *stop, until, max_frames, every_time, every_steps, time_origin,
+                steps_origin);
+          *driver_done = true;
+        });
   }
 
   // The writer: sends what reaches the mailbox; between frames, looks for a reason to end.

@@ -19,6 +19,13 @@
 
 namespace sph::service {
 
+// The index k of the first frame time origin + k every_time at or after `time` (a time within
+// 1e-6 intervals past a frame time counts as on it), 0 when `time` is before `origin`.
+// sphctl's --resume numbers its files the same way.
+int64_t first_frame_on_grid(double origin, double every_time, double time);
+// The same for steps: the first k with origin + k every_steps >= step.
+int64_t first_frame_on_step_grid(int64_t origin, int64_t every_steps, int64_t step);
+
 class FrameStream {
  public:
   // Sends one message of the stream (a frame's chunk, or the final diagnosis); false once the
@@ -32,8 +39,10 @@ class FrameStream {
   // Whether `request` may stream `session` now. INVALID_ARGUMENT naming the field: frame.* (as
   // validate_frame_options), every_time / every_steps (>= 0; exactly one of them > 0 unless
   // watching; every_steps at most max_steps_per_call), until_time / max_frames (>= 0; at least
-  // one given unless watching; until_time not before the session's time); FAILED_PRECONDITION
-  // for a diverged session unless watching (diverged_error).
+  // one given unless watching; until_time not before the session's time), every_time_origin
+  // (finite, at most the session's time, only with every_time when not watching),
+  // every_steps_origin (in [0, the session's step], only with every_steps);
+  // FAILED_PRECONDITION for a diverged session unless watching (diverged_error).
   absl::Status check(const Session& session, const v1::StreamFramesRequest& request) const;
 
   // Streams `session` as `request` asks; the request passed check() and the caller holds the

@@ -428,6 +428,11 @@ double Session::time() const {
   return time_;
 }
 
+int64_t Session::current_step() const {
+  std::lock_guard lock(summary_mutex_);
+  return diagnostics_.step();
+}
+
 bool Session::diverged() const {
   std::lock_guard lock(summary_mutex_);
   return diverged_;

@@ -150,6 +150,7 @@ class Session {
 
   // Simulated time and step now (from the summary).
   double time() const;
+  int64_t current_step() const;
   bool diverged() const;
   v1::Diagnosis diagnosis() const;
 

@@ -37,6 +37,12 @@ add_test(NAME sphctl_checkpoint_test
                  $<TARGET_FILE:sphd> $<TARGET_FILE:sphctl> ${PROJECT_SOURCE_DIR}/scenes
                  ${PROJECT_SOURCE_DIR}/proto)
 set_tests_properties(sphctl_checkpoint_test PROPERTIES LABELS integration TIMEOUT 300)
+# sphctl stream --resume across a kill -9 and a SIGTERM of sphd --state_dir: the frames it leaves
+# are those of a stream that never stopped, byte for byte.
+add_test(NAME sphctl_resume_test
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/sphctl_resume_test.py
+                 $<TARGET_FILE:sphd> $<TARGET_FILE:sphctl> ${PROJECT_SOURCE_DIR}/scenes)
+set_tests_properties(sphctl_resume_test PROPERTIES LABELS integration TIMEOUT 300)
 
 # Reflection, v1 and v1alpha, against the real sphd: a Python client with no .proto files builds
 # its messages from reflection and calls health, ListSessions and CreateSession; the same with

@@ -162,6 +162,49 @@ TEST_F(FrameStreamTest, AFrameEveryIntervalOfSimulatedTimeUntilUntilTime) {
   EXPECT_NEAR(s->time(), 0.05, 1e-10);
 }
 
+// A stream given the first one's grid origin (a client resuming after a restart) lands its
+// frames on that grid: the session first advances to the next frame time or step, and the frame
+// times are bitwise the first stream's, whatever step it started from.
+TEST_F(FrameStreamTest, AStreamWithAGridOriginLandsOnTheFirstStreamsFrames) {
+  auto a = make(small_dam_break(), "first");
+  auto b = make(small_dam_break(), "resumed");
+  v1::StreamFramesRequest req;
+  req.set_every_time(0.01);
+  req.set_until_time(0.05);
+  FakeClient first;
+  ASSERT_TRUE(stream(a, req, &first).ok());
+  ASSERT_EQ(first.got.frames.size(), 6u);
+  ASSERT_EQ(b->advance(3, INFINITY, nullptr).steps, 3);  // between frames 0 and 1
+  ASSERT_GT(b->time(), 0);
+  ASSERT_LT(b->time(), first.got.frames[1].time());
+  req.set_every_time_origin(0);
+  FakeClient resumed;
+  ASSERT_TRUE(stream(b, req, &resumed).ok());
+  ASSERT_EQ(resumed.got.frames.size(), 5u);
+  for (int k = 0; k < 5; ++k) {
+    EXPECT_EQ(resumed.got.frames[k].time(), first.got.frames[k + 1].time()) << k;
+    EXPECT_EQ(resumed.got.frames[k].step(), first.got.frames[k + 1].step()) << k;
+  }
+  EXPECT_EQ(first_frame_on_grid(0, 0.01, b->time()), 5);  // at until_time, the last frame
+  EXPECT_EQ(first_frame_on_grid(0, 0.01, 0.03), 3);
+  EXPECT_EQ(first_frame_on_grid(0, 0.01, 0.03 - 1e-15), 3);
+  EXPECT_EQ(first_frame_on_grid(0, 0.01, 0.03 + 1e-15), 3);
+  EXPECT_EQ(first_frame_on_grid(0.5, 0.01, 0.2), 0);
+
+  auto c = make(small_dam_break(), "steps");
+  ASSERT_EQ(c->advance(4, INFINITY, nullptr).steps, 4);
+  v1::StreamFramesRequest steps = every_steps(3, 3);
+  steps.set_every_steps_origin(0);
+  FakeClient by_steps;
+  ASSERT_TRUE(stream(c, steps, &by_steps).ok());
+  ASSERT_EQ(by_steps.got.frames.size(), 3u);
+  EXPECT_EQ(by_steps.got.frames[0].step(), 6);
+  EXPECT_EQ(by_steps.got.frames[2].step(), 12);
+  EXPECT_EQ(first_frame_on_step_grid(0, 3, 4), 2);
+  EXPECT_EQ(first_frame_on_step_grid(0, 3, 6), 2);
+  EXPECT_EQ(first_frame_on_step_grid(5, 3, 2), 0);
+}
+
 // A reader that stalls on the first frame it gets, recording the session's step after the stall.
 struct StallingClient : FakeClient {
   explicit StallingClient(const Session* s) {
@@ -330,6 +373,17 @@ TEST_F(FrameStreamTest, CheckRefusesBadRequestsNamingTheField) {
        "until_time, max_frames: give at least one"},
       {"until_time passed", [](auto* r) { r->set_until_time(1e-9); },
        "until_time: 1e-09 s is before the session's time"},
+      {"time origin without every_time", [](auto* r) { r->set_every_time_origin(0); },
+       "every_time_origin: only for a stream that advances the session with every_time > 0"},
+      {"time origin ahead",
+       [](auto* r) {
+         r->set_every_steps(0);
+         r->set_every_time(0.01);
+         r->set_every_time_origin(1);
+       },
+       "every_time_origin: must be finite and at most the session's time"},
+      {"step origin ahead", [](auto* r) { r->set_every_steps_origin(6); },
+       "every_steps_origin: must be in [0, the session's step 5], got 6"},
   };
   for (const Case& c : cases) {
     v1::StreamFramesRequest req = every_steps(1, 10);
