@@ -1,0 +1,148 @@
+// Sessions kept in a state directory, through the SessionManager (no socket): a restarted
+// manager restores every session as itself (name, step, provenance, creation time) and counts
+// its file as written; a change is written once and an unchanged session not again; deleting
+// and stepping and writing from many threads at once leave exactly the files of the sessions
+// that exist (the ThreadSanitizer build runs this: .ci/hardening.sh).
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <filesystem>
+#include <limits>
+#include <set>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "server/convert/convert.h"
+#include "server/scenes/example_scenes.h"
+#include "server/service/session_manager.h"
+#include "server/service/state_store.h"
+
+namespace sph::service {
+namespace {
+
+namespace fs = std::filesystem;
+constexpr double kForever = std::numeric_limits<double>::infinity();
+
+v1::Scene small_dam_break() {
+  scenes::DamBreakOptions o;
+  o.spacing = 0.1;
+  return convert::scene_to_proto(scenes::dam_break_2d(o));
+}
+
+class DurableSessionsTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("durable-sessions-test-" + std::to_string(::getpid()) + "-" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+  }
+  void TearDown() override {
+    std::error_code ec;
+    fs::remove_all(dir_, ec);
+  }
+  // A store on dir_ and a manager writing into it (every `every_seconds`).
+  struct Server {
+    std::unique_ptr<StateStore> store;
+    std::unique_ptr<SessionManager> manager;
+  };
+  Server start(double every_seconds = 300) {
+    Server s;
+    auto store = StateStore::open(dir_.string());
+    EXPECT_TRUE(store.ok()) << store.status();
+    s.store = *std::move(store);
+    Limits limits;
+    limits.max_state_bytes = int64_t{1} << 30;
+    DurableOptions d;
+    d.store = s.store.get();
+    d.every_seconds = every_seconds;
+    d.server_version = "test";
+    s.manager = std::make_unique<SessionManager>(limits, 1, d);
+    return s;
+  }
+  std::set<std::string> files() const {
+    std::set<std::string> out;
+    for (const auto& e : fs::directory_iterator(dir_)) {
+      if (e.path().extension() == ".ckpt") out.insert(e.path().stem().string());
+    }
+    return out;
+  }
+  fs::path dir_;
+};
+
+TEST_F(DurableSessionsTest, ARestartedManagerRestoresEverySessionAsItself) {
+  v1::Session a_before, b_before;
+  {
+    Server s = start();
+    auto a = s.manager->create(small_dam_break(), "a");
+    ASSERT_TRUE(a.ok()) << a.status();
+    (*a)->advance(5, kForever, nullptr);
+    auto b = s.manager->fork("sessions/a", "b");
+    ASSERT_TRUE(b.ok()) << b.status();
+    (*b)->advance(3, kForever, nullptr);
+    EXPECT_EQ(s.manager->save_all().written, 2);
+    a_before = (*a)->describe(false);
+    b_before = (*b)->describe(false);
+    EXPECT_EQ(b_before.durability().saved_step(), 8);
+    // Nothing changed: nothing written again.
+    const auto mtime = fs::last_write_time(dir_ / "a.ckpt");
+    EXPECT_TRUE((*a)->save().ok());
+    EXPECT_EQ(fs::last_write_time(dir_ / "a.ckpt"), mtime);
+  }
+  Server s = start();
+  const SessionManager::StartupRestore r = s.manager->restore_from_store();
+  EXPECT_EQ(r.restored, 2);
+  EXPECT_EQ(r.quarantined, 0);
+  auto b = s.manager->get("sessions/b");
+  ASSERT_TRUE(b.ok()) << b.status();
+  const v1::Session d = (*b)->describe(false);
+  EXPECT_EQ(d.parent(), "sessions/a");
+  EXPECT_EQ(d.parent_step(), 5);
+  EXPECT_EQ(d.diagnostics().step(), 8);
+  EXPECT_EQ(d.create_time().SerializeAsString(), b_before.create_time().SerializeAsString());
+  EXPECT_EQ(d.durability().saved_step(), 8);
+  EXPECT_EQ(d.durability().unsaved_steps(), 0);
+  auto a = s.manager->get("sessions/a");
+  ASSERT_TRUE(a.ok());
+  EXPECT_EQ((*a)->describe(false).parent(), "");
+  EXPECT_EQ(s.manager->state_dir_status().restored_at_start(), 2);
+  EXPECT_EQ(s.manager->state_dir_status().estimated_bytes(),
+            (*a)->estimated_checkpoint_bytes() + (*b)->estimated_checkpoint_bytes());
+}
+
+TEST_F(DurableSessionsTest, StepDeleteAndWriteFromManyThreadsLeaveTheFilesOfTheSessionsThatExist) {
+  Server s = start(/*every_seconds=*/1e-6);
+  std::atomic<bool> done{false};
+  std::thread writer([&] {
+    while (!done) s.manager->save_due();
+  });
+  std::vector<std::thread> users;
+  for (int t = 0; t < 3; ++t) {
+    users.emplace_back([&, t] {
+      for (int i = 0; i < 6; ++i) {
+        const std::string id = "t" + std::to_string(t) + "-" + std::to_string(i % 3);
+        auto made = s.manager->create(small_dam_break(), id);
+        if (!made.ok()) {  // still there from the round before: delete it
+          EXPECT_EQ(made.status().code(), absl::StatusCode::kAlreadyExists) << made.status();
+          EXPECT_TRUE(s.manager->remove("sessions/" + id).ok());
+          continue;
+        }
+        (*made)->advance(2, kForever, nullptr);
+        if (i % 2 == 0) EXPECT_TRUE(s.manager->remove("sessions/" + id).ok());
+      }
+    });
+  }
+  for (auto& u : users) u.join();
+  done = true;
+  writer.join();
+  EXPECT_EQ(s.manager->save_all().failed, 0);
+  std::set<std::string> open;
+  for (const auto& session : s.manager->list()) open.insert(session->name().substr(9));
+  EXPECT_EQ(files(), open);
+  EXPECT_FALSE(open.empty());
+}
+
+}  // namespace
+}  // namespace sph::service
