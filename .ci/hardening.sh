@@ -57,13 +57,13 @@ run_tsan() {
   local t=$(date +%s)
   cmake -S . -B build-tsan "${common[@]}" -DSPH_SANITIZE=thread >/dev/null
   cmake --build build-tsan -j"$jobs" --target service_concurrency_test engine_concurrency_test \
-    determinism_test frame_stream_test step_session_test
+    determinism_test frame_stream_test step_session_test durable_sessions_test
   log "tsan: built in $(elapsed "$t") s"
   t=$(date +%s)
   OMP_TOOL_LIBRARIES=/usr/lib/llvm-14/lib/libarcher.so \
     TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 ignore_noninstrumented_modules=1" \
     ctest --test-dir build-tsan --output-on-failure \
-      -R 'Concurrency\.|^Determinism\.|^FrameStreamTest\.|^StepSessionTest\.'
+      -R 'Concurrency\.|^Determinism\.|^FrameStreamTest\.|^StepSessionTest\.|^DurableSessionsTest\.'
   log "tsan: tests passed in $(elapsed "$t") s"
 }
 

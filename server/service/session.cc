@@ -479,7 +479,11 @@ void Session::make_durable(StateStore* store, int64_t every_steps, std::string s
 }
 
 Session::SaveKey Session::save_key_locked() const {
-  return std::visit([&](const auto& run) { return SaveKey{run.state.step, resets_}; }, run_);
+  return std::visit(
+      [&](const auto& run) {
+        return SaveKey{run.state.step, resets_, run.state.diverged()};
+      },
+      run_);
 }
 
 void Session::mark_saved(int64_t file_bytes) {

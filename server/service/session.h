@@ -191,10 +191,12 @@ class Session {
   void take_probe_sample(Run<Dim>* run);  // run_mutex_ held
   std::string checkpoint_locked(const std::string& server_version);  // run_mutex_ held
   absl::Status save_locked();                                        // run_mutex_ held
-  // What distinguishes one state of the run from another for saving: its step, and the resets.
+  // What distinguishes one state of the run from another for saving: its step, the resets, and
+  // a divergence (a diverging step is not committed: the step count stays).
   struct SaveKey {
     int64_t step = -1;
     int64_t resets = -1;
+    bool diverged = false;
     bool operator==(const SaveKey&) const = default;
   };
   SaveKey save_key_locked() const;  // run_mutex_ held

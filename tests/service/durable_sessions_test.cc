@@ -112,6 +112,31 @@ TEST_F(DurableSessionsTest, ARestartedManagerRestoresEverySessionAsItself) {
             (*a)->estimated_checkpoint_bytes() + (*b)->estimated_checkpoint_bytes());
 }
 
+TEST_F(DurableSessionsTest, ADivergedSessionIsWrittenDivergedAndComesBackSo) {
+  {
+    Server s = start();
+    v1::Scene exploding = small_dam_break();
+    exploding.mutable_time_step()->mutable_fixed()->set_dt(0.01);  // ~40x the acoustic limit
+    auto a = s.manager->create(exploding, "boom");
+    ASSERT_TRUE(a.ok()) << a.status();
+    // Written after every good step; the diverging step is not committed, so the step count of
+    // the last write stays, and only the divergence is new.
+    for (int i = 0; i < 100 && !(*a)->diverged(); ++i) {
+      EXPECT_TRUE((*a)->save().ok());
+      (*a)->advance(1, kForever, nullptr);
+    }
+    ASSERT_TRUE((*a)->diverged());
+    const int64_t step = (*a)->current_step();
+    EXPECT_EQ((*a)->durability().saved_step(), step);
+    EXPECT_TRUE((*a)->save().ok());
+  }
+  Server s = start();
+  EXPECT_EQ(s.manager->restore_from_store().restored, 1);
+  auto a = s.manager->get("sessions/boom");
+  ASSERT_TRUE(a.ok());
+  EXPECT_EQ((*a)->describe(false).state(), v1::SESSION_STATE_DIVERGED);
+}
+
 TEST_F(DurableSessionsTest, StepDeleteAndWriteFromManyThreadsLeaveTheFilesOfTheSessionsThatExist) {
   Server s = start(/*every_seconds=*/1e-6);
   std::atomic<bool> done{false};
