@@ -14,6 +14,7 @@
 #include <thread>
 #include <vector>
 
+#include "absl/strings/str_cat.h"
 #include "server/convert/convert.h"
 #include "server/scenes/example_scenes.h"
 #include "server/service/session_manager.h"
@@ -147,7 +148,7 @@ TEST_F(DurableSessionsTest, StepDeleteAndWriteFromManyThreadsLeaveTheFilesOfTheS
   for (int t = 0; t < 3; ++t) {
     users.emplace_back([&, t] {
       for (int i = 0; i < 6; ++i) {
-        const std::string id = "t" + std::to_string(t) + "-" + std::to_string(i % 3);
+        const std::string id = absl::StrCat("t", t, "-", i % 3);
         auto made = s.manager->create(small_dam_break(), id);
         if (!made.ok()) {  // still there from the round before: delete it
           EXPECT_EQ(made.status().code(), absl::StatusCode::kAlreadyExists) << made.status();
@@ -155,7 +156,9 @@ TEST_F(DurableSessionsTest, StepDeleteAndWriteFromManyThreadsLeaveTheFilesOfTheS
           continue;
         }
         (*made)->advance(2, kForever, nullptr);
-        if (i % 2 == 0) EXPECT_TRUE(s.manager->remove("sessions/" + id).ok());
+        if (i % 2 == 0) {
+          EXPECT_TRUE(s.manager->remove("sessions/" + id).ok());
+        }
       }
     });
   }
