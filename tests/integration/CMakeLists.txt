@@ -6,6 +6,12 @@ foreach(t service_test streaming_test probe_service_test checkpoint_service_test
   target_compile_definitions(${t} PRIVATE SPHD_BINARY="$<TARGET_FILE:sphd>")
   add_dependencies(${t} sphd)
 endforeach()
+# Sessions that survive a restart (--state_dir): kill -9, SIGTERM under load, faults, the lock.
+sph_add_test(durable_service_test SOURCES durable_service_test.cc
+             LIBS sph_client_core sph_service sph_scenes sph_health_proto LABELS integration
+             TIMEOUT 300)
+target_compile_definitions(durable_service_test PRIVATE SPHD_BINARY="$<TARGET_FILE:sphd>")
+add_dependencies(durable_service_test sphd)
 
 # A Python client generated from the protos runs a scene end to end.
 add_test(NAME python_client_test
@@ -31,6 +37,12 @@ add_test(NAME sphctl_checkpoint_test
                  $<TARGET_FILE:sphd> $<TARGET_FILE:sphctl> ${PROJECT_SOURCE_DIR}/scenes
                  ${PROJECT_SOURCE_DIR}/proto)
 set_tests_properties(sphctl_checkpoint_test PROPERTIES LABELS integration TIMEOUT 300)
+# sphctl stream --resume across a kill -9 and a SIGTERM of sphd --state_dir: the frames it leaves
+# are those of a stream that never stopped, byte for byte.
+add_test(NAME sphctl_resume_test
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/sphctl_resume_test.py
+                 $<TARGET_FILE:sphd> $<TARGET_FILE:sphctl> ${PROJECT_SOURCE_DIR}/scenes)
+set_tests_properties(sphctl_resume_test PROPERTIES LABELS integration TIMEOUT 300)
 
 # Reflection, v1 and v1alpha, against the real sphd: a Python client with no .proto files builds
 # its messages from reflection and calls health, ListSessions and CreateSession; the same with
