@@ -218,20 +218,24 @@ struct Model {
   }
 
   // The walls' contact rule (terms.wall_contact), the last line behind their pressure: a fluid
-  // particle that has crossed the face of a solid-particle wall, or entered an obstacle box, is
-  // put back on the face (an obstacle's nearest face that is not against a wall) and loses the
-  // part of its velocity that points into the solid. Returns whether it moved `x`. A particle
-  // the pressure holds never reaches a face (at rest the first layer sits half a spacing off
-  // it), so the rule changes nothing there.
+  // particle that has crossed the face of a solid-particle wall, or entered an obstacle box, by
+  // at most solid_margin (up to the centres of the first solid layer) is put back on the face
+  // (an obstacle's nearest face that is not against a wall) and loses the part of its velocity
+  // that points into the solid. Returns whether it moved `x`. A particle the pressure holds
+  // never reaches a face (at rest the first layer sits half a spacing off it), so the rule
+  // changes nothing there; one that went deeper in a single step is a step gone wrong, which
+  // the monitor diagnoses (WALL_PENETRATION, LEFT_DOMAIN) rather than the rule hide.
   bool put_back_on_face(Vec<Dim>* x, Vec<Dim>* v) const {
     bool moved = false;
     for (int d = 0; d < Dim; ++d) {
-      if (solid_wall_face[d][0] && (*x)[d] < domain_lo[d]) {
+      if (solid_wall_face[d][0] && (*x)[d] < domain_lo[d] &&
+          (*x)[d] >= domain_lo[d] - solid_margin) {
         (*x)[d] = domain_lo[d];
         (*v)[d] = std::max<Real>((*v)[d], 0);
         moved = true;
       }
-      if (solid_wall_face[d][1] && (*x)[d] > domain_hi[d]) {
+      if (solid_wall_face[d][1] && (*x)[d] > domain_hi[d] &&
+          (*x)[d] <= domain_hi[d] + solid_margin) {
         (*x)[d] = domain_hi[d];
         (*v)[d] = std::min<Real>((*v)[d], 0);
         moved = true;
@@ -250,7 +254,7 @@ struct Model {
         if (lo_open && below < best) best = below, axis = d, side = 0;
         if (hi_open && above < best) best = above, axis = d, side = 1;
       }
-      if (!inside || axis < 0) continue;
+      if (!inside || axis < 0 || best > solid_margin) continue;
       if (side == 0) {
         (*x)[axis] = lo[axis];
         (*v)[axis] = std::min<Real>((*v)[axis], 0);

@@ -140,11 +140,13 @@ TEST(Monitor, AParticleIntoAWallsLayersIsAPenetrationNamingTheWall) {
   EXPECT_FALSE(step(*through, &t));
   EXPECT_EQ(t.diagnosis.check, DivergenceCheck::kLeftDomain) << t.diagnosis.message;
 
-  // Between the face and the first layer's centres it is pressed against the wall, not in it.
+  // Between the face and the first layer's centres it is pressed against the wall, not in it:
+  // the walls' contact rule puts it back on the face and counts it.
   auto touching = testing::compile_or_die<2>(lone_particle({0, -10, 0}));  // 0.3 past the face
   State<2> u = make_initial_state(*touching);
   EXPECT_TRUE(step(*touching, &u)) << u.diagnosis.message;
-  EXPECT_LT(u.x[0].y(), 0);
+  EXPECT_EQ(u.x[0].y(), 0);
+  EXPECT_EQ(u.wall_contacts, 1);
 
   // A reflecting wall holds it: no solid, no penetration.
   Scene reflect = lone_particle({0, -15, 0});

@@ -175,21 +175,24 @@ TEST(Stability, ZeroGravityColumnStaysAtRest) {
   EXPECT_LT(s.last.max_speed, 1e-9);
 }
 
-TEST(Stability, WideSupportDamBreakFrontSinkingIntoTheFloorIsAPenetration) {
-  // With support 4 dx the slow (1.3 m/s) front particle sinks half a spacing into the 4-layer
-  // floor by t = 0.08 s: at the free surface its (clamped) pressure is 0, and so is the push of
-  // wall particles that mirror it. It is among the floor's solid particles, not past them
-  // (LEFT_DOMAIN), and the monitor says so. (A known weakness of these walls: issue 15.)
+TEST(Stability, WideSupportDamBreakFrontSinkingIntoTheFloorIsHeldByTheContactRule) {
+  // With support 4 dx the slow (1.3 m/s) front particle sinks towards the 4-layer floor: at the
+  // free surface its (clamped) pressure is 0, and so is the push of wall particles that mirror
+  // it. Before the walls' contact rule it was half a spacing into the floor by t = 0.08 s
+  // (WALL_PENETRATION); now the rule holds it on the face, and counts it. (The wall's pressure
+  // should hold it: issue 15.)
   Scene scene = dam_break();
   scene.support_factor = 4;
   scene.kernel = WendlandC2Params{};
   auto model = testing::compile_or_die<2>(scene);
   EXPECT_NEAR(model->domain_tolerance, 3.5 * kDx, 1e-12);  // to the outermost layer
   const State<2> s = run(*model, 0.2);
-  expect_diagnosed(s, DivergenceCheck::kWallPenetration, "WALL_PENETRATION:");
-  EXPECT_NE(s.diagnosis.message.find("the wall at y = 0 (the domain's lower y face)"),
-            std::string::npos)
-      << s.diagnosis.message;
+  ASSERT_FALSE(s.diverged()) << s.diagnosis.message;
+  EXPECT_GT(s.wall_contacts, 0);
+  for (size_t i = 0; i < s.num_fluid(); ++i) {
+    ASSERT_GE(s.x[i].y(), 0.0) << "particle " << i;
+    ASSERT_FALSE(model->solid_at(s.x[i]).any()) << "particle " << i;
+  }
 }
 
 TEST(Stability, AbsurdSpeedHitsTheFloorNamingTheParticle) {

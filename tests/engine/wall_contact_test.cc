@@ -54,13 +54,21 @@ TEST(WallContact, PutsAParticleBackOnTheFaceItCrossed) {
   EXPECT_TRUE(m->put_back_on_face(&x, &v));
   EXPECT_EQ(x, Vec<2>(0.4, 0.1));
   EXPECT_EQ(v, Vec<2>(0, -1));
-  // Deep in the obstacle next to the floor: its bottom face stands on the floor, so the way out
-  // is the nearest other face (a side, 0.1 m away; the top is 0.195 m).
-  x = {0.5, 0.005};
-  v = {0, 0};
+  // In the obstacle's corner on the floor: its bottom face stands on the floor, so the way out
+  // is the nearest other face, the left one 0.01 m away (not the floor, 0.005 m).
+  x = {0.41, 0.005};
+  v = {1, -1};
   EXPECT_TRUE(m->put_back_on_face(&x, &v));
-  EXPECT_TRUE(x.x() == 0.4 || x.x() == 0.6) << x.transpose();
-  EXPECT_EQ(x.y(), 0.005);
+  EXPECT_EQ(x, Vec<2>(0.4, 0.005));
+  EXPECT_EQ(v, Vec<2>(0, -1));
+  // Deeper than the first layer's centres (half a spacing) in one step is a step gone wrong:
+  // the rule leaves it to the monitor.
+  x = {0.2, -0.04};
+  v = {0, -30};
+  EXPECT_FALSE(m->put_back_on_face(&x, &v));
+  x = {0.5, 0.1};
+  EXPECT_FALSE(m->put_back_on_face(&x, &v));
+  EXPECT_TRUE(m->solid_at(x).any());
 }
 
 TEST(WallContact, AParticleThrownAtTheFloorNeverEntersItAndIsCounted) {
