@@ -70,31 +70,61 @@ def orders(case, rows):
     return out
 
 
+# Axis names for the plotted metrics: what is measured and in which unit (every error is relative,
+# so its unit is the scale it is divided by). cases.py's metric_info has the full definitions.
+AXIS_LABELS = {
+    "p_l1": "pressure error, L1 (of ρ₀gH)",
+    "p_linf": "pressure error, L∞ (of ρ₀gH)",
+    "p_l1_final": "pressure error at t = 2 s, L1 (of ρ₀gH)",
+    "v_rms": "spurious speed v_rms (of √(gH))",
+    "front_rms_T2.5": "front error, RMS over T ≤ 2.5 (of a)",
+    "front_rms_T3": "front error, RMS over T ≤ 3 (of a)",
+    "height_rms": "column height error, RMS (of 2a)",
+    "b_rel_err": "semi-axis error |Δb| (of b)",
+    "ke_drift": "kinetic energy drift, |ΔKE| (of KE₀)",
+    "decay_rel_err": "decay rate error (of 8π²ν)",
+    "linf_t2": "max|v| error at t = 2 s (of U e^{bt})",
+    "l1_t2": "speed error at t = 2 s, L1 (of mean |v|)",
+    "u_l1": "velocity error, L1 (of u_max)",
+}
+
+
 def plot_case(path, case, rows):
+    """Error against run time, one panel per error metric, log-log. A signed metric is plotted
+    as its magnitude (the axis says so); the legend sits under the panels, so it hides no point."""
     metrics = error_metrics(case)
-    fig, axes = plt.subplots(1, len(metrics), figsize=(4.6 * len(metrics), 3.8), squeeze=False)
+    fig, axes = plt.subplots(1, len(metrics), figsize=(5.0 * len(metrics), 4.4), squeeze=False)
+    handles = {}
     for ax, m in zip(axes[0], metrics):
-        for setting, rs in by_setting(rows).items():
+        for k, (setting, rs) in enumerate(by_setting(rows).items()):
             pts = [(r["wall_seconds"], abs(r[m]), r["resolution"]) for r in rs
                    if r["status"] == "ok" and r.get(m) not in (None, 0.0) and math.isfinite(r[m])]
             if not pts:
                 continue
             x, y, lab = zip(*pts)
-            ax.plot(x, y, "o-", label=setting if setting != "default" else "sphd")
+            (line,) = ax.plot(x, y, "o-", label=setting if setting != "default" else "sphd")
+            handles.setdefault(line.get_label(), line)
+            # Resolution labels alternate above and below the points, so neighbours do not overlap.
             for xi, yi, li in pts:
-                ax.annotate(li, (xi, yi), textcoords="offset points", xytext=(4, 4), fontsize=7)
+                ax.annotate(li, (xi, yi), textcoords="offset points", fontsize=6, color=line.get_color(),
+                            xytext=(4, 4 if k % 2 == 0 else -9))
         if case.name == "dam_break_2d" and m == "front_rms_T2.5":
             x, y = zip(*case.splishsplash)
-            ax.plot(x, y, "s--", color="grey", label="SPlisHSPlasH WCSPH (B=5e4)")
-            ax.axhline(0.05, color="red", lw=0.8, ls=":", label="goal 0.05")
+            (peer,) = ax.plot(x, y, "s--", color="grey", label="SPlisHSPlasH WCSPH (B=5e4)")
+            goal = ax.axhline(0.05, color="red", lw=0.8, ls=":", label="goal 0.05")
+            handles.setdefault(peer.get_label(), peer)
+            handles.setdefault(goal.get_label(), goal)
         ax.set_xscale("log")
         ax.set_yscale("log")
-        ax.set_xlabel("run time (sum of StepSession wall_seconds), s")
-        ax.set_ylabel(m)
+        ax.set_xlabel("run time, s (StepSession wall seconds)")
+        ax.set_ylabel(AXIS_LABELS.get(m, m))
         ax.grid(True, which="both", lw=0.3)
-        ax.legend(fontsize=7)
-    fig.suptitle(f"{case.title}: error against run time")
-    fig.tight_layout()
+    ncol = min(len(handles), 4) or 1
+    fig.legend(list(handles.values()), list(handles.keys()), loc="lower center", ncol=ncol, fontsize=8,
+               frameon=False)
+    rows_of_legend = math.ceil(len(handles) / ncol) if handles else 0
+    fig.suptitle(f"{case.title}: error against run time", fontsize=11)
+    fig.tight_layout(rect=(0, 0.05 + 0.05 * rows_of_legend, 1, 0.94))
     fig.savefig(path, dpi=80)
     plt.close(fig)
 

@@ -219,12 +219,13 @@ struct Model {
 
   // The walls' contact rule (terms.wall_contact), the last line behind their pressure: a fluid
   // particle that has crossed the face of a solid-particle wall, or entered an obstacle box, by
-  // at most solid_margin (up to the centres of the first solid layer) is put back on the face
-  // (an obstacle's nearest face that is not against a wall) and loses the part of its velocity
-  // that points into the solid. Returns whether it moved `x`. A particle the pressure holds
-  // never reaches a face (at rest the first layer sits half a spacing off it), so the rule
-  // changes nothing there; one that went deeper in a single step is a step gone wrong, which
-  // the monitor diagnoses (WALL_PENETRATION, LEFT_DOMAIN) rather than the rule hide.
+  // at most solid_margin (up to the centres of the first solid layer; for an obstacle, past its
+  // nearest face) is put back on the face (an obstacle's nearest face that is not against a
+  // wall) and loses the part of its velocity that points into the solid. Returns whether it moved
+  // `x`. A particle the pressure holds never reaches a face (at rest the first layer sits half a
+  // spacing off it), so the rule changes nothing there; one that went deeper in a single step is a
+  // step gone wrong, which the monitor diagnoses (WALL_PENETRATION, LEFT_DOMAIN) rather than the
+  // rule hide.
   bool put_back_on_face(Vec<Dim>* x, Vec<Dim>* v) const {
     bool moved = false;
     for (int d = 0; d < Dim; ++d) {
@@ -244,17 +245,22 @@ struct Model {
     for (const auto& [lo, hi] : obstacle_boxes) {
       int axis = -1, side = 0;
       Real best = std::numeric_limits<Real>::infinity();
+      Real depth = best;  // past the nearest face of any kind, as solid_at() measures it
       bool inside = true;
       for (int d = 0; d < Dim && inside; ++d) {
         const Real below = (*x)[d] - lo[d], above = hi[d] - (*x)[d];
         inside = below > 0 && above > 0;
+        depth = std::min({depth, below, above});
         // A face on (or behind) a wall's face is no way out.
         const bool lo_open = !(solid_wall_face[d][0] && lo[d] <= domain_lo[d]);
         const bool hi_open = !(solid_wall_face[d][1] && hi[d] >= domain_hi[d]);
         if (lo_open && below < best) best = below, axis = d, side = 0;
         if (hi_open && above < best) best = above, axis = d, side = 1;
       }
-      if (!inside || axis < 0 || best > solid_margin) continue;
+      // Deeper than solid_margin is the monitor's (WALL_PENETRATION); anything shallower is put
+      // out, through the nearest open face even when the nearest face is against a wall, so no
+      // particle stays inside unreported.
+      if (!inside || axis < 0 || depth > solid_margin) continue;
       if (side == 0) {
         (*x)[axis] = lo[axis];
         (*v)[axis] = std::min<Real>((*v)[axis], 0);

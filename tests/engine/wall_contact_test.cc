@@ -61,6 +61,13 @@ TEST(WallContact, PutsAParticleBackOnTheFaceItCrossed) {
   EXPECT_TRUE(m->put_back_on_face(&x, &v));
   EXPECT_EQ(x, Vec<2>(0.4, 0.005));
   EXPECT_EQ(v, Vec<2>(0, -1));
+  // Next to the floor but 0.04 m (0.8 spacings) from every side: not deep enough for the
+  // monitor (0.005 m past the bottom face), so the rule puts it out through the left face.
+  x = {0.44, 0.005};
+  v = {0, 0};
+  EXPECT_FALSE(m->solid_at(x).any());
+  EXPECT_TRUE(m->put_back_on_face(&x, &v));
+  EXPECT_EQ(x, Vec<2>(0.4, 0.005));
   // Deeper than the first layer's centres (half a spacing) in one step is a step gone wrong:
   // the rule leaves it to the monitor.
   x = {0.2, -0.04};
