@@ -145,6 +145,32 @@ TEST(DensityDiffusion, LeavesAHydrostaticFieldAloneAtWallsAndSurface) {
   EXPECT_LT(worst, 1e-6) << "kg/m^3/s";
 }
 
+// What the sign of that correction did to a flow: a sheet of water three particles deep at rest
+// on a floor (3D, periodic across, continuity density with delta = 0.1, c0 = 33 m/s, Adami's
+// walls). With the correction's sign wrong its bottom layer sank from half a spacing above the
+// face to 0.43 of one in 1 s (and a two-layer sheet into the floor); now it stays.
+TEST(DensityDiffusion, AThinSheetAtRestKeepsItsBottomLayerOffTheFloor) {
+  Scene s;
+  s.dimension = 3;
+  s.domain = {{0, 0, 0}, {0.5, 0.5, 0.5}};
+  s.periodic = {true, true, false};
+  s.particle_spacing = 0.05;
+  s.gravity = {0, 0, -9.81};
+  s.fluid.equation_of_state = TaitParams{.gamma = 7, .sound_speed = 33};
+  s.fluid.viscosity = ArtificialViscosityParams{.alpha = 0.02};
+  s.fluid.density = ContinuityDensityParams{.diffusion = 0.1};
+  s.boundary.pressure = ExtrapolatedPressure{};
+  s.fluid_blocks = {testing::box_block({0, 0, 0}, {0.5, 0.5, 0.15})};
+  auto model = testing::compile_or_die<3>(s);
+  State<3> st = make_initial_state(*model);
+  ASSERT_GT(step_until(*model, &st, 1.0, {}, 100000), 0);
+  ASSERT_FALSE(st.diverged()) << st.diagnosis.message;
+  Real z_min = 1;
+  for (const Vec<3>& x : st.x) z_min = std::min(z_min, x.z());
+  EXPECT_GT(z_min, 0.47 * 0.05) << "the bottom layer sank towards the floor";
+  EXPECT_EQ(st.wall_contacts, 0);
+}
+
 // delta is a coefficient of the continuity equation's diffusion term, in [0, 1].
 TEST(DensityDiffusion, DeltaOutOfRangeIsRefused) {
   Scene scene = scenes::hydrostatic_tank_2d(0.04);
