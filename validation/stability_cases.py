@@ -348,10 +348,10 @@ def degenerate_cases(quick):
         s["kernel"] = "KERNEL_WENDLAND_C2"
         out.append(case("support_4_wendland", "degenerate",
                         "dam break with the largest support, 4 dx, Wendland C2: the slow "
-                        "front sinks among the floor's solid particles at t = 0.08 s (its "
-                        "clamped pressure is 0, so is the mirrored wall's push), "
-                        "WALL_PENETRATION; a known weakness of these walls", s, 0.4,
-                        "diverged"))
+                        "front sinks towards the floor (its clamped pressure is 0, so is the "
+                        "mirrored wall's push) and is held on the face by the walls' contact "
+                        "rule (before it, WALL_PENETRATION at t = 0.08 s); a known weakness of "
+                        "these walls", s, 0.4, "stable"))
         s = dam_break(c0)
         s["periodic"] = [True, False, False]
         s["fluid_blocks"][0]["velocity"] = vec(1e4, 0)
