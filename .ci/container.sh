@@ -16,6 +16,9 @@
 #      flags, their secret files mounted where they mount them (deploy/dev_secrets.sh), a
 #      read-only root, no capabilities; their health check and probes run in the container,
 #      sphctl with the token and CA from the host, refused without the token; stopped the same way.
+#   6. Sessions on a volume outlive the container: a session stepped with a write every 10 steps,
+#      the container killed with SIGKILL and removed, a new one on the same named volume: the
+#      session is back under its name at the step of its last write (20 of 25).
 #
 # Idempotent: it replaces its own containers and image tag, and re-imports the base only when the
 # tarball changed. Prints what it measured (image size, build time, start-to-healthy, stop).
@@ -274,6 +277,27 @@ for target in compose k8s:deployment.yaml; do
   log "$name ($target_name): probes ${probe_names[*]} pass in the container; TLS + token from the host"
   stop_container "$name"
 done
+
+# 6. Sessions on a volume outlive the container (issue 17): a session stepped in one container,
+# the container killed with SIGKILL (no shutdown write) and removed, then a new container on the
+# same named volume: the session is back under its name, at the step of its last write.
+vol=sphd-ci-state
+podman volume rm -f "$vol" > /dev/null 2>&1 || true
+run_container sphd-ci-volume -v "$vol:/var/lib/sphd" -- --checkpoint_every_steps=10
+session=$(build/bin/sphctl --server "127.0.0.1:$port" create scenes/dam_break_2d.json)
+build/bin/sphctl --server "127.0.0.1:$port" step "$session" --steps 25 > /dev/null
+no_timer_noise podman kill -s KILL sphd-ci-volume > /dev/null
+no_timer_noise podman rm -f -t 0 sphd-ci-volume > /dev/null
+run_container sphd-ci-volume-again -v "$vol:/var/lib/sphd" --
+info=$(build/bin/sphctl --server "127.0.0.1:$port" --json get "$session") ||
+  die "$session is gone after kill -9 and a new container on volume $vol"
+back=$(/usr/bin/python3 -c 'import json, sys; print(json.load(sys.stdin)["diagnostics"].get("step", 0))' <<< "$info")
+[ "$back" -ge 20 ] && [ "$back" -le 25 ] ||
+  die "$session came back at step $back after kill -9 (its last write was at step 20)"
+log "sphd-ci-volume: $session back at step $back after kill -9 and a new container on volume $vol"
+summary+=("sessions on volume $vol: back at step $back of 25 after kill -9 and a new container")
+stop_container sphd-ci-volume-again
+podman volume rm -f "$vol" > /dev/null
 
 log "summary: image $size_mb MB, build $build_s s"
 for s in "${summary[@]}"; do log "summary: $s"; done
