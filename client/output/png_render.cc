@@ -567,6 +567,8 @@ absl::Status render_png(const DecodedFrame& frame, const std::array<double, 3>& 
   // Disc size: the mean spacing of the fluid particles (all particles when kinds are unknown
   // or there is no fluid), from their bounding box and their count.
   double diameter = opt.point_size_px;
+  // NaN, negative or infinite: the automatic size (a given one is clamped below).
+  if (!(diameter > 0) || !std::isfinite(diameter)) diameter = 0;
   double spacing = 0;  // m
   {
     const bool use_fluid = n_fluid > 0;
@@ -592,10 +594,10 @@ absl::Status render_png(const DecodedFrame& frame, const std::array<double, 3>& 
       }
     }
   }
-  if (diameter == 0) {
-    diameter = spacing > 0 ? spacing * scale : 0.02 * std::min(plot_w, plot_h);
-    diameter = std::clamp(diameter, 1.0, std::max(1.0, 0.25 * std::min(plot_w, plot_h)));
-  }
+  if (diameter == 0) diameter = spacing > 0 ? spacing * scale : 0.02 * std::min(plot_w, plot_h);
+  // Any size, given or computed, between a pixel and a quarter of the plot (so the square side
+  // below fits an int whatever point_size_px says).
+  diameter = std::clamp(diameter, 1.0, std::max(1.0, 0.25 * std::min(plot_w, plot_h)));
   const double radius = 0.5 * diameter;
   const int square_side = std::max(1, static_cast<int>(std::ceil(diameter * 1.05)));
 

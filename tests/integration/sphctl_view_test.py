@@ -221,8 +221,14 @@ def main():
     check(during > 0 and during >= 0.5 * base,
           f"steps in 2 s with a stalled browser {during}, without {base}")
     a = next_frame(ws)
-    time.sleep(0.3)
-    b = next_frame(ws)
+    # A reader that pauses misses the frames sphctl got meanwhile; how many arrive in a pause
+    # depends on the machine (a sanitizer build steps far slower), so the pauses grow until
+    # some frame was missed.
+    for pause in (0.3, 1.0, 2.0, 4.0):
+        time.sleep(pause)
+        b = next_frame(ws)
+        if b["missed"] > 0:
+            break
     check(b["step"] > a["step"], "the reading browser still gets new frames beside the stalled one")
     check(b["missed"] > 0, "frames dropped for the slow reader are counted")
     check(v.state()["browsers"] == 2, f"two browsers: {v.state()}")
