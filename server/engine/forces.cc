@@ -66,7 +66,7 @@ inline void force_pairs(const K& kernel_in, const Visc& visc_in,
     const Real dist = std::sqrt(r2);
     const Real F = kernel.grad_factor_simd(dist);  // grad W_ij = F r
     const Real wj = nb.weight(j);
-    Real coef = -wj * (pri + nb.pressure_term(j, pri));
+    Real coef = -wj * nb.pair_pressure(j, pri);
     if constexpr (kViscous) visc.add_pair(wj, vr, r2, rhoi + nb.density(j), &coef);
     const Real cf = coef * F;
     a0 += cf * r[0];

@@ -3,9 +3,11 @@
 // has a position, a weight (its mass, or a solid particle's psi_b), a velocity, a density and
 // p / rho^2; a solid particle is a neighbour at rest whose density is rho0 for the viscous terms
 // and which mirrors the fluid particle's pressure (p_b = p_i, rho_b = rho_i) for the pressure
-// term. Every accessor is inline and branch-free, so the loop compiles as if written for the kind.
+// term, or has its own; a solid pair's pressure term is never negative. Every accessor is inline
+// and branch-free, so the loop compiles as if written for the kind.
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
 
 #include "server/engine/types.h"
@@ -28,8 +30,8 @@ struct FluidNeighbors {
   Real velocity(int64_t j, int d) const { return v[Dim * j + d]; }
   Real weight(int64_t j) const { return mass[j]; }
   Real density(int64_t j) const { return rho[j]; }
-  // p_j / rho_j^2 (the fluid particle's own is not needed).
-  Real pressure_term(int64_t j, Real) const { return p_over_rho2[j]; }
+  // The pair's pressure term p_i / rho_i^2 + p_j / rho_j^2, given the first.
+  Real pair_pressure(int64_t j, Real own) const { return own + p_over_rho2[j]; }
   Real volume(int64_t j) const { return mass[j] / rho[j]; }
 };
 
@@ -51,10 +53,13 @@ struct SolidNeighbors {
   Real velocity(int64_t, int) const { return 0; }
   Real weight(int64_t b) const { return psi[b]; }
   Real density(int64_t) const { return rho0; }
-  // The solid particle's own p_b / rho_b^2, or the mirror of the fluid particle's.
-  Real pressure_term(int64_t b, Real own) const {
-    if constexpr (kOwnPressure) return p_over_rho2[b];
-    return own;
+  // The pair's pressure term p_i / rho_i^2 + p_b / rho_b^2, with the solid particle's own p_b /
+  // rho_b^2 or the mirror of the fluid particle's, and never below 0: a wall pushes and never
+  // pulls, so a fluid under tension (negative pressure, where a scene allows it) comes off the
+  // wall instead of being held to it. With clamped pressures the bound never acts.
+  Real pair_pressure(int64_t b, Real own) const {
+    if constexpr (kOwnPressure) return std::max<Real>(0, own + p_over_rho2[b]);
+    return std::max<Real>(0, own + own);
   }
   Real volume(int64_t b) const { return psi[b] * inv_rho0; }
 };

@@ -8,6 +8,8 @@
 #include <cstdio>
 #include <string>
 
+#include "server/engine/forces.h"
+#include "server/engine/neighbor_search.h"
 #include "server/engine/pressure.h"
 #include "server/engine/sort_particles.h"
 #include "server/scenes/example_scenes.h"
@@ -66,6 +68,48 @@ TEST(SolidPressure, ExactForAFluidInHydrostaticBalance) {
         << "solid " << b << " at " << xb.transpose();
   }
   EXPECT_GE(wet, 40 + 2 * 18);  // the floor's first layer (40) and both sides' up to y = H
+}
+
+// A wall pushes and never pulls (pair_neighbors.h): a fluid under tension (negative pressure, a
+// scene that does not clamp it) is not held to the wall by it, with either wall pressure. The
+// tank's water at rest at 0.95 rho0 everywhere, no gravity: every fluid pair pulls, and the row
+// on the floor is pulled up by the water above it and not down by the floor, so it comes off.
+// (Mirrored, the floor pulled it down as hard as the water pulled it up.)
+TEST(SolidPressure, AWallNeverPullsAFluidUnderTension) {
+  for (bool extrapolated : {false, true}) {
+    Scene scene = scenes::hydrostatic_tank_2d(0.05);
+    scene.gravity = Vec3{};
+    scene.fluid.clamp_negative_pressure = false;
+    scene.fluid.equation_of_state = LinearEosParams{.stiffness = 100};
+    scene.fluid.density = ContinuityDensityParams{};
+    scene.fluid.viscosity = NoViscosityParams{};
+    if (extrapolated) {
+      scene.boundary.pressure = ExtrapolatedPressure{};
+    } else {
+      scene.boundary.pressure = MirrorPressure{};
+    }
+    auto model = testing::compile_or_die<2>(scene);
+    State<2> s = make_initial_state(*model);
+    const Parallel par{.threads = 2};
+    sort_particles_by_cell(*model, par, &s);
+    build_neighbor_lists(*model, par, &s);
+    for (Real& rho : s.rho) rho = 0.95 * model->rho0;
+    compute_pressure(*model, par, &s);
+    compute_solid_pressure(*model, par, &s);
+    compute_forces(*model, par, &s);
+    const Real dx = model->spacing;
+    // The pull's scale: |p| / (rho dx).
+    const Real scale = 0.05 * model->rho0 * 100 / (0.95 * model->rho0 * dx);
+    int bottom = 0;
+    for (size_t i = 0; i < s.num_fluid(); ++i) {
+      const Vec<2>& x = s.x[i];
+      if (x.y() > dx || x.x() < 3 * dx || x.x() > 2 - 3 * dx) continue;
+      ++bottom;
+      EXPECT_GT(s.a[i].y(), 0.1 * scale) << (extrapolated ? "extrapolated" : "mirrored")
+                                         << " walls, particle at " << x.transpose();
+    }
+    EXPECT_GE(bottom, 30);
+  }
 }
 
 TEST(SolidPressure, SameBitsForAnyThreadCount) {
