@@ -685,6 +685,13 @@ void add_recipe_warnings(const Scene& s, const Model<Dim>& m, std::vector<std::s
           av->alpha));
     }
   }
+  if (const auto* lv = std::get_if<LaminarViscosity>(&m.viscosity); lv && lv->lattice < 0.5) {
+    out->push_back(absl::StrFormat(
+        "fluid.viscosity.laminar: at support_factor %g the viscous sum samples the kernel too "
+        "coarsely (it gives %.2f of the Laplacian on the lattice, divided out; the recipe takes "
+        "support_factor >= 2)",
+        s.support_factor, lv->lattice));
+  }
   if (const auto* cd = std::get_if<ContinuityDensityParams>(&s.fluid.density)) {
     if (!(cd->diffusion > 0)) {
       out->push_back(
@@ -738,6 +745,9 @@ absl::StatusOr<ModelPtr<Dim>> build_model(const Scene& s) {
   m.c0 = sound_speed(m.eos);
   context.c0 = m.c0;
   m.viscosity = ViscosityTerms::compile(f.viscosity, context);
+  if (auto* laminar = std::get_if<LaminarViscosity>(&m.viscosity)) {
+    laminar->normalise(lattice_laplacian_factor(m.kernel, m.spacing, context.eps_h2));
+  }
   m.density = DensityTerms::compile(f.density, context);
   m.walls = WallTerms::compile(s.walls, context);
   if (f.shifting) {

@@ -211,6 +211,32 @@ Real lattice_mass(const Kernel<Dim>& kernel, Real dx, Real rho0) {
 }
 
 template <int Dim>
+Real lattice_laplacian_factor(const Kernel<Dim>& kernel, Real dx, Real eps_h2) {
+  static_assert(Dim >= 2, "the test field varies across the flow");
+  return std::visit(
+      [&](const auto& W) {
+        const int K = static_cast<int>(std::ceil(W.support() / dx)) + 1;
+        std::array<std::vector<Real>, Dim> coords;
+        for (int d = 0; d < Dim; ++d) {
+          for (int k = -K; k <= K; ++k) coords[d].push_back(k * dx);
+        }
+        Real wsum = 0;
+        for_each_lattice_point<Dim>(coords,
+                                    [&](const Vec<Dim>& p, const auto&) { wsum += W.W(p.norm()); });
+        // At the origin i: v_i = 0, r_ij = -x_j, v_ij . r_ij = x_j y_j^2 / 2, grad W_ij = -F x_j.
+        Real sum = 0;
+        for_each_lattice_point<Dim>(coords, [&](const Vec<Dim>& p, const auto&) {
+          const Real r2 = p.squaredNorm();
+          if (r2 == 0) return;
+          const Real F = W.grad_factor(std::sqrt(r2));
+          sum += -(p[0] * p[1] * p[1] / 2) / (r2 + eps_h2) * F * p[0];
+        });
+        return 2 * (Dim + 2) * sum / wsum;
+      },
+      kernel);
+}
+
+template <int Dim>
 void compute_akinci_weights(const Kernel<Dim>& kernel, const GridGeometry<Dim>& grid, Real rho0,
                             SolidParticles<Dim>* solids) {
   std::visit(
@@ -245,6 +271,7 @@ void compute_akinci_weights(const Kernel<Dim>& kernel, const GridGeometry<Dim>& 
   template void apply_hydrostatic_masses<D>(const FluidBlock&, const Vec<D>&, const Eos&, Real,    \
                                             size_t, const VecArray<D>&, RealArray*);               \
   template Real lattice_mass<D>(const Kernel<D>&, Real, Real);                                     \
+  template Real lattice_laplacian_factor<D>(const Kernel<D>&, Real, Real);                         \
   template void compute_akinci_weights<D>(const Kernel<D>&, const GridGeometry<D>&, Real,          \
                                           SolidParticles<D>*);
 SPH_INSTANTIATE(2)

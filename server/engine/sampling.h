@@ -45,6 +45,15 @@ void sample_box_shell(const Vec<Dim>& lo, const Vec<Dim>& hi, Real dx, int layer
 template <int Dim>
 Real lattice_mass(const Kernel<Dim>& kernel, Real dx, Real rho0);
 
+// What the pairwise Laplacian of Monaghan (2005) (terms/laminar_viscosity.h),
+//   L v_i = 2 (d + 2) sum_j V_j (v_ij . r_ij) / (|r_ij|^2 + eps_h2) grad W_ij,
+// gives for the field v = (y^2 / 2, 0, 0), whose Laplacian is (1, 0, 0), at a particle inside a
+// full lattice of pitch dx with V_j = 1 / sum_k W(|k| dx) (lattice_mass's volume). 1 in the
+// continuum; the lattice samples the kernel's short support coarsely: 0.66 for the cubic spline
+// at support 2 dx in 2D, 0.95 at 3 dx, 0.99 at 6 dx.
+template <int Dim>
+Real lattice_laplacian_factor(const Kernel<Dim>& kernel, Real dx, Real eps_h2);
+
 // Akinci et al. (2012), eq. (4)-(5): psi_b = rho0 V_b with V_b = 1 / sum_k W_bk over the solid
 // particles k near b (b itself included). `solids` must be sorted by cell of `grid`.
 template <int Dim>

@@ -16,6 +16,7 @@ sph_add_test(engine_concurrency_test SOURCES concurrency_test.cc LIBS sph_engine
              LABELS physics)
 sph_add_test(monitor_test SOURCES monitor_test.cc LIBS sph_engine sph_scenes LABELS physics)
 sph_add_test(taylor_green_test SOURCES taylor_green_test.cc LIBS sph_engine LABELS physics)
+sph_add_test(viscosity_test SOURCES viscosity_test.cc LIBS sph_engine LABELS physics)
 sph_add_test(density_methods_test SOURCES density_methods_test.cc LIBS sph_engine sph_scenes LABELS physics)
 sph_add_test(stability_test SOURCES stability_test.cc LIBS sph_engine LABELS physics)
 sph_add_test(time_step_test SOURCES time_step_test.cc LIBS sph_engine LABELS unit)
