@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from measure import FRONT, KINETIC_ENERGY, MAX_DENSITY_ERROR, PRESSURE, WATER_HEIGHT, Probe
+from measure import FRONT, KINETIC_ENERGY, MAX_DENSITY_ERROR, PRESSURE, WALL_PRESSURE, WATER_HEIGHT, Probe
 
 REFDATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "refdata")
 SCENES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "scenes")
@@ -102,11 +102,18 @@ class HydrostaticTank:
         "p_l1": "mean |p - rho0 g depth| / (rho0 g H) on the probe line x = 1, time mean over t in [1, 2] s",
         "p_linf": "max |p - rho0 g depth| / (rho0 g H) on the probe line, time mean over [1, 2] s",
         "p_l1_final": "as p_l1, instantaneous at t = 2 s (includes the acoustic breathing)",
-        "p_bottom_ratio": "time mean over [1, 2] s of p(x = 1, y = 0) / (rho0 g H) (exact 1 at y = 0)",
+        "p_bottom_ratio": "time mean over [1, 2] s of p(x = 1, y = 0) / (rho0 g H) (exact 1 at y = 0; the "
+                          "fluid's Shepard mean, which sees only the water above the floor: about "
+                          "0.6 dx / H low by construction)",
+        "floor_p_err": "|time mean over [1, 2] s of the floor sensor / (rho0 g H) - 1|: a wall_pressure disc "
+                       "0.2 m wide on the floor at x = 1 (the pressure extrapolated to the face)",
+        "floor_p_ratio": "the floor sensor's time mean over [1, 2] s / (rho0 g H) (signed; 1 exact, less "
+                         "where the lattice holds less than H of water)",
         "v_rms": "spurious speed sqrt(2 KE / M) / sqrt(g H), time mean over [1, 2] s",
     }
     primary = "p_l1"
-    not_errors = {"p_bottom_ratio"}
+    not_errors = {"p_bottom_ratio", "floor_p_ratio"}
+    floor_sensor_diameter = 0.2
     goal_check = ("p_l1", "finest", 0.02)
     goal = ("time-mean pressure profile within 2 % (L1) of rho0 g H at the finest resolution, "
             "spurious speed -> 0 (refdata §3's checks; tests/engine/hydrostatic_test allows 3 %)")
@@ -114,7 +121,7 @@ class HydrostaticTank:
                   "Tait gamma = 1, c0 = 10 sqrt(gH) = 9.487 m/s, artificial viscosity alpha = 0.25, "
                   "continuity density with delta-SPH diffusion 0.1, "
                   "cubic spline, support 2 dx, solid-particle walls (rest-density padding), adaptive dt, "
-                  "t_end = 2 s; probe line x = 1, y = linspace(0, 0.9, 20)")
+                  "t_end = 2 s; probe line x = 1, y = linspace(0, 0.9, 20); floor sensor 0.2 m wide at x = 1")
     refdata = ["hydrostatic_tank_pysph.csv", "pysph_case_parameters.csv"]
 
     def runs(self, quick):
@@ -144,7 +151,8 @@ class HydrostaticTank:
     def probes(self, run):
         ref = read_refdata("hydrostatic_tank_pysph.csv")
         return ([Probe(f"p{i:02d}", PRESSURE, (1.0, y, 0.0)) for i, y in enumerate(ref["y_m"])]
-                + [Probe("ke", KINETIC_ENERGY)])
+                + [Probe("ke", KINETIC_ENERGY),
+                   Probe("floor", WALL_PRESSURE, (1.0, 0.0, 0.0), diameter=self.floor_sensor_diameter)])
 
     def metrics(self, run, series, frame, session):
         ref = read_refdata("hydrostatic_tank_pysph.csv")
@@ -159,7 +167,9 @@ class HydrostaticTank:
         v_rms = np.sqrt(2 * np.asarray(series.values["ke"])[late] / mass) / math.sqrt(self.g * self.H)
         return {"p_l1": float(np.abs(err_mean).mean()), "p_linf": float(np.abs(err_mean).max()),
                 "p_l1_final": float(np.abs(err_final).mean()),
-                "p_bottom_ratio": float(p[0, late].mean() / scale), "v_rms": float(v_rms.mean())}
+                "p_bottom_ratio": float(p[0, late].mean() / scale), "v_rms": float(v_rms.mean()),
+                "floor_p_ratio": float(np.asarray(series.values["floor"])[late].mean() / scale),
+                "floor_p_err": float(abs(np.asarray(series.values["floor"])[late].mean() / scale - 1))}
 
 
 class DamBreak2D:
@@ -188,6 +198,9 @@ class DamBreak2D:
     refdata = ["dambreak2d_martin_moyce_n2-2_front_table.csv", "dambreak2d_martin_moyce_n2-2_height_table.csv"]
     # SPlisHSPlasH 2.16 WCSPH, stiffness 5e4, gamma 7 (the issue's table): (wall s, RMS front error T <= 2.5).
     splishsplash = [(0.56, 0.130), (4.2, 0.094), (33.0, 0.072), (321.0, 0.063)]
+    peer = {"metric": "front_rms_T2.5", "label": "SPlisHSPlasH WCSPH (B=5e4)", "points": splishsplash,
+            "goal": 0.05, "text": "SPlisHSPlasH 2.16 WCSPH (B = 5e4, gamma 7; the issue's table), RMS front "
+                                  "error T <= 2.5 against run time"}
     # Each setting: the fluid's stiffness and viscosity, and whether the walls are no-slip.
     # "no-slip": the issue's viscosity 0.01 read as nu = 0.01 m^2/s (10^4 x water's) with
     # no-slip walls, which slows the front along the bed but holds water up on the back wall.
@@ -427,6 +440,94 @@ class Poiseuille:
         return {"u_l1": float(err.mean())}
 
 
-CASES = [HydrostaticTank(), EllipticalDrop(), TaylorGreen(), Poiseuille(), DamBreak2D()]
+class SphericTest2:
+    """The MARIN 3-D dam break against a box (SPHERIC Test 2; Kleefsman et al. 2005): a 1.228 x 1 x
+    0.55 m column released in a 3.22 x 1 x 1 m tank with an open roof, hitting a 0.161 m box."""
+    name = "spheric_test2"
+    title = "SPHERIC Test 2 (MARIN 3D dam break with a box)"
+    t_end, sample_dt = 2.0, 0.02
+    p1_peak, p3_peak, p1_first = 11239.4, 6563.9, 0.394   # refdata spheric_test2_marin_peaks (1 kHz record)
+    metric_info = {
+        "h2_rms": "RMS of H2(t) - measured, t in [0, 2] s, at the 10 ms samples (m); H2 = water_height at x = 0.992 m",
+        "h4_rms": "the same for H4 at x = 2.638 m (in the reservoir)",
+        "p1_first_err": "|t(P1 > 1000 Pa) - 0.394 s| (s), P1 = wall_pressure disc of 9 mm on the box's face, z = 0.021 m",
+        "p1_peak_err": "|max of P1's 10 ms running mean - 11.24 kPa| / 11.24 kPa (the 1 kHz record's peak)",
+        "p3_peak_err": "the same for P3 (z = 0.101 m) against 6.56 kPa",
+        "p1_spike_ratio": "max raw P1 for t > 0.5 s (after the impact) / (2 x 11.24 kPa): acoustic spikes "
+                          "above twice the measured peak when > 1",
+        "max_density_error": "max over the run of max (rho - rho0) / rho0",
+    }
+    primary = "h2_rms"
+    goal_check = ("h2_rms", "finest", 0.02)
+    goal = ("H2 and H4 RMS < 0.02 m, P1 first above 1000 Pa within 10 ms of 0.394 s, P1's 10 ms peak "
+            "within 25 % of 11.2 kPa, no spike above twice it after the impact, max density error < 3 %")
+    parameters = ("tank 3.22 x 1 x 1 m, open roof, column 1.228 x 1 x 0.55 m at the far wall, box 0.161 x "
+                  "0.403 x 0.161 m at x = 0.6635, rho0 = 1000, g = 9.81, Tait gamma = 7, c0 = 33 m/s "
+                  "(10 sqrt(2 g H)), artificial viscosity alpha = 0.02, summation density, cubic spline, "
+                  "support 2 dx, solid-particle walls with extrapolated pressure (Adami et al. 2012), "
+                  "adaptive dt, t_end = 2 s (scenes/spheric_test2.json); probes P1, P3 (wall_pressure, "
+                  "9 mm discs), H2, H4 (water_height standing on the floor), sampled every step")
+    refdata = ["spheric_test2_marin_exp_10ms_p1_p3_h2_h4.csv", "spheric_test2_marin_peaks_p1_p3_h2_h4.csv"]
+    # SPlisHSPlasH 2.16 WCSPH (Akinci walls, dx = 0.025 m, 50k fluid particles) on this machine, t = 2 s
+    # (issue 15's figures): (wall s, H2 RMS in m).
+    splishsplash = [(292.0, 0.018)]
+    peer = {"metric": "h2_rms", "label": "SPlisHSPlasH WCSPH (dx=0.025)", "points": splishsplash,
+            "goal": 0.02, "text": "SPlisHSPlasH 2.16 WCSPH (Akinci walls, dx = 0.025 m; issue 15's figures, "
+                                  "same machine), H2 RMS against run time (its H4 RMS 0.013 m, P1 first above "
+                                  "1000 Pa at about 0.431 s, a spiky P1 peaking at 20 kPa)"}
+    # Wall seconds for one run in full mode at 1 thread reach ~25 min at the finest spacing.
+    min_deadline_s = 3600.0
+    differs = {}   # scenes/spheric_test2.json as it is
+
+    def runs(self, quick):
+        dxs = [0.1, 0.08, 0.065] if quick else [0.05, 0.025, 0.018]
+        return [Run(self.name, f"dx={dx:g}", dx, "default") for dx in dxs]
+
+    def scene(self, run):
+        s = example_scene(self.name)
+        for path, value in (("domain.hi.x", 3.22), ("gravity.z", -9.81),
+                            ("fluid_blocks.0.shape.box.lo.x", 1.992),
+                            ("fluid_blocks.0.shape.box.hi.z", 0.55),
+                            ("obstacles.0.box.hi.x", 0.8245)):
+            expect(s, path, value)
+        s["particle_spacing"] = run.spacing
+        return s
+
+    def probes(self, run):
+        return [Probe("P1", WALL_PRESSURE, (0.8245, 0.5, 0.021), diameter=0.009),
+                Probe("P3", WALL_PRESSURE, (0.8245, 0.5, 0.101), diameter=0.009),
+                Probe("H2", WATER_HEIGHT, (0.992, 0.5, 0.5)),
+                Probe("H4", WATER_HEIGHT, (2.638, 0.5, 0.5)),
+                Probe("max_density_error", MAX_DENSITY_ERROR)]
+
+    @staticmethod
+    def running_mean(t, p, window):
+        """The mean of p over (t - window, t] at every sample (the samples are not evenly spaced)."""
+        c = np.concatenate([[0.0], np.cumsum(p)])
+        lo = np.searchsorted(t, t - window, side="right")
+        return (c[np.arange(1, len(t) + 1)] - c[lo]) / (np.arange(1, len(t) + 1) - lo)
+
+    def metrics(self, run, series, frame, session):
+        ref = read_refdata("spheric_test2_marin_exp_10ms_p1_p3_h2_h4.csv")
+        t = np.asarray(series.times)
+        # A dry sensor reads NaN: no pressure on it.
+        p1 = np.nan_to_num(np.asarray(series.values["P1"], float), nan=0.0)
+        p3 = np.nan_to_num(np.asarray(series.values["P3"], float), nan=0.0)
+        out = {}
+        for key, col in (("h2_rms", "H2_x0.992_m"), ("h4_rms", "H4_x2.638_m")):
+            h = np.nan_to_num(np.asarray(series.values[key[:2].upper()], float), nan=0.0)
+            sel = ref["t_s"] <= t[-1] + 1e-9
+            out[key] = rms(np.interp(ref["t_s"][sel], t, h) - ref[col][sel])
+        above = np.nonzero(p1 > 1000)[0]
+        out["p1_first_err"] = abs(float(t[above[0]]) - self.p1_first) if len(above) else float("nan")
+        out["p1_peak_err"] = abs(float(self.running_mean(t, p1, 0.01).max()) - self.p1_peak) / self.p1_peak
+        out["p3_peak_err"] = abs(float(self.running_mean(t, p3, 0.01).max()) - self.p3_peak) / self.p3_peak
+        late = t > 0.5
+        out["p1_spike_ratio"] = float(p1[late].max()) / (2 * self.p1_peak) if late.any() else float("nan")
+        out["max_density_error"] = float(np.nanmax(series.values["max_density_error"]))
+        return out
+
+
+CASES = [HydrostaticTank(), EllipticalDrop(), TaylorGreen(), Poiseuille(), DamBreak2D(), SphericTest2()]
 CASE_BY_NAME = {c.name: c for c in CASES}
 METRIC_COLUMNS = [m for c in CASES for m in c.metric_info]

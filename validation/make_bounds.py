@@ -14,11 +14,13 @@ import sys
 FACTOR, SLACK = 1.4, 0.002
 # The error metrics the bounds guard (p_bottom_ratio is a ratio near 1, not an error).
 METRICS = {
-    "hydrostatic_tank": ["p_l1", "p_linf", "p_l1_final", "v_rms"],
+    "hydrostatic_tank": ["p_l1", "p_linf", "p_l1_final", "v_rms", "floor_p_err"],
     "dam_break_2d": ["front_rms_T2.5", "front_rms_T3", "height_rms"],
     "elliptical_drop": ["b_rel_err", "ke_drift"],
     "taylor_green": ["decay_rel_err", "linf_t2", "l1_t2"],
     "poiseuille": ["u_l1"],
+    "spheric_test2": ["h2_rms", "h4_rms", "p1_first_err", "p1_peak_err", "p3_peak_err",
+                      "p1_spike_ratio", "max_density_error"],
 }
 
 

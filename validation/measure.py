@@ -19,6 +19,9 @@ import numpy as np
 
 PRESSURE, WATER_HEIGHT, FRONT, KINETIC_ENERGY, MAX_DENSITY_ERROR, MEAN_DENSITY_ERROR = (
     "pressure", "water_height", "front", "kinetic_energy", "max_density_error", "mean_density_error")
+# A transducer on a wall or obstacle face (server probes only: its definition, the pressure
+# extrapolated to the face and averaged over a disc, is the server's, server/engine/probes.h).
+WALL_PRESSURE = "wall_pressure"
 
 
 class NonFiniteFrame(RuntimeError):
@@ -32,6 +35,7 @@ class Probe:
     kind: str
     point: tuple = (0.0, 0.0, 0.0)
     direction: tuple = (1.0, 0.0, 0.0)
+    diameter: float = 0.0    # WALL_PRESSURE: the disc's diameter, m (0: a point)
 
     def as_json(self):
         """The probe as sph.v1.Probe in the JSON mapping: {"name", "kind": {KIND: {parameters}}}."""
@@ -40,6 +44,9 @@ class Probe:
             params["point"] = dict(zip("xyz", map(float, self.point)))
         elif self.kind == FRONT:
             params["direction"] = dict(zip("xyz", map(float, self.direction)))
+        elif self.kind == WALL_PRESSURE:
+            params["point"] = dict(zip("xyz", map(float, self.point)))
+            params["diameter"] = float(self.diameter)
         return {"name": self.name, "kind": {self.kind: params}}
 
 
@@ -106,6 +113,10 @@ class FrameSource:
         self.server = server
 
     def scene(self, scene, probes):
+        unsupported = [p.name for p in probes if p.kind == WALL_PRESSURE]
+        if unsupported:
+            raise ValueError(f"probes {unsupported}: wall_pressure is measured by the server only "
+                             "(--measure probes)")
         self.probes = probes
         self.kernel = scene.get("kernel", "KERNEL_CUBIC_SPLINE")
         self.rho0 = scene.get("fluid", {}).get("rest_density", 1000.0)

@@ -86,6 +86,14 @@ AXIS_LABELS = {
     "linf_t2": "max|v| error at t = 2 s (of U e^{bt})",
     "l1_t2": "speed error at t = 2 s, L1 (of mean |v|)",
     "u_l1": "velocity error, L1 (of u_max)",
+    "floor_p_err": "floor sensor error (of ρ₀gH)",
+    "h2_rms": "H2 water height error, RMS (m)",
+    "h4_rms": "H4 water height error, RMS (m)",
+    "p1_first_err": "P1 arrival error, |Δt| (s)",
+    "p1_peak_err": "P1 10 ms peak error (of 11.2 kPa)",
+    "p3_peak_err": "P3 10 ms peak error (of 6.56 kPa)",
+    "p1_spike_ratio": "P1 max after impact (of 2 × 11.2 kPa)",
+    "max_density_error": "max density error (of ρ₀)",
 }
 
 
@@ -93,9 +101,13 @@ def plot_case(path, case, rows):
     """Error against run time, one panel per error metric, log-log. A signed metric is plotted
     as its magnitude (the axis says so); the legend sits under the panels, so it hides no point."""
     metrics = error_metrics(case)
-    fig, axes = plt.subplots(1, len(metrics), figsize=(5.0 * len(metrics), 4.4), squeeze=False)
+    ncols = min(len(metrics), 4)
+    nrows = math.ceil(len(metrics) / ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(5.0 * ncols, 4.4 * nrows), squeeze=False)
+    for ax in axes.flat[len(metrics):]:
+        ax.set_visible(False)
     handles = {}
-    for ax, m in zip(axes[0], metrics):
+    for ax, m in zip(axes.flat, metrics):
         for k, (setting, rs) in enumerate(by_setting(rows).items()):
             pts = [(r["wall_seconds"], abs(r[m]), r["resolution"]) for r in rs
                    if r["status"] == "ok" and r.get(m) not in (None, 0.0) and math.isfinite(r[m])]
@@ -108,10 +120,12 @@ def plot_case(path, case, rows):
             for xi, yi, li in pts:
                 ax.annotate(li, (xi, yi), textcoords="offset points", fontsize=6, color=line.get_color(),
                             xytext=(4, 4 if k % 2 == 0 else -9))
-        if case.name == "dam_break_2d" and m == "front_rms_T2.5":
-            x, y = zip(*case.splishsplash)
-            (peer,) = ax.plot(x, y, "s--", color="grey", label="SPlisHSPlasH WCSPH (B=5e4)")
-            goal = ax.axhline(0.05, color="red", lw=0.8, ls=":", label="goal 0.05")
+        peer_info = getattr(case, "peer", None)
+        if peer_info and m == peer_info["metric"]:
+            x, y = zip(*peer_info["points"])
+            (peer,) = ax.plot(x, y, "s--", color="grey", label=peer_info["label"])
+            goal = ax.axhline(peer_info["goal"], color="red", lw=0.8, ls=":",
+                              label=f"goal {peer_info['goal']:g}")
             handles.setdefault(peer.get_label(), peer)
             handles.setdefault(goal.get_label(), goal)
         ax.set_xscale("log")
@@ -124,7 +138,7 @@ def plot_case(path, case, rows):
                frameon=False)
     rows_of_legend = math.ceil(len(handles) / ncol) if handles else 0
     fig.suptitle(f"{case.title}: error against run time", fontsize=11)
-    fig.tight_layout(rect=(0, 0.05 + 0.05 * rows_of_legend, 1, 0.94))
+    fig.tight_layout(rect=(0, (0.05 + 0.05 * rows_of_legend) / nrows, 1, 1 - 0.06 / nrows))
     fig.savefig(path, dpi=80)
     plt.close(fig)
 
@@ -201,9 +215,10 @@ def write_all(out, cases, rows, stab_rows, *, mode, source, total_seconds, versi
         L += ["", "Observed order (least-squares slope of log |error| against log dx):", ""]
         for s, v in orders(case, rs).items():
             L.append(f"* {s}: " + ", ".join(f"{m} {o:.2f}" for m, o in v.items()))
-        if case.name == "dam_break_2d":
-            L += ["", "SPlisHSPlasH 2.16 WCSPH (B = 5e4, gamma 7; the issue's table), RMS front error T <= 2.5 "
-                  "against run time: " + ", ".join(f"{e:.3f} in {t:g} s" for t, e in case.splishsplash) + "."]
+        peer_info = getattr(case, "peer", None)
+        if peer_info:
+            L += ["", peer_info["text"] + ": "
+                  + ", ".join(f"{e:.3f} in {t:g} s" for t, e in peer_info["points"]) + "."]
         L += ["", f"![{case.title}]({png})", ""]
     if stab_rows:
         L += ["## Stability matrix", "", "| case | group | outcome | expected | steps | sim time s | run s | diagnosis |",

@@ -74,8 +74,10 @@ def main(argv):
     rows = []
     all_runs = [(c, r) for c in selected for r in c.runs(args.quick)]
     for i, (case, run) in enumerate(all_runs):
+        # A case whose finest run is long says so (min_deadline_s); --run-deadline bounds the rest.
+        deadline = max(args.run_deadline, getattr(case, "min_deadline_s", 0.0))
         res = run_session(server, case.scene(run), case.t_end, case.sample_dt, source=source,
-                          probes=case.probes(run), deadline_s=args.run_deadline)
+                          probes=case.probes(run), deadline_s=deadline)
         row = {"case": case.name, "resolution": run.resolution, "setting": run.setting,
                "spacing": run.spacing, "particles": res.num_fluid, "solid": res.num_solid,
                "steps": res.steps, "wall_seconds": res.wall_seconds, "client_seconds": res.client_seconds,
