@@ -161,6 +161,13 @@ const std::vector<CommandDoc>& commands() {
        "prints its name",
        {},
        "sphctl restore run.ckpt sessions/abc"},
+      {"save",
+       "NAME",
+       "write the session to the server's state directory now (sphd\n"
+       "--state_dir) and wait until it is on disk; prints the step and\n"
+       "the file (exit 1 when the server keeps no state directory)",
+       {},
+       "sphctl save sessions/abc"},
       {"fork",
        "NAME [NEWNAME]",
        "create a session with a copy of NAME's complete state (a branch\n"
@@ -1801,6 +1808,33 @@ int cmd_restore(Context& c, const Args& a) {
   return kOk;
 }
 
+int cmd_save(Context& c, const Args& a) {
+  if (a.positional.size() != 1) return fail(c.g, kUsage, "usage: sphctl save NAME");
+  auto ctx = c.client->context();
+  v1::SaveSessionRequest req;
+  req.set_name(session_name(a.positional[0]));
+  v1::SaveSessionResponse resp;
+  grpc::Status st = c.client->stub()->SaveSession(ctx.get(), req, &resp);
+  if (!st.ok()) {
+    // No state directory, or the write failed (a full disk, a read-only directory): an error of
+    // the server's disk, not a diverged session (5) nor a refused token (7).
+    const grpc::StatusCode code = st.error_code();
+    if (code == grpc::StatusCode::FAILED_PRECONDITION ||
+        code == grpc::StatusCode::PERMISSION_DENIED ||
+        code == grpc::StatusCode::RESOURCE_EXHAUSTED) {
+      return fail(c.g, kError, req.name() + ": not saved: " + describe(c.g, st));
+    }
+    return grpc_fail(c, st);
+  }
+  print_line(c, resp,
+             absl::StrFormat("%s: step %d (t = %.6g s) on disk in %s, %d bytes%s", req.name(),
+                             resp.step(), resp.time(), resp.path(), resp.bytes(),
+                             resp.written() ? absl::StrFormat(", written in %.1f ms",
+                                                              1e3 * resp.write_seconds())
+                                            : std::string(" (already there)")));
+  return kOk;
+}
+
 int cmd_fork(Context& c, const Args& a) {
   if (a.positional.empty() || a.positional.size() > 2) {
     return fail(c.g, kUsage, "usage: sphctl fork NAME [NEWNAME]");
@@ -1963,6 +1997,7 @@ int main(int argc, char** argv) {
   if (command == "checkpoint") return cmd_checkpoint(c, a);
   if (command == "restore") return cmd_restore(c, a);
   if (command == "fork") return cmd_fork(c, a);
+  if (command == "save") return cmd_save(c, a);
   if (command == "view") return cmd_view(c, a);
   return cmd_run(c, a);
 }

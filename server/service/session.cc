@@ -489,12 +489,14 @@ Session::SaveKey Session::save_key_locked() const {
 void Session::mark_saved(int64_t file_bytes) {
   std::lock_guard lock(run_mutex_);
   saved_key_ = save_key_locked();
+  const double t = std::visit([](const auto& run) { return double(run.state.time); }, run_);
   std::lock_guard d(durable_mutex_);
   saved_step_ = saved_key_.step;
   saved_time_ = std::chrono::system_clock::now();
   saved_bytes_ = file_bytes;
   ever_attempted_ = true;
   last_attempt_ = std::chrono::steady_clock::now();
+  last_save_ = SaveResult{false, store_->path_of(name_), saved_step_, t, file_bytes, 0};
 }
 
 absl::Status Session::save() {
@@ -506,19 +508,48 @@ absl::Status Session::save() {
 absl::Status Session::save_locked() {
   if (!store_) return absl::OkStatus();
   save_requested_.store(false, std::memory_order_relaxed);
+  // Every save_now() request made before this point sees the state written (or found current)
+  // here.
+  const int64_t serves = save_requests_.load();
+  const auto served = [&](absl::Status st, const SaveResult* result) {
+    {
+      std::lock_guard d(durable_mutex_);
+      saves_served_ = std::max(saves_served_, serves);
+      last_save_status_ = std::move(st);
+      if (result != nullptr) last_save_ = *result;
+      if (last_save_status_.ok()) last_save_.written = result != nullptr && result->written;
+    }
+    save_done_.notify_all();
+  };
   const SaveKey key = save_key_locked();
   {
     std::lock_guard d(durable_mutex_);
     ever_attempted_ = true;
     last_attempt_ = std::chrono::steady_clock::now();
   }
-  if (key == saved_key_) return absl::OkStatus();
+  bool removed;
+  {
+    std::lock_guard f(file_mutex_);
+    removed = removed_;
+  }
+  if (removed) {
+    served(absl::NotFoundError("session " + name_ + " was deleted"), nullptr);
+    return absl::OkStatus();
+  }
+  if (key == saved_key_) {
+    served(absl::OkStatus(), nullptr);
+    return absl::OkStatus();
+  }
   const auto t0 = std::chrono::steady_clock::now();
   const std::string bytes = checkpoint_locked(server_version_);
+  const double sim_time = std::visit([](const auto& run) { return double(run.state.time); }, run_);
   absl::Status st;
   {
     std::lock_guard f(file_mutex_);
-    if (removed_) return absl::OkStatus();
+    if (removed_) {
+      served(absl::NotFoundError("session " + name_ + " was deleted"), nullptr);
+      return absl::OkStatus();
+    }
     st = store_->write(name_, bytes);
   }
   const double seconds =
@@ -543,6 +574,10 @@ absl::Status Session::save_locked() {
   }
   if (st.ok()) {
     saved_key_ = key;
+    const SaveResult written{
+        true,   store_->path_of(name_), key.step, sim_time, static_cast<int64_t>(bytes.size()),
+        seconds};
+    served(absl::OkStatus(), &written);
     spdlog::debug("{} written at step {}: {} bytes in {:.1f} ms", name_, key.step, bytes.size(),
                   1e3 * seconds);
     if (failed_before > 0) {
@@ -550,12 +585,44 @@ absl::Status Session::save_locked() {
                    failed_before);
     }
   } else {
+    served(st, nullptr);
     spdlog::error("{}: checkpoint at step {} not written; {}: {}", name_, key.step,
                   kept_step < 0 ? std::string("there is no file yet")
                                 : "the file keeps step " + std::to_string(kept_step),
                   std::string(st.message()));
   }
   return st;
+}
+
+absl::StatusOr<Session::SaveResult> Session::save_now(const std::function<absl::Status()>& stop) {
+  if (!store_) {
+    return absl::FailedPreconditionError(
+        "this server keeps no state directory (start sphd with --state_dir DIR); "
+        "CheckpointSession (sphctl checkpoint) saves a checkpoint to a file of your own");
+  }
+  const int64_t ticket = save_requests_.fetch_add(1) + 1;
+  while (true) {
+    {
+      std::unique_lock lock(run_mutex_, std::try_to_lock);
+      if (lock.owns_lock()) {
+        (void)save_locked();
+      } else {
+        // A call holds the run: its stepping loop writes after its current step.
+        save_requested_.store(true, std::memory_order_relaxed);
+      }
+    }
+    std::unique_lock d(durable_mutex_);
+    // Polled: the call holding the run may end without another step (and so without writing).
+    save_done_.wait_for(d, std::chrono::milliseconds(20), [&] { return saves_served_ >= ticket; });
+    if (saves_served_ >= ticket) {
+      if (!last_save_status_.ok()) return last_save_status_;
+      return last_save_;
+    }
+    d.unlock();
+    if (stop) {
+      if (absl::Status st = stop(); !st.ok()) return st;
+    }
+  }
 }
 
 void Session::save_if_due(double every_seconds) {

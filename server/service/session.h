@@ -8,6 +8,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <condition_variable>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -16,6 +17,7 @@
 #include <variant>
 
 #include "absl/status/status.h"
+#include "absl/status/statusor.h"
 #include "server/engine/compile_scene.h"
 #include "server/engine/probes.h"
 #include "server/engine/state.h"
@@ -118,6 +120,22 @@ class Session {
   // (then OK). A failed write leaves the previous file, is logged and shows in durability().
   // Takes the run lock (waits for a call in progress).
   absl::Status save();
+  // What save_now() did.
+  struct SaveResult {
+    bool written = false;  // false: the file already held this state
+    std::string path;
+    int64_t step = -1;  // the step the file holds
+    double time = 0;    // its simulated time, s
+    int64_t bytes = 0;  // the file's size
+    double write_seconds = 0;
+  };
+  // Writes the file now (SaveSession) and returns once it is durable, or the state it holds
+  // when that is already the current one. A call stepping the session is not interrupted: its
+  // loop writes the file after its current step, and this waits for that write. FAILED_
+  // PRECONDITION when the session is not durable, NOT_FOUND once it was deleted, the write's
+  // error (StateStore::write) when it fails; CANCELLED or DEADLINE_EXCEEDED when `stop` says
+  // so (polled while waiting for another call's loop).
+  absl::StatusOr<SaveResult> save_now(const std::function<absl::Status()>& stop);
   // For the server's timer: when the state was never written, or changed and `every_seconds`
   // (> 0) of wall time passed since the last write, writes it now if no call holds the run, or
   // else asks the call's stepping loop to write it after its next step.
@@ -240,6 +258,13 @@ class Session {
   int64_t resets_ = 0;
   SaveKey saved_key_;
   std::atomic<bool> save_requested_{false};
+  // save_now()'s requests: each takes a number; a write (or a finding that the file is
+  // current) that began after request k was made serves every request up to k.
+  std::atomic<int64_t> save_requests_{0};
+  std::condition_variable save_done_;  // with durable_mutex_: saves_served_ moved on
+  int64_t saves_served_ = 0;           // under durable_mutex_
+  absl::Status last_save_status_;      // under durable_mutex_: of the newest write
+  SaveResult last_save_;               // under durable_mutex_: what the file holds
   // Serialises this session's writes with the removal of its file.
   std::mutex file_mutex_;
   bool removed_ = false;  // under file_mutex_

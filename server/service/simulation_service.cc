@@ -293,6 +293,44 @@ grpc::Status SimulationServiceImpl::ForkSession(grpc::ServerContext* ctx,
   });
 }
 
+grpc::Status SimulationServiceImpl::SaveSession(grpc::ServerContext* ctx,
+                                                const v1::SaveSessionRequest* req,
+                                                v1::SaveSessionResponse* resp) {
+  const auto check = [&](const Session& s) {
+    if (s.durable()) return absl::OkStatus();
+    return absl::FailedPreconditionError(
+        "SaveSession: this server keeps no state directory (start sphd with --state_dir DIR); "
+        "CheckpointSession (sphctl checkpoint) saves a checkpoint to a file of your own");
+  };
+  return with_session(ctx, req->name(), check, [&](const std::shared_ptr<Session>& s) {
+    const CallSignals call = signals(ctx);
+    const auto stop = [&]() -> absl::Status {
+      if (call.cancelled()) return absl::CancelledError("call cancelled");
+      if (call.shutting_down()) {
+        return absl::UnavailableError(
+            "server shutting down (it writes every session before it stops)");
+      }
+      if (CallSignals::Clock::now() >= call.deadline) {
+        return absl::DeadlineExceededError("deadline passed before the write");
+      }
+      return absl::OkStatus();
+    };
+    const auto t0 = std::chrono::steady_clock::now();
+    absl::StatusOr<Session::SaveResult> r = s->save_now(stop);
+    if (!r.ok()) return r.status();
+    resp->set_name(s->name());
+    resp->set_written(r->written);
+    resp->set_path(r->path);
+    resp->set_step(r->step);
+    resp->set_time(r->time);
+    resp->set_bytes(r->bytes);
+    resp->set_write_seconds(r->written ? r->write_seconds : 0);
+    spdlog::info("{} saved on request: {} at step {} ({} bytes, {:.1f} ms)", s->name(),
+                 r->written ? "written" : "already on disk", r->step, r->bytes, ms_since(t0));
+    return absl::OkStatus();
+  });
+}
+
 grpc::Status SimulationServiceImpl::GetServerInfo(grpc::ServerContext* ctx,
                                                   const v1::GetServerInfoRequest*,
                                                   v1::GetServerInfoResponse* resp) {

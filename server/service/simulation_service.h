@@ -72,6 +72,10 @@ class SimulationServiceImpl final : public v1::SimulationService::Service {
                               v1::RestoreSessionResponse* resp) override;
   grpc::Status ForkSession(grpc::ServerContext* ctx, const v1::ForkSessionRequest* req,
                            v1::ForkSessionResponse* resp) override;
+  // The session's file in the state directory written now (Session::save_now).
+  // FAILED_PRECONDITION without a state directory.
+  grpc::Status SaveSession(grpc::ServerContext* ctx, const v1::SaveSessionRequest* req,
+                           v1::SaveSessionResponse* resp) override;
 
  private:
   // Runs `fn` (returning absl::Status) as one call: counted in flight, refused while shutting

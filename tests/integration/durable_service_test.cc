@@ -5,7 +5,9 @@
 // be restored (truncated, bit-flipped, another version, not a checkpoint) are moved aside while
 // the rest load; a failed write (a temporary path that cannot be a file, a full device) keeps the
 // old file and shows in GetSession, GetServerInfo and health; a second server on the directory
-// is refused by its lock; delete removes the file; --max_state_bytes refuses what cannot be kept.
+// is refused by its lock; delete removes the file; --max_state_bytes refuses what cannot be kept;
+// SaveSession writes a session now (also inside another call's long stepping) and says what is on
+// disk, or why not.
 #include <gtest/gtest.h>
 #include <sys/stat.h>
 
@@ -522,6 +524,143 @@ TEST(DurableService, DeleteRemovesTheFileAndMaxStateBytesRefusesWhatCannotBeKept
   EXPECT_FALSE(fs::exists(file));
   std::this_thread::sleep_for(std::chrono::milliseconds(400));  // no timer brings it back
   EXPECT_FALSE(fs::exists(file));
+}
+
+v1::SaveSessionResponse save(Stub* stub, const std::string& name, grpc::Status* status) {
+  grpc::ClientContext c;
+  v1::SaveSessionRequest req;
+  req.set_name(name);
+  v1::SaveSessionResponse resp;
+  *status = stub->SaveSession(&c, req, &resp);
+  return resp;
+}
+
+int64_t file_step(const fs::path& file) {
+  auto f = service::read_checkpoint_file(slurp(file));
+  EXPECT_TRUE(f.ok()) << f.status();
+  return f.ok() ? f->header.step() : -1;
+}
+
+TEST(DurableService, SaveSessionWritesNowAndAKillNineKeepsWhatItWrote) {
+  TempDir state("save");
+  const fs::path file = state.path / "s.ckpt";
+  v1::SaveSessionResponse saved;
+  {
+    // No interval would write it again before the kill.
+    SphdProcess a({"--state_dir", state.str(), "--checkpoint_every", "300"});
+    ASSERT_TRUE(a.started()) << a.log();
+    auto stub = a.stub();
+    const v1::Session s = create(stub.get(), dam_break_2d(0.05), "s");
+    ASSERT_TRUE(eventually([&] { return fs::exists(file); }));  // written at creation, step 0
+    step(stub.get(), s.name(), 17);
+    EXPECT_EQ(file_step(file), 0);
+    grpc::Status st;
+    saved = save(stub.get(), s.name(), &st);
+    ASSERT_TRUE(st.ok()) << st.error_message();
+    // On disk when the call returns: the file holds the step it says, with the bytes it says.
+    EXPECT_TRUE(saved.written());
+    EXPECT_EQ(saved.name(), s.name());
+    EXPECT_EQ(saved.step(), 17);
+    EXPECT_EQ(file_step(file), 17);
+    EXPECT_EQ(saved.bytes(), static_cast<int64_t>(fs::file_size(file)));
+    EXPECT_EQ(saved.path(), fs::canonical(file).string());
+    EXPECT_GT(saved.time(), 0);
+    EXPECT_GT(saved.write_seconds(), 0);
+    const v1::Durability d = get(stub.get(), s.name()).durability();
+    EXPECT_EQ(d.saved_step(), 17);
+    EXPECT_EQ(d.unsaved_steps(), 0);
+    // Nothing changed: not written again, and says so.
+    const auto mtime = fs::last_write_time(file);
+    const v1::SaveSessionResponse again = save(stub.get(), s.name(), &st);
+    ASSERT_TRUE(st.ok()) << st.error_message();
+    EXPECT_FALSE(again.written());
+    EXPECT_EQ(again.step(), 17);
+    EXPECT_EQ(again.bytes(), saved.bytes());
+    EXPECT_EQ(again.write_seconds(), 0);
+    EXPECT_EQ(fs::last_write_time(file), mtime);
+    // An unknown session.
+    save(stub.get(), "sessions/nope", &st);
+    EXPECT_EQ(st.error_code(), grpc::StatusCode::NOT_FOUND) << st.error_message();
+    step(stub.get(), s.name(), 4);
+    EXPECT_EQ(a.stop(SIGKILL), 128 + SIGKILL);
+  }
+  SphdProcess b({"--state_dir", state.str()});
+  ASSERT_TRUE(b.started()) << b.log();
+  auto stub = b.stub();
+  const v1::Session back = get(stub.get(), "sessions/s");
+  EXPECT_EQ(back.diagnostics().step(), 17);
+  EXPECT_EQ(back.diagnostics().time(), saved.time());
+}
+
+TEST(DurableService, SaveSessionDuringALongCallWritesBetweenItsStepsWithoutStoppingIt) {
+  TempDir state("save-long");
+  SphdProcess a({"--state_dir", state.str(), "--checkpoint_every", "300"});
+  ASSERT_TRUE(a.started()) << a.log();
+  auto stub = a.stub();
+  const v1::Session s = create(stub.get(), dam_break_2d(0.02, false), "long");
+  constexpr int64_t kSteps = 2000;  // about 3 s here
+  std::atomic<bool> done{false};
+  std::thread call([&] {
+    auto own = a.stub();
+    step(own.get(), s.name(), kSteps);  // asserts every step was taken
+    done = true;
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(150));
+  ASSERT_FALSE(done) << "the call ended before the save; make it longer";
+  grpc::Status st;
+  const v1::SaveSessionResponse saved = save(stub.get(), s.name(), &st);
+  const bool call_still_running = !done;
+  ASSERT_TRUE(st.ok()) << st.error_message();
+  EXPECT_TRUE(saved.written());
+  EXPECT_GT(saved.step(), 0);
+  EXPECT_LT(saved.step(), kSteps);
+  EXPECT_TRUE(call_still_running);  // the save did not wait for the call's end
+  // The timer writes nothing more in 300 s: the file is this save's.
+  EXPECT_EQ(file_step(state.path / "long.ckpt"), saved.step());
+  call.join();
+  EXPECT_EQ(get(stub.get(), s.name()).diagnostics().step(), kSteps);
+}
+
+TEST(DurableService, SaveSessionFailuresSayWhyAndKeepTheOldFile) {
+  // Without a state directory.
+  {
+    SphdProcess plain;
+    ASSERT_TRUE(plain.started()) << plain.log();
+    auto stub = plain.stub();
+    const v1::Session s = create(stub.get(), dam_break_2d(0.05, false), "mem");
+    grpc::Status st;
+    save(stub.get(), s.name(), &st);
+    EXPECT_EQ(st.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+    EXPECT_NE(st.error_message().find("no state directory (start sphd with --state_dir DIR)"),
+              std::string::npos)
+        << st.error_message();
+  }
+  // A full device under the temporary file: RESOURCE_EXHAUSTED, the file keeps its step.
+  TempDir state("save-full");
+  SphdProcess a({"--state_dir", state.str(), "--checkpoint_every", "300"});
+  ASSERT_TRUE(a.started()) << a.log();
+  auto stub = a.stub();
+  const v1::Session s = create(stub.get(), dam_break_2d(0.05, false), "s");
+  step(stub.get(), s.name(), 5);
+  grpc::Status st;
+  save(stub.get(), s.name(), &st);
+  ASSERT_TRUE(st.ok()) << st.error_message();
+  const fs::path file = state.path / "s.ckpt", tmp = state.path / "s.ckpt.tmp";
+  fs::create_symlink("/dev/full", tmp);
+  step(stub.get(), s.name(), 5);
+  save(stub.get(), s.name(), &st);
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
+  EXPECT_NE(st.error_message().find("No space left on device (ENOSPC)"), std::string::npos)
+      << st.error_message();
+  EXPECT_EQ(file_step(file), 5);
+  EXPECT_EQ(get(stub.get(), s.name()).durability().failed_writes(), 1);
+  fs::remove(tmp);
+  const v1::SaveSessionResponse ok = save(stub.get(), s.name(), &st);
+  ASSERT_TRUE(st.ok()) << st.error_message();
+  EXPECT_TRUE(ok.written());
+  EXPECT_EQ(ok.step(), 10);
+  EXPECT_EQ(file_step(file), 10);
+  EXPECT_EQ(get(stub.get(), s.name()).durability().failed_writes(), 0);
 }
 
 }  // namespace

@@ -195,7 +195,7 @@ def main():
         from google.protobuf import descriptor_pb2
         fdp = descriptor_pb2.FileDescriptorProto.FromString(pb.DESCRIPTOR.serialized_pb)
         methods = [m for svc in fdp.service if svc.name == "SimulationService" for m in svc.method]
-        assert len(methods) == 13, [m.name for m in methods]
+        assert len(methods) == 14, [m.name for m in methods]
         raw = dict(request_serializer=lambda b: b, response_deserializer=lambda b: b)
         refused = {}
         for m in methods:

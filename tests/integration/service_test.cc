@@ -599,6 +599,13 @@ TEST(Service, EveryRpcRefusesMissingAndWrongTokensAndTouchesNothing) {
          v1::ForkSessionResponse resp;
          return stub->ForkSession(ctx, req, &resp);
        }},
+      {"SaveSession",
+       [&](grpc::ClientContext* ctx) {
+         v1::SaveSessionRequest req;
+         req.set_name(name);
+         v1::SaveSessionResponse resp;
+         return stub->SaveSession(ctx, req, &resp);
+       }},
   };
   // Every method of the service is in the list above.
   const google::protobuf::ServiceDescriptor* service =

@@ -7,6 +7,8 @@ its last checkpoint and streams on. The frames it leaves are, file for file and 
 those of the same stream on a server that never stopped: time-based frames (--every, landing on
 the uninterrupted stream's frame times) and step-based ones (--every-steps), VTK with its .pvd
 collection. Without a state directory the restarted server has no session, and sphctl says so.
+`sphctl save` writes a session to the state directory at once (a kill -9 afterwards keeps that
+step), and says why not where there is none.
 
 usage: sphctl_resume_test.py SPHD SPHCTL SCENES_DIR
 """
@@ -154,6 +156,37 @@ _, err = p.communicate(timeout=120)
 check(p.returncode == 3 and b"the server is back without the session" in err,
       f"no state dir: exit {p.returncode}: {err}")
 again.stop()
+
+# sphctl save: the session on disk now, with no interval due; a kill -9 then keeps that step.
+port = free_port()
+state = os.path.join(WORK, "state-save")
+srv = Server(port, "--state_dir", state, "--checkpoint_every", "300")
+name = ctl(srv.address, "create", scene).stdout.decode().strip()
+ctl(srv.address, "step", name, "--steps", "12")
+r = ctl(srv.address, "save", name)
+out = r.stdout.decode()
+check(r.returncode == 0 and out.startswith(f"{name}: step 12 (t = ") and "written in" in out
+      and ".ckpt, " in out, f"sphctl save: exit {r.returncode}: {out} {r.stderr}")
+r = ctl(srv.address, "--json", "save", name.split("/")[1])  # a bare id works too
+j = json.loads(r.stdout.decode()) if r.returncode == 0 else {}
+check(j.get("name") == name and j.get("step") == 12 and j.get("written") is False
+      and j.get("bytes") == os.path.getsize(j.get("path", "/nonexistent"))
+      and isinstance(j.get("bytes"), int), f"sphctl --json save, again: {r.stdout} {r.stderr}")
+ctl(srv.address, "step", name, "--steps", "5")
+srv.stop(signal.SIGKILL)
+again = Server(port, "--state_dir", state)
+got = json.loads(ctl(again.address, "--json", "get", name).stdout.decode() or "{}")
+check(got.get("diagnostics", {}).get("step") == 12,
+      f"after kill -9 the session is back at the step saved: {got.get('diagnostics')}")
+r = ctl(again.address, "save", "sessions/nope")
+check(r.returncode == 3 and b"not found" in r.stderr, f"save of no session: {r.returncode} {r.stderr}")
+again.stop()
+srv = Server(free_port())
+name = ctl(srv.address, "create", scene).stdout.decode().strip()
+r = ctl(srv.address, "save", name)
+check(r.returncode == 1 and b"not saved: SaveSession: this server keeps no state directory"
+      in r.stderr, f"save without --state_dir: exit {r.returncode}: {r.stderr}")
+srv.stop()
 
 shutil.rmtree(WORK, ignore_errors=True)
 print(f"{passed} checks passed, {len(failures)} failed")

@@ -104,7 +104,7 @@ def help_checks():
     text = r.stdout.decode()
     commands = [l.split()[0] for l in text.split("commands:\n")[1].split("\n\n")[0].splitlines()
                 if l.startswith("  ") and not l.startswith("   ")]
-    check(r.returncode == 0 and len(commands) == 16 and "run" in commands and "view" in commands,
+    check(r.returncode == 0 and len(commands) == 17 and "run" in commands and "view" in commands,
           f"sphctl --help lists the commands: {commands}")
     for c in commands:
         for flag in ("--help", "-h"):

@@ -2,7 +2,8 @@
 // manager restores every session as itself (name, step, provenance, creation time) and counts
 // its file as written; a change is written once and an unchanged session not again; deleting
 // and stepping and writing from many threads at once leave exactly the files of the sessions
-// that exist (the ThreadSanitizer build runs this: .ci/hardening.sh).
+// that exist; save_now() from several threads while another steps writes between its steps (the
+// ThreadSanitizer build runs this: .ci/hardening.sh).
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -170,6 +171,54 @@ TEST_F(DurableSessionsTest, StepDeleteAndWriteFromManyThreadsLeaveTheFilesOfTheS
   for (const auto& session : s.manager->list()) open.insert(session->name().substr(9));
   EXPECT_EQ(files(), open);
   EXPECT_FALSE(open.empty());
+}
+
+TEST_F(DurableSessionsTest, SaveNowFromManyThreadsWhileOneStepsWritesBetweenItsSteps) {
+  Server s = start();
+  auto a = s.manager->create(small_dam_break(), "busy");
+  ASSERT_TRUE(a.ok()) << a.status();
+  constexpr int64_t kSteps = 300;
+  std::atomic<bool> stepping{true};
+  std::atomic<int> ready{0};  // savers started: the stepper waits for all three
+  std::thread stepper([&] {
+    while (ready < 3) std::this_thread::yield();
+    EXPECT_EQ((*a)->advance(kSteps, kForever, nullptr).steps, kSteps);
+    stepping = false;
+  });
+  std::vector<std::thread> savers;
+  std::atomic<int> inside{0};  // saves that returned while the stepper still ran
+  for (int t = 0; t < 3; ++t) {
+    savers.emplace_back([&] {
+      ++ready;
+      int64_t last = -1;
+      while (stepping) {
+        absl::StatusOr<Session::SaveResult> r = (*a)->save_now(nullptr);
+        ASSERT_TRUE(r.ok()) << r.status();
+        EXPECT_GE(r->step, last);  // what the file holds never goes back
+        EXPECT_GT(r->bytes, 0);
+        last = r->step;
+        if (stepping) ++inside;
+      }
+    });
+  }
+  stepper.join();
+  for (auto& t : savers) t.join();
+  EXPECT_GT(inside.load(), 0);
+  // After the call: the current state, written once.
+  absl::StatusOr<Session::SaveResult> r = (*a)->save_now(nullptr);
+  ASSERT_TRUE(r.ok()) << r.status();
+  EXPECT_EQ(r->step, kSteps);
+  EXPECT_EQ((*a)->durability().saved_step(), kSteps);
+  EXPECT_FALSE((*a)->save_now(nullptr)->written);
+  // Deleted: NOT_FOUND, and no file comes back.
+  ASSERT_TRUE(s.manager->remove("sessions/busy").ok());
+  EXPECT_EQ((*a)->save_now(nullptr).status().code(), absl::StatusCode::kNotFound);
+  EXPECT_TRUE(files().empty());
+  // A session kept in memory only.
+  SessionManager plain(Limits{}, 1);
+  auto m = plain.create(small_dam_break(), "mem");
+  ASSERT_TRUE(m.ok());
+  EXPECT_EQ((*m)->save_now(nullptr).status().code(), absl::StatusCode::kFailedPrecondition);
 }
 
 }  // namespace
