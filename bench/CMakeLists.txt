@@ -34,3 +34,16 @@ if(SPH_BUILD_TESTS)
   set_tests_properties(load_quick PROPERTIES LABELS integration TIMEOUT 180
                        PASS_REGULAR_EXPRESSION "load: PASS")
 endif()
+
+# What sphd --state_dir costs stepping: the default interval and a short one against no state dir.
+add_executable(sph_durable_bench durable_bench.cc)
+sph_target_defaults(sph_durable_bench)
+target_link_libraries(sph_durable_bench PRIVATE sph_client_core sph_service sph_scenes)
+target_compile_definitions(sph_durable_bench PRIVATE SPHD_BINARY="$<TARGET_FILE:sphd>")
+add_dependencies(sph_durable_bench sphd)
+if(SPH_BUILD_TESTS)
+  # The command must keep working (a smoke test; the figures are in docs/benchmarks.md).
+  add_test(NAME durable_bench_smoke COMMAND $<TARGET_FILE:sph_durable_bench> --quick)
+  set_tests_properties(durable_bench_smoke PROPERTIES LABELS bench TIMEOUT 120
+                       PASS_REGULAR_EXPRESSION "RESULT durable particles=[0-9]+ .*default_saved_step=0")
+endif()
