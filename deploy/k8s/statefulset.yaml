@@ -91,6 +91,17 @@ spec:
             allowPrivilegeEscalation: false
             readOnlyRootFilesystem: true
             capabilities: {drop: [ALL]}
+          # sphd restores every session in --state_dir before it listens: until the first
+          # health check answers, the startup probe (up to 60 x 5 s = 300 s, enough for the 8 M
+          # particles' files at 10 s per million) holds off the liveness probe, which would
+          # otherwise kill a replica still reading its sessions back.
+          startupProbe:
+            exec:
+              command: [/usr/local/bin/sphctl, --server, "localhost:50051", --tls-ca,
+                        /etc/sphd/tls/ca.crt, --timeout, "2", health]
+            periodSeconds: 5
+            timeoutSeconds: 3
+            failureThreshold: 60
           readinessProbe:
             exec:
               command: [/usr/local/bin/sphctl, --server, "localhost:50051", --tls-ca,
@@ -102,7 +113,6 @@ spec:
             exec:
               command: [/usr/local/bin/sphctl, --server, "localhost:50051", --tls-ca,
                         /etc/sphd/tls/ca.crt, --timeout, "2", health]
-            initialDelaySeconds: 5
             periodSeconds: 10
             timeoutSeconds: 3
             failureThreshold: 3

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <limits>
 
+#include "absl/strings/str_format.h"
 #include "google/protobuf/util/time_util.h"
 #include "server/convert/convert.h"
 #include "server/engine/step.h"
@@ -472,10 +473,12 @@ v1::Session Session::describe(bool with_scene) const {
   return out;
 }
 
-void Session::make_durable(StateStore* store, int64_t every_steps, std::string server_version) {
+void Session::make_durable(StateStore* store, int64_t every_steps, std::string server_version,
+                           double error_log_every_seconds) {
   store_ = store;
   save_every_steps_ = every_steps;
   server_version_ = std::move(server_version);
+  error_log_every_seconds_ = error_log_every_seconds;
 }
 
 Session::SaveKey Session::save_key_locked() const {
@@ -555,9 +558,29 @@ absl::Status Session::save_locked() {
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   int64_t failed_before = 0, kept_step = -1;
+  // A failed write is logged when it starts a run of failures or the rate limit's interval has
+  // passed since the last line (a full disk under --checkpoint_every_steps 1 would otherwise
+  // log every step); `not_logged` failures were left out in between.
+  bool log_error = false;
+  int64_t not_logged = 0;
+  double since_logged = 0;
   {
     std::lock_guard d(durable_mutex_);
     failed_before = failed_writes_;
+    if (!st.ok()) {
+      const auto now = std::chrono::steady_clock::now();
+      since_logged = std::chrono::duration<double>(now - error_logged_).count();
+      log_error = failed_writes_ == 0 || since_logged >= error_log_every_seconds_;
+      if (log_error) {
+        not_logged = failed_writes_ == 0 ? 0 : errors_not_logged_;
+        error_logged_ = now;
+        errors_not_logged_ = 0;
+      } else {
+        ++errors_not_logged_;
+      }
+    } else {
+      errors_not_logged_ = 0;
+    }
     if (st.ok()) {
       saved_step_ = key.step;
       saved_time_ = std::chrono::system_clock::now();
@@ -586,10 +609,17 @@ absl::Status Session::save_locked() {
     }
   } else {
     served(st, nullptr);
-    spdlog::error("{}: checkpoint at step {} not written; {}: {}", name_, key.step,
-                  kept_step < 0 ? std::string("there is no file yet")
-                                : "the file keeps step " + std::to_string(kept_step),
-                  std::string(st.message()));
+    if (log_error) {
+      spdlog::error("{}: checkpoint at step {} not written; {}: {}{}", name_, key.step,
+                    kept_step < 0 ? std::string("there is no file yet")
+                                  : "the file keeps step " + std::to_string(kept_step),
+                    std::string(st.message()),
+                    failed_before == 0
+                        ? std::string()
+                        : absl::StrFormat(" (%d failed writes in a row; %d more in the last "
+                                          "%.3g s not logged)",
+                                          failed_before + 1, not_logged, since_logged));
+    }
   }
   return st;
 }

@@ -109,8 +109,10 @@ class Session {
   // Durability (sphd --state_dir). make_durable() keeps the session as a file in `store` (which
   // outlives it), before anyone else can see the session: save() writes it there; advance()
   // writes it after a step when `every_steps` (> 0) steps passed since the file's step, or when
-  // save_if_due() asked it to.
-  void make_durable(StateStore* store, int64_t every_steps, std::string server_version);
+  // save_if_due() asked it to. A run of failed writes logs its first failure, then at most one
+  // line per `error_log_every_seconds` with the count of those not logged since.
+  void make_durable(StateStore* store, int64_t every_steps, std::string server_version,
+                    double error_log_every_seconds = 60);
   bool durable() const { return store_ != nullptr; }
   // The estimated size of its checkpoint file (estimate_checkpoint_bytes()), bytes.
   int64_t estimated_checkpoint_bytes() const { return checkpoint_bytes_; }
@@ -277,6 +279,10 @@ class Session {
   std::string last_error_;
   std::chrono::system_clock::time_point last_error_time_;
   int64_t failed_writes_ = 0;
+  // The error log's rate limit: when the last failure was logged, and the failures since.
+  double error_log_every_seconds_ = 60;
+  std::chrono::steady_clock::time_point error_logged_;
+  int64_t errors_not_logged_ = 0;
   bool ever_attempted_ = false;
   std::chrono::steady_clock::time_point last_attempt_;
 };

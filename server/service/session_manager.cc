@@ -188,7 +188,8 @@ absl::StatusOr<std::shared_ptr<Session>> SessionManager::add_locked(
         !st.ok()) {
       return st;
     }
-    session->make_durable(durable_.store, durable_.every_steps, durable_.server_version);
+    session->make_durable(durable_.store, durable_.every_steps, durable_.server_version,
+                          durable_.error_log_every_seconds);
   }
   total_particles_ += session->num_particles();
   total_bytes_ += session->estimated_bytes();

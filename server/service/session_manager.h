@@ -43,6 +43,9 @@ struct DurableOptions {
   double every_seconds = 300;
   int64_t every_steps = 0;
   std::string server_version;  // written into each file
+  // A session's failed writes in a row are logged at most once per this many seconds, with a
+  // count of those left out (Session::make_durable).
+  double error_log_every_seconds = 60;
 };
 
 class SessionManager {

@@ -10,7 +10,8 @@
    files the compose secrets / k8s Secret volumes mount; the health checks and probes ask the
    gRPC health service (sphctl health) on that port, with the CA when sphd serves TLS; the stop
    grace is longer than sphd's --shutdown_grace; the k8s security context matches the image's
-   user; --core_budget equals the CPU limit.
+   user; --core_budget equals the CPU limit; with --state_dir a startupProbe whose window
+   (periodSeconds x failureThreshold) covers restoring --max_total_particles' sessions.
 2. Live: for each place that runs sphd, the real sphd starts with its flags and its secret files
    (made by deploy/dev_secrets.sh, at temporary paths), every probe command answers SERVING,
    sphctl with the mounted token and CA reaches the API, a call without the token is refused,
@@ -334,6 +335,21 @@ class Checker:
         for p in ("readinessProbe", "livenessProbe"):
             if p not in t.probes:
                 bad(f"no {p}")
+        # sphd restores its state directory before it listens: a startup probe must hold off
+        # the liveness probe for as long as restoring what the limits allow can take.
+        if dc.flag_value(t.args, "--state_dir"):
+            sp = c.get("startupProbe")
+            if not sp:
+                bad("no startupProbe: with --state_dir sphd restores its sessions before it "
+                    "listens, and the liveness probe would kill it meanwhile")
+            else:
+                particles = int(dc.flag_value(t.args, "--max_total_particles") or 8_000_000)
+                need = STARTUP_SECONDS_PER_MILLION * particles / 1e6
+                window = sp.get("periodSeconds", 10) * sp.get("failureThreshold", 3)
+                if window < need:
+                    bad(f"startupProbe allows {window:g} s (periodSeconds x failureThreshold), "
+                        f"restoring {particles} particles may take {need:g} s "
+                        f"({STARTUP_SECONDS_PER_MILLION} s per million)")
         res = c.get("resources", {})
         for k in ("requests", "limits"):
             for r in ("cpu", "memory"):
@@ -468,6 +484,12 @@ def live_target(t, tmp, secrets, sphd, sphctl, sphd_flags, port):
     return bad
 
 
+# The time a startup probe must allow sphd to restore its state directory, per million
+# particles: ten times the 1.0-1.9 s measured for 1.29 M (docs/benchmarks.md, "The state
+# directory"), for slower (network) volumes.
+STARTUP_SECONDS_PER_MILLION = 10
+
+
 # ---- self-test: the checks catch broken files ----
 def self_test(checker, d):
     def mutated(fn):
@@ -535,6 +557,14 @@ def self_test(checker, d):
          lambda m: compose_sphd(m).update(volumes=["./state:/var/lib/sphd"])),
         ("state dir on an emptyDir", "(mounted there: emptyDir)",
          lambda m: pod_spec(m)["volumes"].__setitem__(-1, {"name": "state", "emptyDir": {}})),
+        ("no startup probe", "no startupProbe: with --state_dir",
+         lambda m: [k8s_container(m, f).pop("startupProbe")
+                    for f in ("deployment.yaml", "statefulset.yaml")]),
+        ("short startup window", "startupProbe allows 15 s",
+         lambda m: [k8s_container(m, f)["startupProbe"].update(failureThreshold=3)
+                    for f in ("deployment.yaml", "statefulset.yaml")]),
+        ("startup probe not health", "want the health command",
+         lambda m: k8s_container(m)["startupProbe"]["exec"]["command"].__setitem__(-1, "info")),
         ("not headless", "not a headless Service",
          lambda m: [s for s in m["k8s"]["statefulset.yaml"] if s["kind"] == "Service"][0][
              "spec"].pop("clusterIP")),

@@ -20,6 +20,7 @@
 #include <thread>
 #include <vector>
 
+#include "absl/strings/str_cat.h"
 #include "client/frame_decoder.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "server/convert/convert.h"
@@ -482,6 +483,40 @@ TEST(DurableService, AFailedWriteKeepsTheOldFileAndShowsInGetSessionInfoAndHealt
     return health(a, "sph.v1.StateDir") == grpc::health::v1::HealthCheckResponse::SERVING;
   }));
   EXPECT_EQ(info(stub.get()).state_dir().sessions_failing(), 0);
+}
+
+TEST(DurableService, AFailingDiskUnderWritesAfterEveryStepLogsOneLineNotOneAStep) {
+  TempDir state("full-log");
+  SphdProcess a(
+      {"--state_dir", state.str(), "--checkpoint_every", "0", "--checkpoint_every_steps", "1"});
+  ASSERT_TRUE(a.started()) << a.log();
+  auto stub = a.stub();
+  const v1::Session s = create(stub.get(), dam_break_2d(0.05, false), "s");
+  step(stub.get(), s.name(), 1);
+  // A directory at the temporary path: every write fails until it goes, as on a full disk.
+  const fs::path tmp = state.path / "s.ckpt.tmp";
+  fs::create_directory(tmp);
+  constexpr int64_t kFailing = 40;
+  step(stub.get(), s.name(), kFailing);
+  EXPECT_EQ(get(stub.get(), s.name()).durability().failed_writes(), kFailing);
+  fs::remove(tmp);
+  step(stub.get(), s.name(), 1);
+  const std::string log = a.log();
+  size_t lines = 0;
+  for (size_t at = log.find("sessions/s: checkpoint at step "); at != std::string::npos;
+       at = log.find("sessions/s: checkpoint at step ", at + 1)) {
+    ++lines;
+  }
+  // 40 failures in well under the 60 s of the rate limit: the first one is the only line, and
+  // the write that succeeds counts them all.
+  EXPECT_EQ(lines, 1u) << log;
+  EXPECT_NE(log.find("sessions/s: checkpoint at step 2 not written; the file keeps step 1: "),
+            std::string::npos)
+      << log;
+  EXPECT_NE(log.find(absl::StrCat("sessions/s written again at step ", kFailing + 2, " after ",
+                                  kFailing, " failed writes")),
+            std::string::npos)
+      << log;
 }
 
 TEST(DurableService, ASecondServerOnTheDirectoryIsRefusedByTheLock) {

@@ -13,6 +13,7 @@ sph_add_test(checkpoint_upload_test SOURCES checkpoint_upload_test.cc LIBS sph_s
              LABELS unit)
 # The state directory (sphd --state_dir) on real file systems, full and read-only ones included.
 sph_add_test(state_store_test SOURCES state_store_test.cc LIBS sph_service LABELS unit)
-# Sessions in a state directory through the SessionManager: restored as themselves; many threads.
-sph_add_test(durable_sessions_test SOURCES durable_sessions_test.cc LIBS sph_service sph_scenes
-             LABELS unit)
+# Sessions in a state directory through the SessionManager: restored as themselves; many threads;
+# failed writes' log lines rate-limited (read from a spdlog sink).
+sph_add_test(durable_sessions_test SOURCES durable_sessions_test.cc
+             LIBS sph_service sph_scenes spdlog::spdlog LABELS unit)

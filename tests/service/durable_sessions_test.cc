@@ -8,18 +8,24 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <chrono>
 #include <filesystem>
 #include <limits>
 #include <set>
+#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
 
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_split.h"
 #include "server/convert/convert.h"
 #include "server/scenes/example_scenes.h"
 #include "server/service/session_manager.h"
 #include "server/service/state_store.h"
+#include "spdlog/sinks/ostream_sink.h"
+#include "spdlog/spdlog.h"
 
 namespace sph::service {
 namespace {
@@ -219,6 +225,78 @@ TEST_F(DurableSessionsTest, SaveNowFromManyThreadsWhileOneStepsWritesBetweenItsS
   auto m = plain.create(small_dam_break(), "mem");
   ASSERT_TRUE(m.ok());
   EXPECT_EQ((*m)->save_now(nullptr).status().code(), absl::StatusCode::kFailedPrecondition);
+}
+
+TEST_F(DurableSessionsTest, RepeatedWriteFailuresLogOncePerIntervalWithACount) {
+  // The log, read back from a sink on the default logger.
+  auto out = std::make_shared<std::ostringstream>();
+  auto previous = spdlog::default_logger();
+  spdlog::set_default_logger(std::make_shared<spdlog::logger>(
+      "test", std::make_shared<spdlog::sinks::ostream_sink_mt>(*out)));
+  {
+    auto store = StateStore::open(dir_.string());
+    ASSERT_TRUE(store.ok()) << store.status();
+    Limits limits;
+    limits.max_state_bytes = int64_t{1} << 30;
+    DurableOptions d;
+    d.store = store->get();
+    d.every_seconds = 300;
+    d.every_steps = 1;  // a write (and, on a full disk, a failure) after every step
+    d.error_log_every_seconds = 0.4;
+    d.server_version = "test";
+    SessionManager manager(limits, 1, d);
+    auto a = manager.create(small_dam_break(), "full");
+    ASSERT_TRUE(a.ok()) << a.status();
+    ASSERT_TRUE((*a)->save().ok());
+    // A directory at the temporary path fails every write (EISDIR) until it goes, as a full
+    // disk does (a link to /dev/full would be removed by the first failed write).
+    fs::create_directory(dir_ / "full.ckpt.tmp");
+    const auto t0 = std::chrono::steady_clock::now();
+    int64_t failures = 0;
+    while (std::chrono::steady_clock::now() - t0 < std::chrono::milliseconds(1300)) {
+      (*a)->advance(1, kForever, nullptr);
+      ++failures;
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    const double seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    EXPECT_EQ((*a)->durability().failed_writes(), failures);
+    fs::remove(dir_ / "full.ckpt.tmp");
+    (*a)->advance(1, kForever, nullptr);
+    EXPECT_EQ((*a)->durability().failed_writes(), 0);
+    spdlog::default_logger()->flush();
+    const std::string log = out->str();
+    // The first failure in full, then one line per 0.4 s, each counting the ones left out.
+    std::vector<std::string> lines;
+    for (absl::string_view l : absl::StrSplit(log, '\n')) {
+      if (absl::StrContains(l, "sessions/full: checkpoint at step ")) lines.emplace_back(l);
+    }
+    ASSERT_GE(lines.size(), 2u) << log;
+    EXPECT_LE(static_cast<double>(lines.size()), 2 + seconds / 0.4) << log;
+    EXPECT_GT(failures, 20 * static_cast<int64_t>(lines.size())) << log;
+    EXPECT_NE(lines[0].find("not written; the file keeps step 0: creating "), std::string::npos)
+        << lines[0];
+    EXPECT_NE(lines[0].find("(EISDIR)"), std::string::npos) << lines[0];
+    EXPECT_EQ(lines[0].find("in a row"), std::string::npos) << lines[0];
+    int64_t accounted = 1;
+    for (size_t i = 1; i < lines.size(); ++i) {
+      const size_t at = lines[i].find(" failed writes in a row; ");
+      ASSERT_NE(at, std::string::npos) << lines[i];
+      const std::string rest = lines[i].substr(at + 25);
+      const int64_t left_out = std::stoll(rest);
+      EXPECT_NE(rest.find(" more in the last "), std::string::npos) << lines[i];
+      EXPECT_GT(left_out, 0) << lines[i];
+      accounted += 1 + left_out;
+      // The count in a row is every failure up to this one.
+      EXPECT_EQ(std::stoll(lines[i].substr(lines[i].rfind('(', at) + 1)), accounted) << lines[i];
+    }
+    EXPECT_LE(accounted, failures);
+    EXPECT_NE(log.find(absl::StrCat("sessions/full written again at step ", failures + 1, " after ",
+                                    failures, " failed writes")),
+              std::string::npos)
+        << log;
+  }
+  spdlog::set_default_logger(previous);
 }
 
 }  // namespace
