@@ -21,6 +21,7 @@
 #include <iostream>
 #include <mutex>
 #include <optional>
+#include <random>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -198,7 +199,9 @@ const std::vector<CommandDoc>& commands() {
        "on Ctrl-C (unless --keep); with NAME watches a session (--play:\n"
        "steps it too); latest-only, so a slow browser never slows the run",
        {{"--port", "P", "port of the page (default 8080; 0 = any free port)"},
-        {"--bind", "ADDR", "address to listen on (default 127.0.0.1, this machine only)"},
+        {"--bind", "ADDR",
+         "address to listen on (default 127.0.0.1, this machine only; any\n"
+         "other address requires the random access token in the printed URL)"},
         {"--fields", "F", "fields fetched (default position,velocity,density,pressure)"},
         {"--color-by", "F",
          "speed (default), vx, vy, vz, density, pressure, id, none (also on the page)"},
@@ -1430,6 +1433,20 @@ absl::StatusOr<client::DecodedFrame> fetch_frame(Context& c, const std::string& 
   return *std::move(frame);
 }
 
+// Whether `address` is this machine's loopback interface only.
+bool loopback(const std::string& address) {
+  return absl::StartsWith(address, "127.") || address == "localhost" || address == "::1" ||
+         address == "[::1]";
+}
+
+// 128 random bits as 32 hex digits.
+std::string random_token() {
+  std::random_device rd;  // the kernel's random source
+  std::string out;
+  for (int i = 0; i < 4; ++i) absl::StrAppend(&out, absl::Hex(rd(), absl::kZeroPad8));
+  return out;
+}
+
 int cmd_view(Context& c, const Args& a) {
   if (a.positional.size() != 1) {
     return fail(c.g, kUsage,
@@ -1499,6 +1516,9 @@ int cmd_view(Context& c, const Args& a) {
   view::ServerOptions so;
   so.bind = a.get("--bind", "127.0.0.1");
   so.port = static_cast<int>(port);
+  // Beyond this machine anyone who reaches the port could watch and steer the session (and
+  // through it, sphd with this sphctl's token): the page then needs a random access token.
+  if (!loopback(so.bind)) so.token = random_token();
   so.info = [&] {
     std::lock_guard<std::mutex> lock(info_m);
     return info_json;

@@ -3,7 +3,11 @@
 #include <civetweb.h>
 
 #include <chrono>
+#include <cstdio>
 #include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <optional>
 #include <vector>
 
 #include "absl/strings/str_cat.h"
@@ -13,16 +17,34 @@
 namespace sph::view {
 namespace {
 
-void reply(mg_connection* conn, int code, const char* mime, const std::string& body) {
+const char* reason(int code) {
+  switch (code) {
+    case 200:
+      return "OK";
+    case 403:
+      return "Forbidden";
+    case 404:
+      return "Not Found";
+    default:
+      return "Bad Request";
+  }
+}
+
+// `extra`: more header lines, each ending in \r\n.
+void reply(mg_connection* conn, int code, const char* mime, const std::string& body,
+           const std::string& extra = "") {
   mg_printf(conn,
             "HTTP/1.1 %d %s\r\nContent-Type: %s\r\nContent-Length: %zu\r\n"
-            "Cache-Control: no-store\r\nConnection: close\r\n\r\n",
-            code,
-            code == 200   ? "OK"
-            : code == 404 ? "Not Found"
-                          : "Bad Request",
-            mime, body.size());
+            "Cache-Control: no-store\r\n%sConnection: close\r\n\r\n",
+            code, reason(code), mime, body.size(), extra.c_str());
   mg_write(conn, body.data(), body.size());
+}
+
+bool constant_time_equal(const std::string& a, const std::string& b) {
+  if (a.size() != b.size()) return false;
+  unsigned char diff = 0;
+  for (size_t i = 0; i < a.size(); ++i) diff |= static_cast<unsigned char>(a[i] ^ b[i]);
+  return diff == 0;
 }
 
 struct Connection {
@@ -82,7 +104,28 @@ ViewServer::~ViewServer() {
 
 std::string ViewServer::url() const {
   const std::string host = options_.bind == "0.0.0.0" ? "127.0.0.1" : options_.bind;
-  return absl::StrCat("http://", host, ":", port_, "/");
+  return absl::StrCat("http://", host, ":", port_, "/",
+                      options_.token.empty() ? "" : "?token=" + options_.token);
+}
+
+std::string ViewServer::cookie_name() const { return absl::StrCat("sphview_", port_); }
+
+bool ViewServer::authorized(const mg_connection* conn, bool* via_query) const {
+  *via_query = false;
+  if (options_.token.empty()) return true;
+  const mg_request_info* req = mg_get_request_info(conn);
+  // A token is 32 hex digits; room for a longer wrong one.
+  char got[128] = {0};
+  if (req->query_string != nullptr &&
+      mg_get_var(req->query_string, std::strlen(req->query_string), "token", got, sizeof got) > 0 &&
+      constant_time_equal(got, options_.token)) {
+    *via_query = true;
+    return true;
+  }
+  const char* cookies = mg_get_header(conn, "Cookie");
+  std::memset(got, 0, sizeof got);
+  return cookies != nullptr && mg_get_cookie(cookies, cookie_name().c_str(), got, sizeof got) > 0 &&
+         constant_time_equal(got, options_.token);
 }
 
 void ViewServer::publish(std::string message) {
@@ -114,12 +157,25 @@ int ViewServer::on_http(mg_connection* conn, void* self_ptr) {
   const mg_request_info* req = mg_get_request_info(conn);
   const std::string uri = req->local_uri ? req->local_uri : "/";
   const std::string method = req->request_method ? req->request_method : "GET";
+  bool via_query = false;
+  if (!self->authorized(conn, &via_query)) {
+    reply(conn, 403, "text/plain",
+          "this view needs its access token: open the URL sphctl view printed (with ?token=...)\n");
+    return 403;
+  }
+  // The page's scripts and modules load without the query: a cookie carries the token to them.
+  const std::string cookie =
+      via_query ? absl::StrCat("Set-Cookie: ", self->cookie_name(), "=", self->options_.token,
+                               "; Path=/; HttpOnly; SameSite=Strict\r\n")
+                : "";
   if (uri == "/api/info") {
-    reply(conn, 200, "application/json", self->options_.info ? self->options_.info() : "{}");
+    reply(conn, 200, "application/json", self->options_.info ? self->options_.info() : "{}",
+          cookie);
     return 200;
   }
   if (uri == "/api/state") {
-    reply(conn, 200, "application/json", self->options_.state ? self->options_.state() : "{}");
+    reply(conn, 200, "application/json", self->options_.state ? self->options_.state() : "{}",
+          cookie);
     return 200;
   }
   if (uri == "/api/control") {
@@ -147,8 +203,8 @@ int ViewServer::on_http(mg_connection* conn, void* self_ptr) {
     if (path == a.url) {
       mg_printf(conn,
                 "HTTP/1.1 200 OK\r\nContent-Type: %s\r\nContent-Length: %zu\r\n"
-                "Cache-Control: no-cache\r\nConnection: close\r\n\r\n",
-                a.mime, a.size);
+                "Cache-Control: no-cache\r\n%sConnection: close\r\n\r\n",
+                a.mime, a.size, cookie.c_str());
       mg_write(conn, a.data, a.size);
       return 200;
     }
@@ -159,6 +215,8 @@ int ViewServer::on_http(mg_connection* conn, void* self_ptr) {
 
 int ViewServer::on_ws_connect(const mg_connection* conn, void* self_ptr) {
   auto* self = static_cast<ViewServer*>(self_ptr);
+  bool via_query = false;
+  if (!self->authorized(conn, &via_query)) return 1;  // refused: civetweb closes it
   mg_set_user_connection_data(conn, new Connection());
   std::lock_guard<std::mutex> lock(self->m_);
   ++self->connections_;

@@ -7,6 +7,10 @@
 //        GET /api/state                JSON from the state callback (stepping, status line)
 //        POST /api/control             body "play", "pause" or "color-by NAME", to the control
 //                                      callback; 200 "ok", or 400 with its error message
+// Access: with a token (ServerOptions::token, which sphctl sets when it listens beyond this
+//        machine) every request, the page's and the WebSocket's alike, must carry it, as the
+//        query parameter "token" or as the cookie the server sets when a request carried it
+//        there (for the scripts and modules the page loads); others get 403.
 // WS:    /ws  latest-only and pull-driven: each text message "next" from the browser is
 //        answered with one binary frame message (view_frame.h), the newest one newer than the
 //        last it was sent, as soon as there is one. A browser that does not ask gets nothing, so
@@ -32,6 +36,9 @@ namespace sph::view {
 struct ServerOptions {
   std::string bind = "127.0.0.1";  // address to listen on
   int port = 8080;                 // 0 = any free port (see ViewServer::port)
+  // Empty: anyone who can reach the address may watch and steer. Otherwise every request must
+  // present it (see Access above).
+  std::string token;
   // The body of GET /api/info, asked for on each request.
   std::function<std::string()> info;
   // The body of GET /api/state, asked for on each request.
@@ -50,7 +57,7 @@ class ViewServer {
   ViewServer& operator=(const ViewServer&) = delete;
 
   int port() const { return port_; }
-  // "http://ADDR:PORT/"
+  // "http://ADDR:PORT/", with "?token=..." when a token is required.
   std::string url() const;
 
   // Makes `message` the newest frame message; browsers waiting for one get it. Never blocks on
@@ -65,6 +72,10 @@ class ViewServer {
   static int on_ws_connect(const mg_connection* conn, void* self);
   static int on_ws_data(mg_connection* conn, int opcode, char* data, size_t size, void* self);
   static void on_ws_close(const mg_connection* conn, void* self);
+  // Whether the request on `conn` carries the token (always, without one); `via_query` says
+  // it came as the query parameter (the reply then sets the cookie).
+  bool authorized(const mg_connection* conn, bool* via_query) const;
+  std::string cookie_name() const;
   // Waits for a message newer than *last (or the stop); true with it in *out.
   bool wait_newer(uint64_t* last, std::shared_ptr<const std::string>* out);
 

@@ -59,9 +59,9 @@ def start_sphd():
     return proc, "127.0.0.1:" + open(port_file).read().strip()
 
 
-def start_view(address, scene):
+def start_view(address, scene, *args):
     proc = subprocess.Popen([SPHCTL, "--server", address, "--json", "view",
-                             os.path.join(SCENES, scene), "--port", "0"],
+                             os.path.join(SCENES, scene), "--port", "0", *args],
                             stdout=subprocess.PIPE,
                             stderr=open(os.path.join(WORK, scene + ".err"), "w"))
     info = json.loads(proc.stdout.readline().decode())
@@ -206,13 +206,19 @@ def main():
     page.call("Emulation.setDeviceMetricsOverride", width=1000, height=650, deviceScaleFactor=1,
               mobile=False)
     try:
-        for label, scene in [("2d", "dam_break_2d.json"), ("3d", "dam_break_3d.json")]:
-            view, info = start_view(address, scene)
+        # "token": bound beyond this machine, the page, its scripts and its socket work with
+        # the token of the printed URL (the scripts by the cookie the page sets).
+        for label, scene, args in [("2d", "dam_break_2d.json", ()),
+                                   ("3d", "dam_break_3d.json", ()),
+                                   ("token", "dam_break_2d.json", ("--bind", "0.0.0.0"))]:
+            view, info = start_view(address, scene, *args)
+            check(("?token=" in info["url"]) == (label == "token"), f"{label}: URL {info['url']}")
             facts = json.loads(subprocess.run([SPHCTL, "--server", address, "--json", "get",
                                                info["session"]], capture_output=True,
                                               timeout=60).stdout)["facts"]
             n = int(facts["num_fluid"]) + int(facts["num_solid"])
-            page.call("Page.navigate", url=info["url"] + "?test")
+            page.call("Page.navigate",
+                      url=info["url"] + ("&test" if "?" in info["url"] else "?test"))
             look(page, browser, info, label, n)
             if label == "2d":
                 # Pause: the button stops the stepping; the page says so.

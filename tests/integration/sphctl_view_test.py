@@ -12,12 +12,14 @@ import math
 import os
 import signal
 import socket
+import ssl
 import struct
 import subprocess
 import sys
 import tempfile
 import time
 import urllib.error
+import urllib.parse
 import urllib.request
 
 import websocket  # python3-websocket
@@ -38,11 +40,11 @@ def check(cond, what):
 
 
 class Server:
-    def __init__(self):
+    def __init__(self, *args):
         self.port_file = os.path.join(WORK, f"port-{time.time_ns()}")
         self.log = open(os.path.join(WORK, "sphd.log"), "a")
         self.proc = subprocess.Popen([SPHD, "--listen", "127.0.0.1:0", "--port_file",
-                                      self.port_file], stdout=self.log, stderr=self.log)
+                                      self.port_file, *args], stdout=self.log, stderr=self.log)
         for _ in range(1000):
             if os.path.exists(self.port_file) and open(self.port_file).read().strip():
                 break
@@ -68,10 +70,12 @@ def get_json(server, *args):
 class View:
     """A running `sphctl view`; its URL from its first line of --json output."""
 
-    def __init__(self, server, *args):
+    def __init__(self, server, *args, globals_=(), tls_ca=None):
         self.err = open(os.path.join(WORK, f"view-{time.time_ns()}.err"), "w+")
-        self.proc = subprocess.Popen([SPHCTL, "--server", server.address, "--json", "view",
-                                      *args], stdout=subprocess.PIPE, stderr=self.err)
+        self.tls = ssl.create_default_context(cafile=tls_ca) if tls_ca else None
+        self.tls_ca = tls_ca
+        self.proc = subprocess.Popen([SPHCTL, "--server", server.address, *globals_, "--json",
+                                      "view", *args], stdout=subprocess.PIPE, stderr=self.err)
         line = self.proc.stdout.readline().decode()
         assert line, "sphctl view printed no URL: " + self.stderr()
         self.info = json.loads(line)
@@ -83,14 +87,27 @@ class View:
         self.err.seek(0)
         return self.err.read()
 
-    def http(self, path, body=None):
-        req = urllib.request.Request(self.url.rstrip("/") + path, data=body,
+    def base(self):
+        """The URL without its query (the token)."""
+        return self.url.split("?")[0].rstrip("/")
+
+    def token(self):
+        q = urllib.parse.urlparse(self.url).query
+        return urllib.parse.parse_qs(q).get("token", [None])[0]
+
+    def query(self):
+        return f"?token={self.token()}" if self.token() else ""
+
+    def http(self, path, body=None, headers=None, token=True):
+        """`path` with the token (unless token=False); (status, body, type, headers)."""
+        url = self.base() + path + (self.query() if token else "")
+        req = urllib.request.Request(url, data=body, headers=headers or {},
                                      method="POST" if body is not None else "GET")
         try:
-            with urllib.request.urlopen(req, timeout=30) as r:
-                return r.status, r.read(), r.headers.get("Content-Type", "")
+            with urllib.request.urlopen(req, timeout=30, context=self.tls) as r:
+                return r.status, r.read(), r.headers.get("Content-Type", ""), r.headers
         except urllib.error.HTTPError as e:
-            return e.code, e.read(), e.headers.get("Content-Type", "")
+            return e.code, e.read(), e.headers.get("Content-Type", ""), e.headers
 
     def state(self):
         return json.loads(self.http("/api/state")[1])
@@ -98,9 +115,11 @@ class View:
     def control(self, what):
         return self.http("/api/control", what.encode())
 
-    def socket(self):
-        return websocket.create_connection(self.url.replace("http://", "ws://") + "ws",
-                                           timeout=30)
+    def socket(self, token=True, **kw):
+        url = self.base().replace("https://", "wss://").replace("http://", "ws://") + "/ws"
+        sslopt = {"ca_certs": self.tls_ca} if self.tls_ca else None
+        return websocket.create_connection(url + (self.query() if token else ""), timeout=30,
+                                           sslopt=sslopt, **kw)
 
     def stop(self, sig=signal.SIGINT):
         self.proc.send_signal(sig)
@@ -144,6 +163,95 @@ def steps_in(server, name, seconds):
     return get_json(server, "get", name)["diagnostics"]["step"] - a
 
 
+def refused_socket(v, **kw):
+    """Whether the WebSocket handshake is refused."""
+    try:
+        ws = v.socket(**kw)
+    except Exception:  # civetweb closes the connection: a handshake or socket error
+        return True
+    try:
+        ws.send("next")
+        ws.recv_data()
+        return False
+    except Exception:
+        return True
+    finally:
+        ws.close()
+
+
+def self_signed(name):
+    """A certificate and key for localhost and 127.0.0.1 (openssl)."""
+    cert, key = os.path.join(WORK, name + ".crt"), os.path.join(WORK, name + ".key")
+    subprocess.run(["openssl", "req", "-x509", "-newkey", "ec", "-pkeyopt",
+                    "ec_paramgen_curve:prime256v1", "-nodes", "-keyout", key, "-out", cert,
+                    "-days", "2", "-subj", "/CN=localhost", "-addext",
+                    "subjectAltName=DNS:localhost,IP:127.0.0.1"], check=True,
+                   capture_output=True)
+    return cert, key
+
+
+def access(server, scene_path):
+    """Beyond 127.0.0.1 the page and its socket need the random token of the printed URL; the
+    view reaches an sphd with TLS and a token through sphctl's own --tls-ca and --token-file."""
+    # ---- --bind 0.0.0.0: a token in the URL, required of every request and the socket -----------
+    v = View(server, scene_path, "--port", "0", "--bind", "0.0.0.0")
+    tok = v.token()
+    check(tok is not None and len(tok) == 32 and all(c in "0123456789abcdef" for c in tok),
+          f"--bind 0.0.0.0: a 128-bit token in the URL: {v.url}")
+    for path in ("/", "/view.js", "/api/info", "/api/state", "/three/three.module.min.js"):
+        status, body, _, _ = v.http(path, token=False)
+        check(status == 403 and b"access token" in body, f"{path} without the token: {status}")
+    status, _, _, _ = v.http("/api/control", b"pause", token=False)
+    check(status == 403 and v.state()["playing"] is True, "control without the token: 403, ignored")
+    status, _, _, _ = v.http("/api/info?token=" + "0" * 32, token=False)
+    check(status == 403, f"a wrong token: {status}")
+    status, body, _, headers = v.http("/")
+    cookie = headers.get("Set-Cookie", "")
+    check(status == 200 and b"importmap" in body, f"/ with the token: {status}")
+    check(cookie.startswith(f"sphview_{v.info['port']}={tok};") and "HttpOnly" in cookie and
+          "SameSite=Strict" in cookie, f"the page sets the token as a cookie: {cookie}")
+    # The page's scripts load with the cookie alone, as a browser loads them.
+    status, body, _, _ = v.http("/view.js", headers={"Cookie": cookie.split(";")[0]}, token=False)
+    check(status == 200 and b"withToken" in body, f"/view.js with the cookie: {status}")
+    status, _, _, _ = v.http("/view.js", headers={"Cookie": f"sphview_{v.info['port']}=nope"},
+                             token=False)
+    check(status == 403, "a wrong cookie: 403")
+    check(refused_socket(v, token=False), "the socket without the token is refused")
+    ws = v.socket(header=[f"Cookie: {cookie.split(';')[0]}"], token=False)
+    check(next_frame(ws)["magic"] == b"SPHV", "the socket with the cookie gets frames")
+    ws.close()
+    ws = v.socket()
+    check(next_frame(ws)["n"] > 0, "the socket with ?token gets frames")
+    ws.close()
+    check(v.stop() == 0, "--bind 0.0.0.0 view ends with exit 0")
+    # On 127.0.0.1 (the default) no token is asked.
+    v = View(server, scene_path, "--port", "0")
+    check(v.token() is None and v.http("/", token=False)[0] == 200, f"127.0.0.1: no token: {v.url}")
+    v.stop()
+
+    # ---- the view through an sphd with TLS and a bearer token: sphctl's own flags ---------------
+    scert, skey = self_signed("sphd")
+    token_file = os.path.join(WORK, "token")
+    with open(token_file, "w") as f:
+        f.write("view-test-token\n")
+    secure = Server("--tls_cert_file", scert, "--tls_key_file", skey, "--auth_token_file",
+                    token_file)
+    v = View(secure, scene_path, "--port", "0", globals_=("--tls-ca", scert, "--token-file",
+                                                        token_file))
+    ws = v.socket()
+    a = next_frame(ws)
+    b = next_frame(ws)
+    check(a["n"] > 0 and b["step"] > a["step"], "view through sphd's TLS and token: frames step on")
+    ws.close()
+    check(v.stop() == 0, "TLS+token view ends with exit 0")
+    for flags, code, what in ((("--tls-ca", scert), 7, "without the token"),
+                              (("--token-file", token_file), 6, "without the CA")):
+        r = subprocess.run([SPHCTL, "--server", secure.address, *flags, "view", scene_path,
+                            "--port", "0"], capture_output=True, timeout=60)
+        check(r.returncode == code, f"view {what}: exit {r.returncode} {r.stderr!r}")
+    check(secure.stop() == 0, "the TLS sphd exits 0")
+
+
 def main():
     server = Server()
     scene_path = os.path.join(SCENES, "dam_break_2d.json")
@@ -157,7 +265,7 @@ def main():
     facts = get_json(server, "get", v.session)["facts"]
     num_fluid, num_solid = int(facts["num_fluid"]), int(facts["num_solid"])
 
-    status, body, mime = v.http("/")
+    status, body, mime, _ = v.http("/")
     check(status == 200 and b"importmap" in body and mime.startswith("text/html"),
           f"GET / -> {status} {mime}")
     for path, local in [("/three/three.module.min.js", "three.module.min.js"),
@@ -165,10 +273,10 @@ def main():
                         ("/three/addons/controls/OrbitControls.js",
                          "addons/controls/OrbitControls.js"),
                         ("/three/LICENSE", "LICENSE")]:
-        status, body, mime = v.http(path)
+        status, body, mime, _ = v.http(path)
         check(status == 200 and body == open(os.path.join(THREE, local), "rb").read(),
               f"GET {path} is the vendored file")
-    status, body, mime = v.http("/view.js")
+    status, body, mime, _ = v.http("/view.js")
     check(status == 200 and "javascript" in mime and b"OrbitControls" in body, "GET /view.js")
     check(v.http("/no-such-file")[0] == 404, "unknown path: 404")
     info = json.loads(v.http("/api/info")[1])
@@ -235,24 +343,24 @@ def main():
     stalled.close()
 
     # ---- controls ------------------------------------------------------------------------------
-    status, body, _ = v.control("pause")
+    status, body, _, _ = v.control("pause")
     check(status == 200 and v.state()["playing"] is False, "pause")
     time.sleep(0.5)
     check(steps_in(server, v.session, 1.0) == 0, "paused: no steps")
     p = next_frame(ws)  # the pause republishes the frame, marked not stepping
     check(not p["flags"] & 4, "the frame after pause says not stepping")
-    status, body, _ = v.control("color-by pressure")
+    status, body, _, _ = v.control("color-by pressure")
     check(status == 200, "color-by pressure")
     pf = next_frame(ws)
     check(pf["step"] == p["step"] and pf["values"] != p["values"] and
           any(x != 0 for x in pf["values"][:num_fluid]), "recoloured by pressure while paused")
-    status, body, _ = v.control("color-by temperature")
+    status, body, _, _ = v.control("color-by temperature")
     check(status == 400 and b"temperature" in body and b"speed" in body,
           f"bad colour field: {status} {body!r}")
-    status, body, _ = v.control("dance")
+    status, body, _, _ = v.control("dance")
     check(status == 400 and b"dance" in body, "unknown control: 400")
     check(v.http("/api/control")[0] == 400, "GET /api/control: 400")
-    status, body, _ = v.control("play")
+    status, body, _, _ = v.control("play")
     check(status == 200, "play")
     time.sleep(0.5)
     check(steps_in(server, v.session, 1.0) > 0, "playing again: steps")
@@ -303,6 +411,8 @@ def main():
     rc = d.proc.wait(timeout=30)
     check(rc != 0 and "deleted" in d.stderr(), f"deleted session: exit {rc}, {d.stderr()}")
     ws.close()
+
+    access(server, scene_path)
 
     # ---- errors --------------------------------------------------------------------------------
     busy = socket.socket()

@@ -5,6 +5,10 @@ import * as THREE from 'three';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
 
 const TEST = new URLSearchParams(location.search).has('test');  // pixel statistics for tests
+// The access token of a view that listens beyond this machine (sphctl prints it in the URL): sent
+// with every request and the socket (sphctl also sets it as a cookie for the page's scripts).
+const TOKEN = new URLSearchParams(location.search).get('token');
+const withToken = (path) => (TOKEN ? `${path}?token=${encodeURIComponent(TOKEN)}` : path);
 const BACKGROUND = 0x15171c;
 // viridis (matplotlib), 11 stops from 0 to 1.
 const VIRIDIS = [
@@ -21,7 +25,7 @@ const holdBox = document.getElementById('hold');
 const solidsBox = document.getElementById('solids');
 const messageLine = document.getElementById('message');
 
-const info = await (await fetch('/api/info')).json();
+const info = await (await fetch(withToken('/api/info'))).json();
 const dim = info.dimension;
 document.title = `sphctl view: ${info.session}`;
 
@@ -421,7 +425,8 @@ function loop() {
 // ---- the socket, the controls, the state ------------------------------------------------------
 let socket = null;
 function connect() {
-  socket = new WebSocket(`ws://${location.host}/ws`);
+  socket = new WebSocket(
+      `${location.protocol === 'https:' ? 'wss' : 'ws'}://${location.host}${withToken('/ws')}`);
   socket.binaryType = 'arraybuffer';
   socket.onopen = () => { messageLine.textContent = ''; socket.send('next'); };
   socket.onmessage = (e) => { pending = e.data; };
@@ -432,7 +437,7 @@ function connect() {
 }
 
 async function control(what) {
-  const r = await fetch('/api/control', { method: 'POST', body: what });
+  const r = await fetch(withToken('/api/control'), {method: 'POST', body: what});
   messageLine.textContent = r.ok ? '' : (await r.text()).trim();
   await pollState();
   return r.ok;
@@ -440,7 +445,7 @@ async function control(what) {
 
 async function pollState() {
   try {
-    state = await (await fetch('/api/state')).json();
+    state = await (await fetch(withToken('/api/state'))).json();
     playButton.textContent = state.playing ? 'Pause' : 'Play';
     needsRender = true;
   } catch (e) { /* sphctl went away; the socket says so */ }
