@@ -174,7 +174,8 @@ def buf_client(address, scene_path, protocol):
 
 def main():
     if MODE == "buf" and not (BUF and os.access(BUF, os.X_OK)):
-        print("buf not found (npm install @bufbuild/buf; cmake -DSPH_BUF_PROGRAM=...): skipped")
+        print("buf not found (bash deploy/install_buf.sh, then cmake again with "
+              "build/tools/node_modules/.bin on the PATH, or -DSPH_BUF_PROGRAM=...): skipped")
         sys.exit(77)
     work = tempfile.mkdtemp(prefix="reflection-test-")
     proc, address = start_sphd(work)
