@@ -367,6 +367,30 @@ def test_errors(sphclient, client):
     check(time.monotonic() - t0 < 10, "connect did not honour its timeout")
 
 
+def test_save(sphclient, client):
+    """save(): on disk now with a state directory; FailedPrecondition without one."""
+    with client.create_session(scene_2d(probes=False)) as s:
+        try:
+            s.save()
+            check(False, "save without a state directory raised nothing")
+        except sphclient.FailedPrecondition as e:
+            check("--state_dir" in e.message, f"save without a state directory: {e.message}")
+    state = os.path.join(WORK, "state")
+    server = Sphd("--state_dir", state)
+    try:
+        with sphclient.connect(server.address) as c:
+            with c.create_session(scene_2d(probes=False)) as s:
+                s.step(steps=6)
+                r = s.save()
+                check(r.written and r.step == 6 and r.name == s.name and
+                      os.path.getsize(r.path) == r.bytes and r.path.startswith(state),
+                      f"save: {r}")
+                again = s.save()
+                check(not again.written and again.step == 6, f"save again: {again}")
+    finally:
+        server.stop()
+
+
 def test_tls_and_token(sphclient):
     secrets = os.path.join(WORK, "secrets")
     subprocess.run(["bash", os.path.join(REPO, "deploy", "dev_secrets.sh"), secrets], check=True,
@@ -475,7 +499,7 @@ def main():
     try:
         client = sphclient.connect(server.address)
         check(client.health() == "SERVING", "health")
-        for test in (test_frames, test_sessions_and_probes, test_errors, test_plot):
+        for test in (test_frames, test_sessions_and_probes, test_errors, test_save, test_plot):
             print(f"-- {test.__name__}", flush=True)
             test(sphclient, client)
         print("-- test_tls_and_token", flush=True)

@@ -309,6 +309,13 @@ class Session:
                 f.write(data)
         return data
 
+    def save(self, timeout=300.0):
+        """Writes the session to the server's state directory now (SaveSession; sphd
+        --state_dir) and returns once it is on disk: the sph.v1.SaveSessionResponse (written,
+        path, step, time, bytes, write_seconds). FailedPrecondition when the server keeps no
+        state directory; the write's error (e.g. ResourceExhausted for a full disk)."""
+        return self.client.call("SaveSession", pb.SaveSessionRequest(name=self.name), timeout)
+
     def fork(self, session_id="", timeout=300.0):
         """A new session with a copy of this one's complete state (ForkSession): its handle."""
         req = pb.ForkSessionRequest(name=self.name, session_id=session_id)
