@@ -21,6 +21,7 @@
 #include <iostream>
 #include <mutex>
 #include <optional>
+#include <random>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -161,6 +162,13 @@ const std::vector<CommandDoc>& commands() {
        "prints its name",
        {},
        "sphctl restore run.ckpt sessions/abc"},
+      {"save",
+       "NAME",
+       "write the session to the server's state directory now (sphd\n"
+       "--state_dir) and wait until it is on disk; prints the step and\n"
+       "the file (exit 1 when the server keeps no state directory)",
+       {},
+       "sphctl save sessions/abc"},
       {"fork",
        "NAME [NEWNAME]",
        "create a session with a copy of NAME's complete state (a branch\n"
@@ -191,7 +199,9 @@ const std::vector<CommandDoc>& commands() {
        "on Ctrl-C (unless --keep); with NAME watches a session (--play:\n"
        "steps it too); latest-only, so a slow browser never slows the run",
        {{"--port", "P", "port of the page (default 8080; 0 = any free port)"},
-        {"--bind", "ADDR", "address to listen on (default 127.0.0.1, this machine only)"},
+        {"--bind", "ADDR",
+         "address to listen on (default 127.0.0.1, this machine only; any\n"
+         "other address requires the random access token in the printed URL)"},
         {"--fields", "F", "fields fetched (default position,velocity,density,pressure)"},
         {"--color-by", "F",
          "speed (default), vx, vy, vz, density, pressure, id, none (also on the page)"},
@@ -1423,6 +1433,20 @@ absl::StatusOr<client::DecodedFrame> fetch_frame(Context& c, const std::string& 
   return *std::move(frame);
 }
 
+// Whether `address` is this machine's loopback interface only.
+bool loopback(const std::string& address) {
+  return absl::StartsWith(address, "127.") || address == "localhost" || address == "::1" ||
+         address == "[::1]";
+}
+
+// 128 random bits as 32 hex digits.
+std::string random_token() {
+  std::random_device rd;  // the kernel's random source
+  std::string out;
+  for (int i = 0; i < 4; ++i) absl::StrAppend(&out, absl::Hex(rd(), absl::kZeroPad8));
+  return out;
+}
+
 int cmd_view(Context& c, const Args& a) {
   if (a.positional.size() != 1) {
     return fail(c.g, kUsage,
@@ -1492,6 +1516,9 @@ int cmd_view(Context& c, const Args& a) {
   view::ServerOptions so;
   so.bind = a.get("--bind", "127.0.0.1");
   so.port = static_cast<int>(port);
+  // Beyond this machine anyone who reaches the port could watch and steer the session (and
+  // through it, sphd with this sphctl's token): the page then needs a random access token.
+  if (!loopback(so.bind)) so.token = random_token();
   so.info = [&] {
     std::lock_guard<std::mutex> lock(info_m);
     return info_json;
@@ -1801,6 +1828,33 @@ int cmd_restore(Context& c, const Args& a) {
   return kOk;
 }
 
+int cmd_save(Context& c, const Args& a) {
+  if (a.positional.size() != 1) return fail(c.g, kUsage, "usage: sphctl save NAME");
+  auto ctx = c.client->context();
+  v1::SaveSessionRequest req;
+  req.set_name(session_name(a.positional[0]));
+  v1::SaveSessionResponse resp;
+  grpc::Status st = c.client->stub()->SaveSession(ctx.get(), req, &resp);
+  if (!st.ok()) {
+    // No state directory, or the write failed (a full disk, a read-only directory): an error of
+    // the server's disk, not a diverged session (5) nor a refused token (7).
+    const grpc::StatusCode code = st.error_code();
+    if (code == grpc::StatusCode::FAILED_PRECONDITION ||
+        code == grpc::StatusCode::PERMISSION_DENIED ||
+        code == grpc::StatusCode::RESOURCE_EXHAUSTED) {
+      return fail(c.g, kError, req.name() + ": not saved: " + describe(c.g, st));
+    }
+    return grpc_fail(c, st);
+  }
+  print_line(c, resp,
+             absl::StrFormat("%s: step %d (t = %.6g s) on disk in %s, %d bytes%s", req.name(),
+                             resp.step(), resp.time(), resp.path(), resp.bytes(),
+                             resp.written() ? absl::StrFormat(", written in %.1f ms",
+                                                              1e3 * resp.write_seconds())
+                                            : std::string(" (already there)")));
+  return kOk;
+}
+
 int cmd_fork(Context& c, const Args& a) {
   if (a.positional.empty() || a.positional.size() > 2) {
     return fail(c.g, kUsage, "usage: sphctl fork NAME [NEWNAME]");
@@ -1963,6 +2017,7 @@ int main(int argc, char** argv) {
   if (command == "checkpoint") return cmd_checkpoint(c, a);
   if (command == "restore") return cmd_restore(c, a);
   if (command == "fork") return cmd_fork(c, a);
+  if (command == "save") return cmd_save(c, a);
   if (command == "view") return cmd_view(c, a);
   return cmd_run(c, a);
 }

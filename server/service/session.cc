@@ -3,6 +3,7 @@
 #include <cmath>
 #include <limits>
 
+#include "absl/strings/str_format.h"
 #include "google/protobuf/util/time_util.h"
 #include "server/convert/convert.h"
 #include "server/engine/step.h"
@@ -472,10 +473,12 @@ v1::Session Session::describe(bool with_scene) const {
   return out;
 }
 
-void Session::make_durable(StateStore* store, int64_t every_steps, std::string server_version) {
+void Session::make_durable(StateStore* store, int64_t every_steps, std::string server_version,
+                           double error_log_every_seconds) {
   store_ = store;
   save_every_steps_ = every_steps;
   server_version_ = std::move(server_version);
+  error_log_every_seconds_ = error_log_every_seconds;
 }
 
 Session::SaveKey Session::save_key_locked() const {
@@ -489,12 +492,14 @@ Session::SaveKey Session::save_key_locked() const {
 void Session::mark_saved(int64_t file_bytes) {
   std::lock_guard lock(run_mutex_);
   saved_key_ = save_key_locked();
+  const double t = std::visit([](const auto& run) { return double(run.state.time); }, run_);
   std::lock_guard d(durable_mutex_);
   saved_step_ = saved_key_.step;
   saved_time_ = std::chrono::system_clock::now();
   saved_bytes_ = file_bytes;
   ever_attempted_ = true;
   last_attempt_ = std::chrono::steady_clock::now();
+  last_save_ = SaveResult{false, store_->path_of(name_), saved_step_, t, file_bytes, 0};
 }
 
 absl::Status Session::save() {
@@ -506,27 +511,76 @@ absl::Status Session::save() {
 absl::Status Session::save_locked() {
   if (!store_) return absl::OkStatus();
   save_requested_.store(false, std::memory_order_relaxed);
+  // Every save_now() request made before this point sees the state written (or found current)
+  // here.
+  const int64_t serves = save_requests_.load();
+  const auto served = [&](absl::Status st, const SaveResult* result) {
+    {
+      std::lock_guard d(durable_mutex_);
+      saves_served_ = std::max(saves_served_, serves);
+      last_save_status_ = std::move(st);
+      if (result != nullptr) last_save_ = *result;
+      if (last_save_status_.ok()) last_save_.written = result != nullptr && result->written;
+    }
+    save_done_.notify_all();
+  };
   const SaveKey key = save_key_locked();
   {
     std::lock_guard d(durable_mutex_);
     ever_attempted_ = true;
     last_attempt_ = std::chrono::steady_clock::now();
   }
-  if (key == saved_key_) return absl::OkStatus();
+  bool removed;
+  {
+    std::lock_guard f(file_mutex_);
+    removed = removed_;
+  }
+  if (removed) {
+    served(absl::NotFoundError("session " + name_ + " was deleted"), nullptr);
+    return absl::OkStatus();
+  }
+  if (key == saved_key_) {
+    served(absl::OkStatus(), nullptr);
+    return absl::OkStatus();
+  }
   const auto t0 = std::chrono::steady_clock::now();
   const std::string bytes = checkpoint_locked(server_version_);
+  const double sim_time = std::visit([](const auto& run) { return double(run.state.time); }, run_);
   absl::Status st;
   {
     std::lock_guard f(file_mutex_);
-    if (removed_) return absl::OkStatus();
+    if (removed_) {
+      served(absl::NotFoundError("session " + name_ + " was deleted"), nullptr);
+      return absl::OkStatus();
+    }
     st = store_->write(name_, bytes);
   }
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   int64_t failed_before = 0, kept_step = -1;
+  // A failed write is logged when it starts a run of failures or the rate limit's interval has
+  // passed since the last line (a full disk under --checkpoint_every_steps 1 would otherwise
+  // log every step); `not_logged` failures were left out in between.
+  bool log_error = false;
+  int64_t not_logged = 0;
+  double since_logged = 0;
   {
     std::lock_guard d(durable_mutex_);
     failed_before = failed_writes_;
+    if (!st.ok()) {
+      const auto now = std::chrono::steady_clock::now();
+      since_logged = std::chrono::duration<double>(now - error_logged_).count();
+      log_error = failed_writes_ == 0 || since_logged >= error_log_every_seconds_;
+      if (log_error) {
+        not_logged = failed_writes_ == 0 ? 0 : errors_not_logged_;
+        error_logged_ = now;
+        errors_not_logged_ = 0;
+      } else {
+        ++errors_not_logged_;
+      }
+    } else {
+      errors_not_logged_ = 0;
+    }
     if (st.ok()) {
       saved_step_ = key.step;
       saved_time_ = std::chrono::system_clock::now();
@@ -543,6 +597,10 @@ absl::Status Session::save_locked() {
   }
   if (st.ok()) {
     saved_key_ = key;
+    const SaveResult written{
+        true,   store_->path_of(name_), key.step, sim_time, static_cast<int64_t>(bytes.size()),
+        seconds};
+    served(absl::OkStatus(), &written);
     spdlog::debug("{} written at step {}: {} bytes in {:.1f} ms", name_, key.step, bytes.size(),
                   1e3 * seconds);
     if (failed_before > 0) {
@@ -550,12 +608,51 @@ absl::Status Session::save_locked() {
                    failed_before);
     }
   } else {
-    spdlog::error("{}: checkpoint at step {} not written; {}: {}", name_, key.step,
-                  kept_step < 0 ? std::string("there is no file yet")
-                                : "the file keeps step " + std::to_string(kept_step),
-                  std::string(st.message()));
+    served(st, nullptr);
+    if (log_error) {
+      spdlog::error("{}: checkpoint at step {} not written; {}: {}{}", name_, key.step,
+                    kept_step < 0 ? std::string("there is no file yet")
+                                  : "the file keeps step " + std::to_string(kept_step),
+                    std::string(st.message()),
+                    failed_before == 0
+                        ? std::string()
+                        : absl::StrFormat(" (%d failed writes in a row; %d more in the last "
+                                          "%.3g s not logged)",
+                                          failed_before + 1, not_logged, since_logged));
+    }
   }
   return st;
+}
+
+absl::StatusOr<Session::SaveResult> Session::save_now(const std::function<absl::Status()>& stop) {
+  if (!store_) {
+    return absl::FailedPreconditionError(
+        "this server keeps no state directory (start sphd with --state_dir DIR); "
+        "CheckpointSession (sphctl checkpoint) saves a checkpoint to a file of your own");
+  }
+  const int64_t ticket = save_requests_.fetch_add(1) + 1;
+  while (true) {
+    {
+      std::unique_lock lock(run_mutex_, std::try_to_lock);
+      if (lock.owns_lock()) {
+        (void)save_locked();
+      } else {
+        // A call holds the run: its stepping loop writes after its current step.
+        save_requested_.store(true, std::memory_order_relaxed);
+      }
+    }
+    std::unique_lock d(durable_mutex_);
+    // Polled: the call holding the run may end without another step (and so without writing).
+    save_done_.wait_for(d, std::chrono::milliseconds(20), [&] { return saves_served_ >= ticket; });
+    if (saves_served_ >= ticket) {
+      if (!last_save_status_.ok()) return last_save_status_;
+      return last_save_;
+    }
+    d.unlock();
+    if (stop) {
+      if (absl::Status st = stop(); !st.ok()) return st;
+    }
+  }
 }
 
 void Session::save_if_due(double every_seconds) {

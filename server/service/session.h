@@ -8,6 +8,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <condition_variable>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -16,6 +17,7 @@
 #include <variant>
 
 #include "absl/status/status.h"
+#include "absl/status/statusor.h"
 #include "server/engine/compile_scene.h"
 #include "server/engine/probes.h"
 #include "server/engine/state.h"
@@ -107,8 +109,10 @@ class Session {
   // Durability (sphd --state_dir). make_durable() keeps the session as a file in `store` (which
   // outlives it), before anyone else can see the session: save() writes it there; advance()
   // writes it after a step when `every_steps` (> 0) steps passed since the file's step, or when
-  // save_if_due() asked it to.
-  void make_durable(StateStore* store, int64_t every_steps, std::string server_version);
+  // save_if_due() asked it to. A run of failed writes logs its first failure, then at most one
+  // line per `error_log_every_seconds` with the count of those not logged since.
+  void make_durable(StateStore* store, int64_t every_steps, std::string server_version,
+                    double error_log_every_seconds = 60);
   bool durable() const { return store_ != nullptr; }
   // The estimated size of its checkpoint file (estimate_checkpoint_bytes()), bytes.
   int64_t estimated_checkpoint_bytes() const { return checkpoint_bytes_; }
@@ -118,6 +122,22 @@ class Session {
   // (then OK). A failed write leaves the previous file, is logged and shows in durability().
   // Takes the run lock (waits for a call in progress).
   absl::Status save();
+  // What save_now() did.
+  struct SaveResult {
+    bool written = false;  // false: the file already held this state
+    std::string path;
+    int64_t step = -1;  // the step the file holds
+    double time = 0;    // its simulated time, s
+    int64_t bytes = 0;  // the file's size
+    double write_seconds = 0;
+  };
+  // Writes the file now (SaveSession) and returns once it is durable, or the state it holds
+  // when that is already the current one. A call stepping the session is not interrupted: its
+  // loop writes the file after its current step, and this waits for that write. FAILED_
+  // PRECONDITION when the session is not durable, NOT_FOUND once it was deleted, the write's
+  // error (StateStore::write) when it fails; CANCELLED or DEADLINE_EXCEEDED when `stop` says
+  // so (polled while waiting for another call's loop).
+  absl::StatusOr<SaveResult> save_now(const std::function<absl::Status()>& stop);
   // For the server's timer: when the state was never written, or changed and `every_seconds`
   // (> 0) of wall time passed since the last write, writes it now if no call holds the run, or
   // else asks the call's stepping loop to write it after its next step.
@@ -240,6 +260,13 @@ class Session {
   int64_t resets_ = 0;
   SaveKey saved_key_;
   std::atomic<bool> save_requested_{false};
+  // save_now()'s requests: each takes a number; a write (or a finding that the file is
+  // current) that began after request k was made serves every request up to k.
+  std::atomic<int64_t> save_requests_{0};
+  std::condition_variable save_done_;  // with durable_mutex_: saves_served_ moved on
+  int64_t saves_served_ = 0;           // under durable_mutex_
+  absl::Status last_save_status_;      // under durable_mutex_: of the newest write
+  SaveResult last_save_;               // under durable_mutex_: what the file holds
   // Serialises this session's writes with the removal of its file.
   std::mutex file_mutex_;
   bool removed_ = false;  // under file_mutex_
@@ -252,6 +279,10 @@ class Session {
   std::string last_error_;
   std::chrono::system_clock::time_point last_error_time_;
   int64_t failed_writes_ = 0;
+  // The error log's rate limit: when the last failure was logged, and the failures since.
+  double error_log_every_seconds_ = 60;
+  std::chrono::steady_clock::time_point error_logged_;
+  int64_t errors_not_logged_ = 0;
   bool ever_attempted_ = false;
   std::chrono::steady_clock::time_point last_attempt_;
 };
