@@ -12,6 +12,10 @@
 //      time_step, integrate, monitor) in ms per step and %.
 //   2. scaling series: ns per fluid particle-step against the ~10k scene of the same dimension.
 //   3. thread series: 1 vs N threads on the two ~100k reference scenes.
+//   3b. sparse domains: the reference columns (2D r = 0.005, 3D r = 0.0125) with reflecting
+//      walls in their own tank (dense grid) and in a domain 1000x the tank (sparse grid,
+//      neighbor_grid.h), and the reference scenes forced onto the sparse layout: grid cells,
+//      layout, ns per fluid particle-step, the memory estimate (state_memory.h) and RSS.
 //   4. (--bandwidth, and always in the full run) a STREAM-like triad a[i] = b[i] + s c[i].
 //   5. streaming through the real sphd: sph_stream_bench's table (unless --only or --no-stream).
 //   6. a machine-readable block: one "key=value,key=value" line per measurement, prefixed
@@ -40,6 +44,7 @@
 
 #include "server/engine/compile_scene.h"
 #include "server/engine/cpu_features.h"
+#include "server/engine/state_memory.h"
 #include "server/engine/step.h"
 #include "server/scenes/example_scenes.h"
 
@@ -68,6 +73,9 @@ struct Result {
   double rss_peak_bytes = 0, rss_delta_bytes = 0;
   double compile_s = 0;
   double pairs_per_particle = 0;  // neighbour-list entries (fluid + solid, self included) per fluid
+  double grid_cells = 0;
+  int sparse = 0;             // the grid's layout
+  double estimate_bytes = 0;  // estimate_state_bytes() of the model
 };
 
 double proc_status_kb(const char* key) {
@@ -87,11 +95,12 @@ int auto_steps(int64_t fluid, bool quick) {
 }
 
 template <int Dim>
-Result run_scene(const sph::Scene& scene, const Options& opt, int threads) {
+Result run_scene(const sph::Scene& scene, const Options& opt, int threads,
+                 const sph::CompileOptions& copt = {}) {
   Result r;
   const double rss0 = proc_status_kb("VmRSS:") * 1024;
   const auto tc = std::chrono::steady_clock::now();
-  auto model = sph::compile_scene_as<Dim>(scene);
+  auto model = sph::compile_scene_as<Dim>(scene, copt);
   if (!model.ok()) {
     std::snprintf(r.error, sizeof r.error, "%s", std::string(model.status().message()).c_str());
     return r;
@@ -101,6 +110,9 @@ Result run_scene(const sph::Scene& scene, const Options& opt, int threads) {
   r.compile_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - tc).count();
   r.fluid = static_cast<int64_t>(m.num_fluid());
   r.solid = static_cast<int64_t>(m.num_solid());
+  r.grid_cells = static_cast<double>(m.grid.num_cells());
+  r.sparse = m.grid.sparse ? 1 : 0;
+  r.estimate_bytes = sph::estimate_state_bytes(sph::state_counts(m)).total();
   r.threads = threads;
   r.reps = opt.reps > 0 ? opt.reps : (opt.quick ? 3 : 5);
   r.steps = opt.steps > 0 ? opt.steps : auto_steps(r.fluid, opt.quick);
@@ -149,13 +161,39 @@ Result run_scene(const sph::Scene& scene, const Options& opt, int threads) {
   return r;
 }
 
+// What a case runs: the reference scene, its column with reflecting walls in its own tank or in a
+// domain 1000x the tank, or the reference scene on the sparse layout (max_grid_cells = 0).
+enum class Variant { kReference, kOwnBox, kHugeDomain, kForcedSparse };
+
 struct Case {
   std::string name;
   int dim;
   double r;
   double ref_ns = 0;  // SPlisHSPlasH's ns per fluid particle-step, 0 = none
   int64_t ref_fluid = 0, ref_solid = 0;
+  Variant variant = Variant::kReference;
 };
+
+template <int Dim>
+Result run_variant(const Case& c, const Options& opt, int threads) {
+  sph::Scene s = Dim == 2 ? sph::scenes::benchmark_dam_break_2d(c.r, 0.01)
+                          : sph::scenes::benchmark_dam_break_3d(c.r, 0.01);
+  sph::CompileOptions copt;
+  switch (c.variant) {
+    case Variant::kReference:
+      break;
+    case Variant::kOwnBox:
+      s = sph::scenes::in_large_domain(s, 1);
+      break;
+    case Variant::kHugeDomain:
+      s = sph::scenes::in_large_domain(s, 1000);
+      break;
+    case Variant::kForcedSparse:
+      copt.max_grid_cells = 0;
+      break;
+  }
+  return run_scene<Dim>(s, opt, threads, copt);
+}
 
 // Runs one case in a forked child and returns its result.
 Result run_case(const Case& c, const Options& opt, int threads) {
@@ -173,8 +211,7 @@ Result run_case(const Case& c, const Options& opt, int threads) {
   const pid_t pid = fork();
   if (pid == 0) {
     close(fd[0]);
-    Result cr = c.dim == 2 ? run_scene<2>(sph::scenes::benchmark_dam_break_2d(c.r, 0.01), opt, threads)
-                           : run_scene<3>(sph::scenes::benchmark_dam_break_3d(c.r, 0.01), opt, threads);
+    Result cr = c.dim == 2 ? run_variant<2>(c, opt, threads) : run_variant<3>(c, opt, threads);
     const char* p = reinterpret_cast<const char*>(&cr);
     size_t left = sizeof cr;
     while (left > 0) {
@@ -290,7 +327,8 @@ void record(const char* section, const Case& c, const Result& r, double base_ns 
       "ratio_to_10k=%.4f,ms_per_step=%.3f,sort_ms=%.4f,neighbors_ms=%.4f,density_ms=%.4f,"
       "pressure_ms=%.4f,forces_ms=%.4f,time_step_ms=%.4f,integrate_ms=%.4f,monitor_ms=%.4f,rss_"
       "peak_mib=%.1f,rss_delta_mib=%.1f,"
-      "bytes_per_particle=%.1f,compile_s=%.2f,pairs_per_particle=%.1f,load1=%s",
+      "bytes_per_particle=%.1f,compile_s=%.2f,pairs_per_particle=%.1f,grid_cells=%.4g,sparse=%d,"
+      "estimate_mib=%.2f,load1=%s",
       section, c.name.c_str(), c.dim, c.r, static_cast<long long>(r.fluid),
       static_cast<long long>(r.solid), static_cast<long long>(c.ref_fluid),
       static_cast<long long>(c.ref_solid), r.threads, r.steps, r.reps, r.ns_median, r.ns_min,
@@ -298,8 +336,8 @@ void record(const char* section, const Case& c, const Result& r, double base_ns 
       base_ns > 0 ? r.ns_median / base_ns : 0.0, r.ms_per_step, r.stages.sort, r.stages.neighbors,
       r.stages.density, r.stages.pressure, r.stages.forces, r.stages.time_step, r.stages.integrate,
       r.stages.monitor, r.rss_peak_bytes / 1048576.0, r.rss_delta_bytes / 1048576.0,
-      parts > 0 ? r.rss_delta_bytes / parts : 0.0, r.compile_s, r.pairs_per_particle,
-      load_now().c_str());
+      parts > 0 ? r.rss_delta_bytes / parts : 0.0, r.compile_s, r.pairs_per_particle, r.grid_cells,
+      r.sparse, r.estimate_bytes / 1048576.0, load_now().c_str());
   g_results.push_back(buf);
 }
 
@@ -467,6 +505,44 @@ int main(int argc, char** argv) {
     std::snprintf(buf, sizeof buf, "RESULT section=speedup,scene=%s,threads=%d,speedup=%.3f",
                   c.name.c_str(), opt.threads, sp);
     g_results.push_back(buf);
+    std::fflush(stdout);
+  }
+
+  // 3b. Sparse domains.
+  const std::vector<Case> sparse_cases = {
+      {"drop_2d_box", 2, 0.005, 0, 0, 0, Variant::kOwnBox},
+      {"drop_2d_1000x", 2, 0.005, 0, 0, 0, Variant::kHugeDomain},
+      {"ref_2d_r0.005_sparse", 2, 0.005, 0, 0, 0, Variant::kForcedSparse},
+      {"drop_3d_box", 3, 0.0125, 0, 0, 0, Variant::kOwnBox},
+      {"drop_3d_1000x", 3, 0.0125, 0, 0, 0, Variant::kHugeDomain},
+      {"ref_3d_r0.0125_sparse", 3, 0.0125, 0, 0, 0, Variant::kForcedSparse},
+  };
+  bool sparse_header = false;
+  for (const Case& c : sparse_cases) {
+    const Result r = run_case(c, opt, opt.threads);
+    if (r.skipped) continue;
+    if (!sparse_header) {
+      std::printf(
+          "\n== sparse domains (%d threads; box = the column with reflecting walls in its "
+          "own tank, 1000x = in a domain 1000x the tank, _sparse = the reference scene on "
+          "the sparse layout; est = the memory estimate) ==\n",
+          opt.threads);
+      std::printf("%-22s %8s %8s %9s %6s %6s %8s %8s %8s %9s %8s %8s %8s\n", "scene", "fluid",
+                  "solid", "cells", "layout", "steps", "ns_med", "ns_min", "ns_max", "ms/step",
+                  "estMiB", "B/part", "peakMiB");
+      sparse_header = true;
+    }
+    if (!r.ok) {
+      std::printf("%-22s FAILED: %s\n", c.name.c_str(), r.error);
+      continue;
+    }
+    record("sparse", c, r);
+    std::printf("%-22s %8lld %8lld %9.3g %6s %6d %8.1f %8.1f %8.1f %9.3f %8.2f %8.0f %8.1f\n",
+                c.name.c_str(), static_cast<long long>(r.fluid), static_cast<long long>(r.solid),
+                r.grid_cells, r.sparse ? "sparse" : "dense", r.steps * r.reps, r.ns_median,
+                r.ns_min, r.ns_max, r.ms_per_step, r.estimate_bytes / 1048576.0,
+                r.rss_delta_bytes / static_cast<double>(r.fluid + r.solid),
+                r.rss_peak_bytes / 1048576.0);
     std::fflush(stdout);
   }
 

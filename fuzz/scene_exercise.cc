@@ -80,15 +80,18 @@ void exercise_scene(const v1::Scene& proto) {
 
   // The estimate never undercounts: what was built stays within the limits it was judged by.
   int64_t particles = 0, cells = 0;
+  bool sparse = false;  // (a sparse grid holds its occupied cells only, at most one a particle)
   std::visit(
       [&](const auto& m) {
         particles = static_cast<int64_t>(m->num_fluid() + m->num_solid());
         cells = m->grid.num_cells();
+        sparse = m->grid.sparse;
       },
       *model);
   FUZZ_CHECK(particles <= kMaxParticles + kMaxParticles / 1000 + 1, particles,
              " particles passed the limit ", kMaxParticles);
-  FUZZ_CHECK(cells <= kMaxGridCells, cells, " grid cells passed the limit ", kMaxGridCells);
+  FUZZ_CHECK(sparse || cells <= kMaxGridCells, cells, " dense grid cells passed the limit ",
+             kMaxGridCells);
 
   service::Session session("sessions/fuzz", proto, *std::move(model), 1, 16);
   const service::AdvanceResult r = session.advance(kSteps, INFINITY, nullptr);

@@ -319,8 +319,24 @@ def degenerate_cases(quick):
     s = dam_break(c0, walls=REFLECT)
     s["domain"] = box((0, 0), (1e5, 1e5))
     out.append(case("huge_domain", "degenerate",
-                    "a 100 km box at dx = 4 cm: the neighbour grid would need 6e12 cells: "
-                    "rejected, naming domain", s, 0.1, "rejected", "domain"))
+                    "a 100 km box at dx = 4 cm: 1.6e12 grid cells, held sparse (the occupied "
+                    "cells only): the column collapses as in its tank", s, 0.1, "stable"))
+    s = dam_break(c0, walls=REFLECT)
+    s["domain"] = box((0, 0), (2400, 1200))
+    out.append(case("sparse_drop", "degenerate",
+                    "the column in a domain 1000x the tank (2400 m x 1200 m, 4.5e8 grid cells, "
+                    "sparse): it collapses along a floor with no far wall in reach", s, 0.4,
+                    "stable"))
+    s = dam_break(c0, walls=REFLECT)
+    s["dimension"] = 3
+    s["domain"] = box((0, 0, 0), (300, 300, 300))
+    s["domain"]["hi"]["z"] = 300
+    s["fluid_blocks"] = [block((0.1, 0.5), (0.3, 0.7), (0, -2))]
+    s["fluid_blocks"][0]["shape"]["box"]["lo"]["z"] = 0.1
+    s["fluid_blocks"][0]["shape"]["box"]["hi"]["z"] = 0.3
+    out.append(case("sparse_drop_3d", "degenerate",
+                    "a 0.2 m cube thrown down at 2 m/s from 0.5 m onto the floor of a 300 m box "
+                    "(5.3e10 grid cells, sparse): it splashes", s, 0.4, "stable"))
     s = dam_break(c0)
     s["obstacles"] = [{"box": box((0, 0), (H + 0.1, H + 0.1))}]
     out.append(case("block_inside_obstacle", "degenerate",

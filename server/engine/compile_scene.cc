@@ -523,11 +523,12 @@ absl::Status validate_scene(const Scene& s, const CompileOptions& options, Scene
 
   // Sizes, estimated before sampling so a huge scene is refused cheaply.
   const int layers = solid_layers(s, h);
-  double cells = 1, fluid = 0, outer = 1, inner = 1;
+  double cells = 1, fluid = 0, outer = 1, inner = 1, axis_cells = 0;
   for (int d = 0; d < dim; ++d) {
     const Real L = s.domain.hi[d] - s.domain.lo[d];
     const Real margin = s.periodic[d] ? 0 : layers * s.particle_spacing + h;
     cells *= std::ceil((L + 2 * margin) / h);
+    axis_cells = std::max<double>(axis_cells, std::ceil((L + 2 * margin) / h));
     const bool solid_wall =
         !s.periodic[d] && std::holds_alternative<SolidParticleWallsParams>(s.walls);
     const Real pad = solid_wall ? layers * s.particle_spacing : 0;
@@ -552,12 +553,16 @@ absl::Status validate_scene(const Scene& s, const CompileOptions& options, Scene
     for (int d = 0; d < dim; ++d) vol *= (ob.box.hi[d] - ob.box.lo[d]) / s.particle_spacing + 1;
     solids += vol;
   }
-  if (size) *size = SceneSize{fluid, solids, cells};
-  if (cells > static_cast<double>(options.max_grid_cells)) {
+  // The grid's layout (neighbor_grid.h): dense while its cells stay near the particle count,
+  // else sparse, whose memory follows the particles; its keys bound the domain.
+  const bool sparse =
+      !dense_cells_fit(cells, fluid + solids, static_cast<double>(options.max_grid_cells));
+  if (size) *size = SceneSize{fluid, solids, cells, sparse};
+  if (sparse && (!(cells <= kMaxSparseCells) || !(axis_cells <= kMaxCellsPerAxis))) {
     return absl::ResourceExhaustedError(absl::StrFormat(
-        "domain: needs %.3g grid cells at support radius %g m, over the limit max_grid_cells "
-        "(%d)",
-        cells, h, options.max_grid_cells));
+        "domain: needs %.3g grid cells (%.3g along one axis) at support radius %g m, over the "
+        "sparse grid's limit (%.3g cells, %.3g along an axis)",
+        cells, axis_cells, h, kMaxSparseCells, kMaxCellsPerAxis));
   }
   if (fluid + solids > static_cast<double>(options.max_particles)) {
     return absl::ResourceExhaustedError(absl::StrFormat(
@@ -695,7 +700,7 @@ void add_recipe_warnings(const Scene& s, const Model<Dim>& m, std::vector<std::s
 }
 
 template <int Dim>
-absl::StatusOr<ModelPtr<Dim>> build_model(const Scene& s) {
+absl::StatusOr<ModelPtr<Dim>> build_model(const Scene& s, const SceneSize& size) {
   auto model = std::make_shared<Model<Dim>>();
   Model<Dim>& m = *model;
   m.scene = s;
@@ -751,6 +756,7 @@ absl::StatusOr<ModelPtr<Dim>> build_model(const Scene& s) {
   // split into whole cells along periodic axes.
   const int layers = solid_layers(s, m.h);
   GridGeometry<Dim>& g = m.grid;
+  g.sparse = size.sparse_cells;
   for (int d = 0; d < Dim; ++d) {
     const Real L = m.domain_hi[d] - m.domain_lo[d];
     g.periodic[d] = m.periodic[d];
@@ -828,12 +834,29 @@ absl::StatusOr<ModelPtr<Dim>> build_model(const Scene& s) {
     sample_box_shell<Dim>(to_vec<Dim>(ob.box.lo), to_vec<Dim>(ob.box.hi), s.particle_spacing,
                           layers, &solid_x);
   }
+  if (g.sparse) {
+    // The candidate test's float origin: the centre of the particles' initial box.
+    Vec<Dim> lo = m.x0[0], hi = m.x0[0];
+    for (const VecArray<Dim>* xs : {&m.x0, &solid_x}) {
+      for (const Vec<Dim>& p : *xs) {
+        lo = lo.cwiseMin(p);
+        hi = hi.cwiseMax(p);
+      }
+    }
+    g.sparse_float_origin = 0.5 * (lo + hi);
+  }
   if (!solid_x.empty()) {
     std::vector<uint32_t> order, scratch;
     sort_by_cell(g, solid_x, &order, &scratch, &m.solids.cells);
+    m.solids.cells.release_scratch();
     m.solids.x.resize(solid_x.size());
     for (size_t k = 0; k < order.size(); ++k) m.solids.x[k] = solid_x[order[k]];
-    split_axes_f(m.solids.x, g.origin, kAxisPadding, &m.solids.x_axes);
+    split_axes_f(m.solids.x, g.float_origin(), kAxisPadding, &m.solids.x_axes);
+    if (g.sparse) {
+      for (const Vec<Dim>& p : m.solids.x) {
+        m.solids.reach = std::max(m.solids.reach, (p - g.float_origin()).cwiseAbs().maxCoeff());
+      }
+    }
     m.solids.psi.assign(m.solids.size(), lattice_mass(m.kernel, s.particle_spacing, m.rho0));
     if (std::holds_alternative<AkinciSolids>(s.boundary.model)) {
       compute_akinci_weights<Dim>(m.kernel, g, m.rho0, &m.solids);
@@ -895,11 +918,11 @@ absl::StatusOr<ValidScene> validate(Scene scene, const CompileOptions& options) 
 absl::StatusOr<AnyModel> compile_scene(const ValidScene& valid) {
   const Scene& scene = valid.scene();
   if (scene.dimension == 3) {
-    auto m = build_model<3>(scene);
+    auto m = build_model<3>(scene, valid.size());
     if (!m.ok()) return m.status();
     return AnyModel(*std::move(m));
   }
-  auto m = build_model<2>(scene);
+  auto m = build_model<2>(scene, valid.size());
   if (!m.ok()) return m.status();
   return AnyModel(*std::move(m));
 }
@@ -916,8 +939,9 @@ absl::StatusOr<ModelPtr<Dim>> compile_scene_as(const Scene& s, const CompileOpti
     return absl::InvalidArgumentError(
         absl::StrFormat("dimension: expected %d, got %d", Dim, s.dimension));
   }
-  if (absl::Status st = validate_scene(s, options); !st.ok()) return st;
-  return build_model<Dim>(s);
+  SceneSize size;
+  if (absl::Status st = validate_scene(s, options, &size); !st.ok()) return st;
+  return build_model<Dim>(s, size);
 }
 
 template absl::StatusOr<ModelPtr<2>> compile_scene_as<2>(const Scene&, const CompileOptions&);

@@ -17,7 +17,9 @@ struct CompileOptions {
   // Fluid plus solid particles a scene may have. Past it compile_scene() returns
   // RESOURCE_EXHAUSTED, judged from an estimate made before any particle is sampled.
   int64_t max_particles = 20'000'000;
-  // Cells of the background grid a scene may need (4 bytes each).
+  // Cells of a dense background grid (4 bytes each, neighbor_grid.h): a scene whose grid would
+  // need more, or more than kDenseCellsPerParticle per particle, gets the sparse layout, whose
+  // memory follows the particle count.
   int64_t max_grid_cells = int64_t{1} << 27;
 };
 
@@ -43,6 +45,7 @@ struct SceneSize {
   double fluid = 0;       // fluid particles
   double solid = 0;       // solid boundary particles
   double grid_cells = 0;  // cells of the background grid
+  bool sparse_cells = false;  // the grid's layout (dense_cells_fit())
 };
 
 // Checks every field of `scene`: each against the range its visit() gives (scene.h), then the

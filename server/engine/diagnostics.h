@@ -108,6 +108,13 @@ struct Diagnostics {
   int64_t wall_contacts = 0;
   double wall_seconds = 0;  // of this step
   StageTimes stages;
+  // What set dt (choose_time_step(), time_step.h): the adaptive rule's acoustic and force bounds
+  // (s, 0 where not a bound), and the fluid particle behind dt_reason, by id (-1 if none: a fixed
+  // step, the viscous bound, the cap, the caller's limit), with its position at the step's start.
+  Real dt_acoustic = 0;
+  Real dt_force = 0;
+  int64_t dt_particle = -1;
+  Vec3 dt_particle_position;
 
   // Its fields as sph.v1.Diagnostics names them (schema.h); the stage times are the engine's.
   template <class V>
@@ -125,6 +132,10 @@ struct Diagnostics {
     v("step_wall_seconds", &wall_seconds, {.unit = "s"});
     v("num_removed", &num_removed);
     v("wall_contacts", &wall_contacts);
+    v("dt_acoustic", &dt_acoustic, {.unit = "s"});
+    v("dt_force", &dt_force, {.unit = "s"});
+    v("dt_particle", &dt_particle);
+    v("dt_particle_position", &dt_particle_position, {.unit = "m"});
   }
 };
 

@@ -91,9 +91,12 @@ struct ProbeSet {
 template <int Dim>
 struct SolidParticles {
   VecArray<Dim> x;  // positions, m
-  AxisArraysF<Dim> x_axes;  // the same positions in single precision, relative to grid.origin
+  AxisArraysF<Dim>
+      x_axes;     // the same positions in single precision, relative to grid.float_origin()
   RealArray psi;  // weight in the density sum, kg (rho0 * V_b for Akinci; particle mass otherwise)
   CellRanges cells;  // offsets per cell
+  // Sparse grids: the largest |x - grid.float_origin()| along an axis, m (candidate_radius2()).
+  Real reach = 0;
   size_t size() const { return x.size(); }
 };
 

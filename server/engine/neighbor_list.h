@@ -146,7 +146,7 @@ class NeighborLists {
         const uint32_t b = rows->begin[r];
         float q[3] = {0, 0, 0};
         for (int d = 0; d < Dim; ++d) {
-          q[d] = static_cast<float>(xi[d] + rows->shift[r][d] - grid.origin[d]);
+          q[d] = static_cast<float>(xi[d] + rows->shift[r][d] - grid.float_origin()[d]);
         }
         c += compact_candidates<Dim>(q, xf[0].data() + b, xf[Dim > 1 ? 1 : 0].data() + b,
                                      xf[Dim > 2 ? 2 : 0].data() + b, rows->end[r] - b, h2f, b,
@@ -177,12 +177,20 @@ template <int Dim>
 inline constexpr bool kVectorPairs = Dim >= 3;
 
 // The squared radius of the single-precision candidate test: h^2 widened by 16 times the
-// rounding a float coordinate relative to the grid origin can carry (2^-24 of the grid's largest
-// extent per coordinate, for both points, in |r|^2 ~ 2 h |dr|), so no pair within h is dropped.
+// rounding a float coordinate relative to the grid's float_origin() can carry (2^-24 of the
+// largest coordinate, for both points, in |r|^2 ~ 2 h |dr|), so no pair within h is dropped.
+// The largest coordinate is bounded by the grid's largest extent on a dense grid, and by
+// `reach` on a sparse one: the largest |x - float_origin()| over the particles and the query
+// points (periodic images included), which build_neighbor_lists() measures each step.
 template <int Dim>
-float candidate_radius2(const GridGeometry<Dim>& grid, Real h) {
+float candidate_radius2(const GridGeometry<Dim>& grid, Real h, Real reach = 0) {
   Real extent = 0;
-  for (int d = 0; d < Dim; ++d) extent = std::max<Real>(extent, grid.counts[d] * grid.cell_size[d]);
+  if (grid.sparse) {
+    extent = reach;
+  } else {
+    for (int d = 0; d < Dim; ++d)
+      extent = std::max<Real>(extent, grid.counts[d] * grid.cell_size[d]);
+  }
   const Real rel = 16 * 2 * 2 * std::ldexp(Real{1}, -24) * extent / h;  // relative to h^2
   return static_cast<float>(h * h * (1 + rel + 1e-6));
 }

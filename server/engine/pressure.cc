@@ -66,7 +66,7 @@ void compute_pressure(const Model<Dim>& model, const Parallel& par, State<Dim>* 
 template <int Dim>
 void compute_solid_pressure(const Model<Dim>& model, const Parallel& par, State<Dim>* s) {
   if (!model.terms.solid_pressure) return;
-  SPH_CHECK(s->cells.start.size() == static_cast<size_t>(model.grid.num_cells() + 1),
+  SPH_CHECK(s->cells.built_for(model.grid),
             "compute_solid_pressure: the fluid is not sorted by cell (sort_particles_by_cell() "
             "did not run)");
   const Vec<Dim> g = body_force_at(model, s->time);

@@ -27,9 +27,60 @@ constexpr Real kSensorWetFraction = 0.1;
 // coordinates). Along periodic axes, coordinates past the grid wrap, and `shift` is the offset
 // that moves the wrapped cell's particles to the image next to the query (x_j + shift). Cells
 // are visited in a fixed order.
+// A sparse grid whose box has more cells than the grid holds visits the occupied cells instead,
+// in their index order (then each periodic image in the box), so that a water-height column
+// across a huge domain costs the particles, not the cells.
+template <int Dim, class Fn>
+void for_each_occupied_cell_in(const GridGeometry<Dim>& grid, const CellRanges& ranges,
+                               const IVec<Dim>& lo, const IVec<Dim>& hi, Fn&& fn) {
+  ranges.for_each_occupied([&](int64_t key, uint32_t b, uint32_t e) {
+    // The cell's coordinates, and per axis the image counts k with lo <= c + k n <= hi.
+    int first[Dim], last[Dim];
+    for (int d = 0; d < Dim; ++d) {
+      const int c = static_cast<int>(key % grid.counts[d]);
+      key /= grid.counts[d];
+      if (!grid.periodic[d]) {
+        first[d] = 0;
+        last[d] = lo[d] <= c && c <= hi[d] ? 0 : -1;
+        continue;
+      }
+      const int64_t n = grid.counts[d];
+      const auto floor_div = [](int64_t a, int64_t m) {
+        return a >= 0 ? a / m : -((-a + m - 1) / m);
+      };
+      first[d] = static_cast<int>(-floor_div(c - lo[d], n));  // ceil((lo - c) / n)
+      last[d] = static_cast<int>(floor_div(hi[d] - c, n));
+    }
+    for (int d = 0; d < Dim; ++d) {
+      if (last[d] < first[d]) return;
+    }
+    int k[Dim];
+    for (int d = 0; d < Dim; ++d) k[d] = first[d];
+    while (true) {
+      Vec<Dim> shift = Vec<Dim>::Zero();
+      for (int d = 0; d < Dim; ++d) shift[d] = k[d] * grid.period[d];
+      if (b != e) fn(b, e, shift);
+      int d = 0;
+      for (; d < Dim; ++d) {
+        if (++k[d] <= last[d]) break;
+        k[d] = first[d];
+      }
+      if (d == Dim) return;
+    }
+  });
+}
+
 template <int Dim, class Fn>
 void for_each_cell_in(const GridGeometry<Dim>& grid, const CellRanges& ranges, const IVec<Dim>& lo,
                       const IVec<Dim>& hi, Fn&& fn) {
+  if (ranges.sparse()) {
+    double box = 1;
+    for (int d = 0; d < Dim; ++d) box *= std::max(0, hi[d] - lo[d] + 1);
+    if (box > static_cast<double>(ranges.stored_cells())) {
+      for_each_occupied_cell_in<Dim>(grid, ranges, lo, hi, fn);
+      return;
+    }
+  }
   IVec<Dim> c = lo;
   while (true) {
     IVec<Dim> wrapped;
@@ -44,8 +95,7 @@ void for_each_cell_in(const GridGeometry<Dim>& grid, const CellRanges& ranges, c
       }
       wrapped[d] = w;
     }
-    const int64_t idx = grid.linear_index(wrapped);
-    const uint32_t b = ranges.start[idx], e = ranges.start[idx + 1];
+    const auto [b, e] = ranges.cell(grid.linear_index(wrapped));
     if (b != e) fn(b, e, shift);
     int d = 0;
     for (; d < Dim; ++d) {
@@ -257,8 +307,7 @@ Real mean_density_error(const Model<Dim>& model, const State<Dim>& s, const Para
 template <int Dim>
 bool has_derived_fields(const Model<Dim>& model, const State<Dim>& s) {
   const size_t n = s.num_fluid();
-  return s.rho.size() == n && s.p.size() == n &&
-         s.cells.start.size() == static_cast<size_t>(model.grid.num_cells()) + 1;
+  return s.rho.size() == n && s.p.size() == n && s.cells.built_for(model.grid);
 }
 
 }  // namespace

@@ -46,6 +46,7 @@ StateCounts state_counts(const SceneTerms& terms, const SceneSize& size) {
   c.fluid = size.fluid;
   c.solid = size.solid;
   c.grid_cells = size.grid_cells;
+  c.sparse_cells = size.sparse_cells;
   c.continuity = terms.continuity;
   c.shifting = terms.shifting;
   c.solid_pressure = terms.solid_pressure;
@@ -61,6 +62,7 @@ StateCounts state_counts(const Model<Dim>& m) {
   size.fluid = static_cast<double>(m.num_fluid());
   size.solid = static_cast<double>(m.num_solid());
   size.grid_cells = static_cast<double>(m.grid.num_cells());
+  size.sparse_cells = m.grid.sparse;
   return state_counts(terms_of(m.scene), size);
 }
 
@@ -73,11 +75,19 @@ StateBytes estimate_state_bytes(const StateCounts& c) {
   const double per_fluid =
       (c.shifting ? 6 : 5) * vec + (c.continuity ? 6 : 5) * real + 4 * index + d * f + lists;
   const double padding = d * kAxisPadding * f;
+  // The cell ranges of n particles: dense, an offset per cell; sparse, an occupied cell per
+  // particle (and, for the fluid, the sort's key per particle).
+  const auto fluid_cells = [&](double n) {
+    return c.sparse_cells ? (kSparseCellBytes + 8) * n + 2 * index : index * (c.grid_cells + 1);
+  };
+  const auto solid_cells = [&](double n) {
+    return c.sparse_cells ? kSparseCellBytes * n + 2 * index : index * (c.grid_cells + 1);
+  };
   StateBytes b;
-  b.state = per_fluid * c.fluid + index * (c.grid_cells + 1) + padding;
+  b.state = per_fluid * c.fluid + fluid_cells(c.fluid) + padding;
   b.model = (2 * vec + (c.continuity ? 2 : 1) * real) * c.fluid;
   if (c.solid > 0) {
-    b.model += (vec + real + d * f) * c.solid + index * (c.grid_cells + 1) + padding;
+    b.model += (vec + real + d * f) * c.solid + solid_cells(c.solid) + padding;
     if (c.solid_pressure) b.state += real * c.solid;
   }
   return b;

@@ -10,8 +10,11 @@
 //     state_memory.cc).
 //   Model: the initial x0, v0 (2 vectors) and m0 (a double; rho_init makes 2 with continuity).
 // Per solid particle: its position, weight and single-precision copy (a vector, a double and d
-// floats), and with extrapolated solid pressure its p / rho^2 (a double, in the State). Per grid
-// cell: the fluid's cell offsets, and the solids' with solids (4 bytes each).
+// floats), and with extrapolated solid pressure its p / rho^2 (a double, in the State). A dense
+// grid (neighbor_grid.h): per grid cell, the fluid's cell offsets, and the solids' with solids (4
+// bytes each). A sparse grid: per fluid particle, its key in the sort (8 bytes) and an occupied
+// cell (kSparseCellBytes: its key, offset and at most 4 hash slots, 28 bytes; a cell per particle
+// is the bound, reached by spray), and an occupied cell per solid particle.
 //
 // Neighbour-list entries per fluid particle, fluid and solid together (self included), are those
 // of a full support, V_d (h / dx)^d with V_d the unit ball's volume (pi in 2D, 4 pi / 3 in 3D):
@@ -48,6 +51,7 @@ struct StateCounts {
   double fluid = 0;       // fluid particles
   double solid = 0;       // solid particles
   double grid_cells = 0;  // cells of the background grid
+  bool sparse_cells = false;  // the grid's layout: dense (an offset per cell) or sparse
   bool continuity = false;
   bool shifting = false;
   bool solid_pressure = false;
@@ -62,6 +66,10 @@ StateCounts state_counts(const SceneTerms& terms, const SceneSize& size);
 // The counts of a compiled model.
 template <int Dim>
 StateCounts state_counts(const Model<Dim>& model);
+
+// Bytes of an occupied cell of a sparse grid: key, offset, and at most 4 hash-table slots (the
+// table is a power of two, at most half full).
+inline constexpr double kSparseCellBytes = 8 + 4 + 4 * 4;
 
 struct StateBytes {
   double state = 0;  // the State's arrays

@@ -40,14 +40,18 @@ auto timed(double* seconds, Stage&& stage) {
 }
 
 template <int Dim>
-void fill_diagnostics(const Model<Dim>& model, const Parallel& par, Real dt, DtReason reason,
-                      State<Dim>* s) {
+void fill_diagnostics(const Model<Dim>& model, const Parallel& par, const TimeStepChoice& dt,
+                      int64_t dt_particle_id, State<Dim>* s) {
   Diagnostics& d = s->last;
   const int64_t n = static_cast<int64_t>(s->num_fluid());
   d.step = s->step;
   d.time = s->time;
-  d.dt = dt;
-  d.dt_reason = reason;
+  d.dt = dt.dt;
+  d.dt_reason = dt.reason;
+  d.dt_acoustic = dt.dt_acoustic;
+  d.dt_force = dt.dt_force;
+  d.dt_particle = dt_particle_id;
+  d.dt_particle_position = dt.particle >= 0 ? dt.particle_x : Vec3{};
   d.num_fluid = n;
   d.num_removed = s->num_removed;
   d.wall_contacts = s->wall_contacts;
@@ -116,7 +120,7 @@ void remove_past_open_faces(const Model<Dim>& model, State<Dim>* s) {
   compact(s->a);
   compact(s->shift);
   compact(s->x);
-  for (uint32_t& start : s->cells.start) start -= removed_before[std::min<size_t>(start, n)];
+  s->cells.remove_particles(removed_before, n);
   s->num_removed += static_cast<int64_t>(removed_before[n]);
 }
 
@@ -124,6 +128,8 @@ void remove_past_open_faces(const Model<Dim>& model, State<Dim>* s) {
 // the diagnostics describe the new state.
 template <int Dim>
 void commit(const Model<Dim>& model, const Parallel& par, const TimeStepChoice& dt, State<Dim>* s) {
+  // (The id before the open faces remove particles; positions are the step's start.)
+  const int64_t dt_particle_id = dt.particle >= 0 ? static_cast<int64_t>(s->id[dt.particle]) : -1;
   std::swap(s->x, s->x_next);
   std::swap(s->v, s->v_next);
   s->pending_rho_dt = dt.dt;
@@ -131,7 +137,7 @@ void commit(const Model<Dim>& model, const Parallel& par, const TimeStepChoice& 
   s->time += dt.dt;
   s->wall_contacts += s->step_wall_contacts;
   if (model.terms.open_faces) remove_past_open_faces(model, s);
-  fill_diagnostics(model, par, dt.dt, dt.reason, s);
+  fill_diagnostics(model, par, dt, dt_particle_id, s);
 }
 
 }  // namespace

@@ -68,6 +68,18 @@ Real max_mu(const Model<Dim>& model, const Parallel& par, const State<Dim>& s,
   return av.l * mu_max;
 }
 
+// The first particle in the state's order whose value(i) equals `max` (found by a max
+// reduction), -1 if none: a min reduction over indices, so the same whatever the thread count.
+template <class F>
+int64_t first_at_max(int64_t n, const Parallel& par, Real max, F&& value) {
+  int64_t first = n;
+#pragma omp parallel for num_threads(par.threads) schedule(static) reduction(min : first)
+  for (int64_t i = 0; i < n; ++i) {
+    if (value(i) == max) first = std::min(first, i);
+  }
+  return first < n ? first : -1;
+}
+
 }  // namespace
 
 template <int Dim>
@@ -139,9 +151,11 @@ TimeStepChoice choose_time_step(const Model<Dim>& model, const Parallel& par, co
       if (av->beta > 0) signal += 0.6 * av->beta * max_mu(model, par, s, *av);
     }
     c.dt = tp.cfl * l / signal;
+    c.dt_acoustic = c.dt;
     c.reason = DtReason::kAcoustic;
     if (c.max_accel > 0) {
       const Real dt_f = tp.force_factor * std::sqrt(l / c.max_accel);
+      c.dt_force = dt_f;
       if (dt_f < c.dt) {
         c.dt = dt_f;
         c.reason = DtReason::kForce;
@@ -162,6 +176,19 @@ TimeStepChoice choose_time_step(const Model<Dim>& model, const Parallel& par, co
   if (limit < c.dt) {
     c.dt = limit;
     c.reason = DtReason::kLimit;
+  }
+  // The particle behind the criterion: one more pass over one array, for the criterion that won.
+  if (c.reason == DtReason::kForce) {
+    c.particle = first_at_max(n, par, a2max, [&](int64_t i) { return s.a[i].squaredNorm(); });
+  } else if (c.reason == DtReason::kAcoustic) {
+    if (c.max_sound_speed - model.c0 > c.max_speed) {
+      c.particle = first_at_max(n, par, rho_max, [&](int64_t i) { return s.rho[i]; });
+    } else {
+      c.particle = first_at_max(n, par, v2max, [&](int64_t i) { return s.v[i].squaredNorm(); });
+    }
+  }
+  if (c.particle >= 0) {
+    for (int d = 0; d < Dim; ++d) c.particle_x[d] = s.x[c.particle][d];
   }
   return c;
 }

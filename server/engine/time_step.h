@@ -25,6 +25,17 @@ struct TimeStepChoice {
   Real max_speed = 0;        // |v|max at the step's start, m/s
   Real max_accel = 0;        // |a|max, m/s^2
   Real max_sound_speed = 0;  // c_max, the largest local sound speed, m/s
+  // The adaptive rule's acoustic and force bounds, s (0: not a bound: a fixed step, or no
+  // acceleration).
+  Real dt_acoustic = 0, dt_force = 0;
+  // The fluid particle that set the step, by index in the state's order at the step's start
+  // (-1: none; the viscous bound, the cap, the caller's limit and a fixed step depend on no
+  // particle), and its position then. kForce: the largest |a|. kAcoustic: the fastest particle,
+  // or the densest one (the largest local sound speed) where compression adds more to the signal
+  // speed (c_max - c0) than speed does (|v|max); the artificial viscosity's pair term is not
+  // traced. Ties go to the first in the state's order, so the thread count changes nothing.
+  int64_t particle = -1;
+  Vec3 particle_x;  // m (z = 0 in 2D)
 };
 
 // Needs state->a of this step. `limit` is the caller's upper bound (for example the time left

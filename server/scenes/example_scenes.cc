@@ -86,4 +86,12 @@ Scene lecture_demo() { return example("lecture_demo"); }
 Scene benchmark_dam_break_2d(Real r, Real nu) { return benchmark("benchmarks/dam_break_2d", r, nu); }
 Scene benchmark_dam_break_3d(Real r, Real nu) { return benchmark("benchmarks/dam_break_3d", r, nu); }
 
+Scene in_large_domain(Scene s, Real factor) {
+  s.walls = ReflectWallsParams{};
+  for (int d = 0; d < s.dimension; ++d) {
+    s.domain.hi[d] = s.domain.lo[d] + factor * (s.domain.hi[d] - s.domain.lo[d]);
+  }
+  return s;
+}
+
 }  // namespace sph::scenes

@@ -52,4 +52,9 @@ Scene lecture_demo();
 Scene benchmark_dam_break_2d(Real r, Real nu = 0.01);
 Scene benchmark_dam_break_3d(Real r, Real nu = 0.01);
 
+// `scene` with reflecting walls and its domain grown `factor` times from its lower corner (the
+// fluid stays where it was): at factor 1000 a small body of water in a huge, empty domain, whose
+// neighbour grid is sparse (neighbor_grid.h); at factor 1 the same water in its own box.
+Scene in_large_domain(Scene scene, Real factor);
+
 }  // namespace sph::scenes

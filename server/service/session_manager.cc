@@ -73,11 +73,12 @@ absl::StatusOr<SessionManager::CheckedScene> SessionManager::check_scene(
     const size_t probes = valid->scene().probes.size();
     return absl::ResourceExhaustedError(absl::StrFormat(
         "max_session_bytes: the scene needs an estimated %s (%.3g fluid + %.3g solid particles, "
-        "%.3g grid cells%s), over the limit of %s (%d bytes) per session",
+        "%.3g grid cells%s%s), over the limit of %s (%d bytes) per session",
         human_bytes(bytes), size.fluid, size.solid, size.grid_cells,
-        probes == 0 ? ""
-                    : absl::StrFormat(", %d probes x %d samples", probes,
-                                      limits_.max_probe_samples),
+        size.sparse_cells ? ", sparse" : "",
+        probes == 0
+            ? ""
+            : absl::StrFormat(", %d probes x %d samples", probes, limits_.max_probe_samples),
         human_bytes(limits_.max_session_bytes), limits_.max_session_bytes));
   }
   if (durable()) {

@@ -6,6 +6,7 @@ sph_add_test(state_memory_test SOURCES state_memory_test.cc LIBS sph_engine sph_
              LABELS unit)
 sph_add_test(neighbor_grid_test SOURCES neighbor_grid_test.cc LIBS sph_engine LABELS unit)
 sph_add_test(neighbor_list_test SOURCES neighbor_list_test.cc LIBS sph_engine LABELS unit)
+sph_add_test(sparse_grid_test SOURCES sparse_grid_test.cc LIBS sph_engine sph_scenes LABELS physics)
 sph_add_test(neighbor_search_test SOURCES neighbor_search_test.cc LIBS sph_engine sph_scenes
              LABELS unit)
 sph_add_test(compile_scene_test SOURCES compile_scene_test.cc LIBS sph_engine LABELS unit)

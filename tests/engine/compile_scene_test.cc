@@ -364,10 +364,10 @@ std::vector<BadCase> BadCases() {
                         "max_particles"};
   few_particles.options = CompileOptions{.max_particles = 100};
   v.push_back(few_particles);
-  BadCase few_cells{"max_grid_cells", [](Scene&) {}, C::kResourceExhausted, "domain",
-                    "max_grid_cells"};
-  few_cells.options = CompileOptions{.max_grid_cells = 50};
-  v.push_back(few_cells);
+  // Past max_grid_cells the grid is sparse (LimitsAreLimits); past the sparse grid's keys (2^30
+  // cells along an axis) the domain is refused.
+  v.push_back({"domain_past_sparse_keys", [](Scene& s) { s.domain.hi.x = 1e12; },
+               C::kResourceExhausted, "domain", "sparse grid's limit"});
   BadCase huge{"huge_scene", [](Scene& s) { s.particle_spacing = 1e-5; }, C::kResourceExhausted, "",
                "max_"};
   huge.options = CompileOptions{};
@@ -443,10 +443,36 @@ TEST(CompileSceneTest, LimitsAreLimits) {
   EXPECT_TRUE(compile_scene(s, CompileOptions{.max_particles = 2 * n}).ok());
   EXPECT_EQ(compile_scene(s, CompileOptions{.max_particles = n / 3}).status().code(),
             absl::StatusCode::kResourceExhausted);
+  // max_grid_cells bounds the dense grid: past it the grid is sparse.
   const int64_t cells = m->grid.num_cells();
-  EXPECT_TRUE(compile_scene(s, CompileOptions{.max_grid_cells = 2 * cells}).ok());
-  EXPECT_EQ(compile_scene(s, CompileOptions{.max_grid_cells = cells / 3}).status().code(),
-            absl::StatusCode::kResourceExhausted);
+  EXPECT_FALSE(m->grid.sparse);
+  auto dense = compile_scene_as<2>(s, CompileOptions{.max_grid_cells = 2 * cells});
+  ASSERT_TRUE(dense.ok()) << dense.status();
+  EXPECT_FALSE((*dense)->grid.sparse);
+  auto sparse = compile_scene_as<2>(s, CompileOptions{.max_grid_cells = cells / 3});
+  ASSERT_TRUE(sparse.ok()) << sparse.status();
+  EXPECT_TRUE((*sparse)->grid.sparse);
+  EXPECT_EQ((*sparse)->grid.num_cells(), cells);
+}
+
+TEST(CompileSceneTest, GridLayoutFollowsCellsPerParticle) {
+  // The base scene's grid is dense; grown until its cells pass kDenseCellsPerParticle per
+  // particle (and kDenseCellsFloor), sparse.
+  Scene s = BaseScene();
+  SceneSize size;
+  ASSERT_TRUE(validate_scene(s, {}, &size).ok());
+  EXPECT_FALSE(size.sparse_cells);
+  EXPECT_EQ(size.sparse_cells, !dense_cells_fit(size.grid_cells, size.fluid + size.solid,
+                                                double(CompileOptions{}.max_grid_cells)));
+  s.walls = ReflectWallsParams{};
+  s.domain.hi.x *= 100;
+  s.domain.hi.y *= 100;
+  ASSERT_TRUE(validate_scene(s, {}, &size).ok());
+  EXPECT_GT(size.grid_cells, kDenseCellsPerParticle * (size.fluid + size.solid));
+  EXPECT_TRUE(size.sparse_cells);
+  const ModelPtr<2> m = CompileOrDie<2>(s);
+  ASSERT_NE(m, nullptr);
+  EXPECT_TRUE(m->grid.sparse);
 }
 
 // ---- The compiled model ----

@@ -191,12 +191,18 @@ template <int D>
 void CheckSortInvariants(const GridGeometry<D>& g, const VecArray<D>& x, const Sorted& s) {
   const size_t n = x.size();
   ASSERT_EQ(s.order.size(), n);
-  ASSERT_EQ(s.ranges.start.size(), static_cast<size_t>(g.num_cells() + 1));
-  EXPECT_EQ(s.ranges.start.front(), 0u);
-  EXPECT_EQ(s.ranges.start.back(), n);
-  for (size_t c = 0; c + 1 < s.ranges.start.size(); ++c) {
-    ASSERT_LE(s.ranges.start[c], s.ranges.start[c + 1]) << "cell " << c;
+  ASSERT_TRUE(s.ranges.built_for(g));
+  EXPECT_EQ(s.ranges.sparse(), g.sparse);
+  // The cells' ranges tile [0, n) in cell order.
+  uint32_t next = 0;
+  for (int64_t c = 0; c < g.num_cells(); ++c) {
+    const auto [b, e] = s.ranges.cell(c);
+    ASSERT_LE(b, e) << "cell " << c;
+    if (b == e) continue;
+    ASSERT_EQ(b, next) << "cell " << c;
+    next = e;
   }
+  EXPECT_EQ(next, n);
   // A permutation.
   std::vector<bool> seen(n, false);
   for (const uint32_t o : s.order) {
@@ -207,18 +213,53 @@ void CheckSortInvariants(const GridGeometry<D>& g, const VecArray<D>& x, const S
   // Every particle sits in the range of its own cell, and within a cell the original indices
   // increase (stability).
   for (int64_t c = 0; c < g.num_cells(); ++c) {
-    for (uint32_t k = s.ranges.start[c]; k < s.ranges.start[c + 1]; ++k) {
+    const auto [b, e] = s.ranges.cell(c);
+    for (uint32_t k = b; k < e; ++k) {
       ASSERT_EQ(g.linear_index(g.cell_of(x[s.order[k]])), c) << "sorted position " << k;
-      if (k > s.ranges.start[c]) {
+      if (k > b) {
         ASSERT_LT(s.order[k - 1], s.order[k]) << "not stable in cell " << c;
       }
     }
   }
 }
 
+// The cell ranges of every cell, to compare two layouts.
+template <int D>
+std::vector<std::pair<uint32_t, uint32_t>> AllRanges(const GridGeometry<D>& g, const Sorted& s) {
+  std::vector<std::pair<uint32_t, uint32_t>> out;
+  for (int64_t c = 0; c < g.num_cells(); ++c) {
+    const auto r = s.ranges.cell(c);
+    out.push_back(r.first == r.second ? std::pair<uint32_t, uint32_t>{0, 0} : r);
+  }
+  return out;
+}
+
+template <int D>
+void CheckLayoutAgainstBruteForce(const GridSpec<D>& spec, double h, int n_random, uint32_t seed,
+                                  bool sparse);
+
+// Both layouts (dense and sparse) against brute force, and against each other: the same
+// permutation and the same ranges.
 template <int D>
 void CheckAgainstBruteForce(const GridSpec<D>& spec, double h, int n_random, uint32_t seed) {
-  const GridGeometry<D> g = MakeGrid(spec);
+  for (const bool sparse : {false, true}) {
+    SCOPED_TRACE(sparse ? "sparse" : "dense");
+    CheckLayoutAgainstBruteForce<D>(spec, h, n_random, seed, sparse);
+  }
+  GridGeometry<D> g = MakeGrid(spec);
+  const VecArray<D> x = MakeParticles(g, n_random, seed);
+  const Sorted dense = SortByCell(g, x);
+  g.sparse = true;
+  const Sorted sparse = SortByCell(g, x);
+  EXPECT_EQ(dense.order, sparse.order);
+  EXPECT_EQ(AllRanges(g, dense), AllRanges(g, sparse));
+}
+
+template <int D>
+void CheckLayoutAgainstBruteForce(const GridSpec<D>& spec, double h, int n_random, uint32_t seed,
+                                  bool sparse) {
+  GridGeometry<D> g = MakeGrid(spec);
+  g.sparse = sparse;
   for (int d = 0; d < D; ++d) {
     ASSERT_GE(g.cell_size[d], h) << "test setup: cells must not be smaller than h";
     if (g.periodic[d]) {
@@ -332,20 +373,75 @@ TEST(NeighborGrid2D, SortIsStableWithManyParticlesPerCell) {
   // Deterministic: the same input gives the same permutation.
   const Sorted again = SortByCell(g, x);
   EXPECT_EQ(again.order, s.order);
-  EXPECT_EQ(again.ranges.start, s.ranges.start);
+  EXPECT_EQ(AllRanges(g, again), AllRanges(g, s));
+  // The sparse layout: the same permutation and ranges.
+  GridGeometry<2> gs = g;
+  gs.sparse = true;
+  const Sorted sparse = SortByCell(gs, x);
+  CheckSortInvariants(gs, x, sparse);
+  EXPECT_EQ(sparse.order, s.order);
+  EXPECT_EQ(AllRanges(gs, sparse), AllRanges(g, s));
 }
 
 TEST(NeighborGrid2D, EmptyInput) {
-  const GridGeometry<2> g = MakeGrid<2>({Vec<2>(0, 0), Vec<2>(1, 1), IVec<2>(4, 3), {true, false}});
-  const Sorted s = SortByCell(g, VecArray<2>{});
-  EXPECT_TRUE(s.order.empty());
-  ASSERT_EQ(s.ranges.start.size(), 13u);
-  for (const uint32_t v : s.ranges.start) EXPECT_EQ(v, 0u);
-  int calls = 0;
-  for_each_neighbor_cell<2>(g, s.ranges, Vec<2>(0.5, 0.5),
-                            [&](uint32_t, uint32_t, const Vec<2>&) { ++calls; });
-  EXPECT_EQ(calls, 0) << "empty cells are skipped";
+  for (const bool sparse : {false, true}) {
+    GridGeometry<2> g = MakeGrid<2>({Vec<2>(0, 0), Vec<2>(1, 1), IVec<2>(4, 3), {true, false}});
+    g.sparse = sparse;
+    const Sorted s = SortByCell(g, VecArray<2>{});
+    EXPECT_TRUE(s.order.empty());
+    EXPECT_TRUE(s.ranges.built_for(g));
+    for (int64_t c = 0; c < g.num_cells(); ++c) {
+      EXPECT_EQ(s.ranges.cell(c).first, s.ranges.cell(c).second) << "cell " << c;
+    }
+    int calls = 0;
+    for_each_neighbor_cell<2>(g, s.ranges, Vec<2>(0.5, 0.5),
+                              [&](uint32_t, uint32_t, const Vec<2>&) { ++calls; });
+    EXPECT_EQ(calls, 0) << "empty cells are skipped";
+  }
 }
+
+// A sparse grid far too large to hold densely (1e10 cells in 2D, 1e15 in 3D) with a few clusters
+// of particles, one at the far corner: brute force agrees, and the ranges' memory follows the
+// particle count.
+template <int D>
+void CheckHugeSparseGrid() {
+  const double h = 0.1;
+  GridGeometry<D> g;
+  g.sparse = true;
+  for (int d = 0; d < D; ++d) {
+    g.origin[d] = -1;
+    g.cell_size[d] = h;
+    g.inv_cell_size[d] = 1 / h;
+    g.counts[d] = 100000;
+  }
+  std::mt19937 rng(31);
+  std::uniform_real_distribution<double> u(0, 0.5);
+  VecArray<D> x;
+  for (const double at : {0.0, 3000.0, 9998.0}) {
+    for (int k = 0; k < 300; ++k) {
+      Vec<D> p;
+      for (int d = 0; d < D; ++d) p[d] = at + u(rng);
+      x.push_back(p);
+    }
+  }
+  const Sorted s = SortByCell(g, x);
+  ASSERT_TRUE(s.ranges.built_for(g));
+  EXPECT_LE(s.ranges.stored_cells(), x.size());
+  EXPECT_LT(s.ranges.capacity_bytes(), 64 * x.size());
+  VecArray<D> xs(x.size());
+  for (size_t k = 0; k < x.size(); ++k) xs[k] = x[s.order[k]];
+  bool ok = true;
+  size_t pairs = 0;
+  for (size_t k = 0; k < xs.size() && ok; ++k) {
+    std::ostringstream what;
+    what << "particle at " << xs[k].transpose();
+    pairs += CheckQuery(g, s, x, xs, xs[k], h, what.str(), &ok);
+  }
+  EXPECT_GT(pairs, 3 * x.size());
+}
+
+TEST(NeighborGrid2D, HugeSparseGrid) { CheckHugeSparseGrid<2>(); }
+TEST(NeighborGrid3D, HugeSparseGrid) { CheckHugeSparseGrid<3>(); }
 
 // ---- 3D ----
 

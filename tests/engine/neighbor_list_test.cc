@@ -86,8 +86,11 @@ void CheckLists(const GridGeometry<D>& g, Real h, VecArray<D> x, bool check_orde
   for (size_t k = 0; k < x.size(); ++k) sorted[k] = x[order[k]];
   x = sorted;
   AxisArraysF<D> xf;
-  split_axes_f(x, g.origin, kAxisPadding, &xf);
-  const float h2f = candidate_radius2(g, h);
+  split_axes_f(x, g.float_origin(), kAxisPadding, &xf);
+  Real reach = 0;  // (sparse grids: candidate_radius2's bound, as build_neighbor_lists finds it)
+  for (const Vec<D>& p : x) reach = std::max(reach, (p - g.float_origin()).cwiseAbs().maxCoeff());
+  for (int d = 0; d < D; ++d) reach += g.period[d];
+  const float h2f = candidate_radius2(g, h, reach);
   ASSERT_GE(h2f, h * h);
   NeighborLists lists;
   const int64_t n = static_cast<int64_t>(x.size());
@@ -171,6 +174,25 @@ TEST(NeighborLists, FarFromTheOriginWhereFloatsRound) {
   x.push_back(Vec<2>(19.95 + 0.01 * (1 - 1e-9), 0.02));
   x.push_back(Vec<2>(19.95 - 0.01, 0.02));
   CheckLists<2>(g, 0.01, x, true);
+}
+
+TEST(NeighborLists, SparseGridFarFromItsOrigin) {
+  // A sparse grid 20 km wide (4e12 cells) whose particles sit near (10 km, 10 km): relative to
+  // the grid's origin a float would round by ~1e-3 m (0.1 h), relative to the sparse grid's
+  // float origin (next to them) by ~1e-9 m, so the widened radius stays a sliver (CheckLists
+  // asserts at most 1 % more entries than pairs within h), and every pair within h is found.
+  auto g = MakeGrid<2>(Vec<2>(0, 0), 0.01, IVec<2>(2000000, 2000000), {false, false});
+  g.sparse = true;
+  g.sparse_float_origin = Vec<2>(10000.05, 10000.05);
+  std::mt19937 rng(6);
+  std::uniform_real_distribution<Real> u(10000, 10000.1);
+  VecArray<2> x(900);
+  for (auto& p : x) p = Vec<2>(u(rng), u(rng));
+  CheckLists<2>(g, 0.01, x, true);
+  // The dense rule would have widened h^2 by 80 %.
+  EXPECT_GT(candidate_radius2(
+                MakeGrid<2>(Vec<2>(0, 0), 0.01, IVec<2>(2000000, 2000000), {false, false}), 0.01),
+            1.5 * 0.01 * 0.01);
 }
 
 TEST(NeighborLists, EmptyAndSingle) {

@@ -245,8 +245,10 @@ TEST(Stability, DegenerateScenesAreRejectedNamingTheField) {
   s = dam_break();
   s.fluid.equation_of_state = LinearEosParams{.stiffness = 1e300};
   cases.push_back({"fluid.equation_of_state.linear.stiffness", s});
+  // A 100 km domain is held on a sparse grid (sparse_grid_test); one past the sparse grid's
+  // keys (2^30 cells along an axis) is refused.
   s = dam_break();
-  s.domain = {{0, 0, 0}, {1e5, 1e5, 0}};
+  s.domain = {{0, 0, 0}, {1e12, 1e5, 0}};
   s.walls = ReflectWallsParams{};
   cases.push_back({"domain", s});
   for (const Case& c : cases) {
@@ -255,6 +257,10 @@ TEST(Stability, DegenerateScenesAreRejectedNamingTheField) {
     EXPECT_EQ(std::string(m.status().message()).rfind(std::string(c.field) + ":", 0), 0u)
         << m.status();
   }
+  s.domain = {{0, 0, 0}, {1e5, 1e5, 0}};
+  auto sparse = compile_scene_as<2>(s);
+  ASSERT_TRUE(sparse.ok()) << sparse.status();
+  EXPECT_TRUE((*sparse)->grid.sparse);
   // The largest allowed sound speed still compiles.
   s = dam_break(kMaxSoundSpeed);
   EXPECT_TRUE(compile_scene_as<2>(s).ok());

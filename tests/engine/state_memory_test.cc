@@ -32,17 +32,19 @@ double bytes(const AxisArraysF<Dim>& a) {
 // Every per-particle (and per-cell) array of the state.
 template <int Dim>
 double state_capacity(const State<Dim>& s) {
-  return bytes(s.x) + bytes(s.v) + bytes(s.m) + bytes(s.id) + bytes(s.rho) + bytes(s.cells.start) +
-         bytes(s.x_axes) + static_cast<double>(s.neighbors.capacity_bytes()) +
-         bytes(s.rho_before_update) + bytes(s.p) + bytes(s.p_over_rho2) + bytes(s.a) +
-         bytes(s.shift) + bytes(s.x_next) + bytes(s.v_next) + bytes(s.order) +
-         bytes(s.cell_scratch) + bytes(s.scratch_real) + bytes(s.scratch_id);
+  return bytes(s.x) + bytes(s.v) + bytes(s.m) + bytes(s.id) + bytes(s.rho) +
+         static_cast<double>(s.cells.capacity_bytes()) + bytes(s.x_axes) +
+         static_cast<double>(s.neighbors.capacity_bytes()) + bytes(s.rho_before_update) +
+         bytes(s.p) + bytes(s.p_over_rho2) + bytes(s.a) + bytes(s.shift) + bytes(s.x_next) +
+         bytes(s.v_next) + bytes(s.order) + bytes(s.cell_scratch) + bytes(s.scratch_real) +
+         bytes(s.scratch_id);
 }
 
 template <int Dim>
 double model_capacity(const Model<Dim>& m) {
   return bytes(m.x0) + bytes(m.v0) + bytes(m.m0) + bytes(m.rho_init) + bytes(m.solids.x) +
-         bytes(m.solids.x_axes) + bytes(m.solids.psi) + bytes(m.solids.cells.start);
+         bytes(m.solids.x_axes) + bytes(m.solids.psi) +
+         static_cast<double>(m.solids.cells.capacity_bytes());
 }
 
 template <int Dim>
@@ -106,6 +108,44 @@ TEST(StateMemory, EstimateIsWithinTenPercentOfTheBenchmarkScenes) {
   Scene continuity_only = scenes::benchmark_dam_break_2d(0.01);
   continuity_only.fluid.density = ContinuityDensityParams{};
   expect_estimate_close<2>("benchmark_dam_break_2d r=0.01 +continuity", continuity_only);
+}
+
+// A small body of water in a domain 1000x its size: the grid is sparse, and the estimate (before
+// and after building) and the memory really held after 20 steps follow the particle count, as
+// for the same water in its own box; a dense grid would need 4e10 (2D) or 8e15 (3D) bytes.
+template <int Dim>
+void expect_sparse_domain_small(const Scene& base) {
+  const Scene tight = scenes::in_large_domain(base, 1);
+  const Scene huge = scenes::in_large_domain(base, 1000);
+  SceneSize size;
+  ASSERT_TRUE(validate_scene(huge, {}, &size).ok());
+  EXPECT_TRUE(size.sparse_cells);
+  EXPECT_GT(size.grid_cells, 1e9);
+  const double est_huge = estimate_state_bytes(state_counts(terms_of(huge), size)).total();
+  SceneSize tight_size;
+  ASSERT_TRUE(validate_scene(tight, {}, &tight_size).ok());
+  EXPECT_FALSE(tight_size.sparse_cells);
+  const double est_tight = estimate_state_bytes(state_counts(terms_of(tight), tight_size)).total();
+  auto model = testing::compile_or_die<Dim>(huge);
+  State<Dim> s = make_initial_state(*model);
+  ASSERT_EQ(step_n(*model, &s, 20), 20) << s.diagnosis.message;
+  const double held = state_capacity(s) + model_capacity(*model);
+  const double particles = static_cast<double>(model->num_fluid());
+  std::printf(
+      "%dD 1000x domain: %.0f particles, %.3g cells, estimate %.0f B (own box %.0f B), "
+      "held %.0f B = %.0f B per particle\n",
+      Dim, particles, size.grid_cells, est_huge, est_tight, held, held / particles);
+  // The sparse cells are charged at one per particle (the bound), so the estimate is above what
+  // is held, and above the dense estimate of the water's own box, by little.
+  EXPECT_LT(est_huge, 1.25 * est_tight);
+  EXPECT_LT(held, 600 * particles);
+  EXPECT_LT(held, est_huge);
+  EXPECT_GT(held, 0.7 * est_huge);
+}
+
+TEST(StateMemory, SparseDomainFollowsTheParticleCount) {
+  expect_sparse_domain_small<2>(scenes::benchmark_dam_break_2d(0.02));
+  expect_sparse_domain_small<3>(scenes::benchmark_dam_break_3d(0.025));
 }
 
 TEST(StateMemory, FullSupportPairs) {

@@ -113,5 +113,98 @@ TEST(TimeStep, StepZeroReportsTheCriterionOfTheFirstStep) {
   EXPECT_EQ(reason_at_step_0(fixed), DtReason::kFixed);
 }
 
+// ---- Which particle set the step (TimeStepChoice::particle, Diagnostics::dt_particle) ----
+
+TEST(TimeStep, TheDensestParticleSetsTheStepWhenCompressionDominates) {
+  auto model = testing::compile_or_die<2>(pair_scene());
+  State<2> s = prepared(*model);
+  for (auto& v : s.v) v.setZero();
+  for (auto& a : s.a) a.setZero();
+  for (auto& r : s.rho) r = model->rho0;
+  s.rho[1] = 1.5 * model->rho0;  // c_max - c0 = 119 m/s, no particle moves
+  ASSERT_EQ(s.num_fluid(), 2u);
+  s.v[0] = Vec<2>(3, 4);  // 5 m/s: less than compression adds
+  TimeStepChoice c = choose_time_step(*model, {}, s);
+  EXPECT_EQ(c.reason, DtReason::kAcoustic);
+  EXPECT_EQ(c.particle, 1);
+  EXPECT_EQ(c.particle_x.x, s.x[1][0]);
+  EXPECT_EQ(c.particle_x.y, s.x[1][1]);
+  EXPECT_EQ(c.dt_acoustic, c.dt);
+  s.v[0] = Vec<2>(300, 400);  // 500 m/s: now the fastest particle dominates
+  c = choose_time_step(*model, {}, s);
+  EXPECT_EQ(c.particle, 0);
+}
+
+// A block at rest with no gravity, one particle thrown at 20 m/s (c0 = 50): the step is
+// acoustic and its diagnostics name that particle, by id, where it was at the step's start, on
+// one thread and on two.
+TEST(TimeStep, DiagnosticsNameTheFastParticle) {
+  Scene scene = pair_scene();
+  scene.fluid_blocks.resize(1);
+  std::get<BoxShape>(scene.fluid_blocks[0].shape) = {{0.3, 0.3, 0}, {0.6, 0.6, 0}};
+  auto model = testing::compile_or_die<2>(scene);
+  for (const int threads : {1, 2}) {
+    State<2> s = make_initial_state(*model);
+    StepOptions o;
+    o.parallel.threads = threads;
+    ASSERT_EQ(step_n(*model, &s, 3, o), 3) << s.diagnosis.message;
+    const uint32_t fast_id = 77;
+    size_t k = 0;
+    while (s.id[k] != fast_id) ++k;
+    s.v[k] = Vec<2>(0, 20);
+    const Vec<2> x0 = s.x[k];
+    ASSERT_TRUE(step(*model, &s, o)) << s.diagnosis.message;
+    EXPECT_EQ(s.last.dt_reason, DtReason::kAcoustic);
+    EXPECT_EQ(s.last.dt_particle, fast_id) << threads << " threads";
+    EXPECT_EQ(s.last.dt_particle_position.x, x0[0]);
+    EXPECT_EQ(s.last.dt_particle_position.y, x0[1]);
+    EXPECT_EQ(s.last.dt_particle_position.z, 0);
+    EXPECT_EQ(s.last.dt_acoustic, s.last.dt);
+    EXPECT_NEAR(s.last.dt, 0.4 * model->smoothing_length / (50 + 20), 0.05 * s.last.dt);
+    EXPECT_GT(s.last.dt_force, s.last.dt);
+  }
+}
+
+// Gravity of 1e5 m/s^2 makes the force bound the smaller: the step is FORCE, and the particle it
+// names has the largest |a| of the step.
+TEST(TimeStep, DiagnosticsNameTheParticleOfLargestAcceleration) {
+  Scene scene = pair_scene();
+  scene.fluid_blocks.resize(1);
+  std::get<BoxShape>(scene.fluid_blocks[0].shape) = {{0.3, 0, 0}, {0.6, 0.3, 0}};
+  scene.gravity = {0, -1e5, 0};
+  auto model = testing::compile_or_die<2>(scene);
+  State<2> s = make_initial_state(*model);
+  ASSERT_EQ(step_n(*model, &s, 2), 2) << s.diagnosis.message;
+  EXPECT_EQ(s.last.dt_reason, DtReason::kForce);
+  ASSERT_GE(s.last.dt_particle, 0);
+  size_t k = 0;
+  while (s.id[k] != s.last.dt_particle) ++k;
+  Real a2max = 0;
+  for (const auto& a : s.a) a2max = std::max(a2max, a.squaredNorm());
+  EXPECT_EQ(s.a[k].squaredNorm(), a2max);
+  EXPECT_EQ(s.last.dt_force, s.last.dt);
+  EXPECT_DOUBLE_EQ(s.last.dt, 0.25 * std::sqrt(model->smoothing_length / std::sqrt(a2max)));
+  EXPECT_GT(s.last.dt_acoustic, s.last.dt);
+}
+
+TEST(TimeStep, NoParticleSetsAFixedOrCappedStep) {
+  Scene fixed = pair_scene();
+  fixed.time_step = FixedTimeStep{.dt = 1e-5};
+  auto model = testing::compile_or_die<2>(fixed);
+  State<2> s = make_initial_state(*model);
+  ASSERT_TRUE(step(*model, &s));
+  EXPECT_EQ(s.last.dt_reason, DtReason::kFixed);
+  EXPECT_EQ(s.last.dt_particle, -1);
+  EXPECT_EQ(s.last.dt_acoustic, 0);
+  Scene capped = pair_scene();
+  std::get<AdaptiveTimeStep>(capped.time_step).dt_max = 1e-6;
+  model = testing::compile_or_die<2>(capped);
+  s = make_initial_state(*model);
+  ASSERT_TRUE(step(*model, &s));
+  EXPECT_EQ(s.last.dt_reason, DtReason::kCap);
+  EXPECT_EQ(s.last.dt_particle, -1);
+  EXPECT_GT(s.last.dt_acoustic, s.last.dt);  // the bound it capped
+}
+
 }  // namespace
 }  // namespace sph
