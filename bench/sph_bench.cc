@@ -1,7 +1,7 @@
 // One benchmark command for the engine's throughput, with a stable output format.
 //
 //   build/bin/sph_bench [--quick] [--threads N] [--reps K] [--steps S] [--bandwidth]
-//                       [--only NAME_PART] [--no-stream]
+//                       [--only NAME_PART [--exact]] [--no-stream]
 //
 // Sections (fixed-width tables, a header line naming the columns):
 //   1. reference scenes: SPlisHSPlasH 2.16's WCSPH comparison (example_scenes.h
@@ -57,6 +57,7 @@ struct Options {
   int reps = 0;   // 0 = default (5 full, 3 quick)
   int steps = 0;  // 0 = auto from the fluid count
   std::string only;  // run only the cases whose name contains this (empty = all)
+  bool exact = false;  // --exact: only the case named `only`
   bool stream = true;  // run sph_stream_bench (streaming overhead, round trip) at the end
 };
 
@@ -199,7 +200,8 @@ Result run_variant(const Case& c, const Options& opt, int threads) {
 Result run_case(const Case& c, const Options& opt, int threads) {
   int fd[2];
   Result r;
-  if (!opt.only.empty() && c.name.find(opt.only) == std::string::npos) {
+  if (!opt.only.empty() &&
+      (opt.exact ? c.name != opt.only : c.name.find(opt.only) == std::string::npos)) {
     r.skipped = 1;
     return r;
   }
@@ -366,10 +368,12 @@ int main(int argc, char** argv) {
     else if (a == "--bandwidth") opt.bandwidth_only = true;
     else if (a == "--only" && i + 1 < argc) opt.only = argv[++i];
     else if (a == "--no-stream") opt.stream = false;
+    else if (a == "--exact")
+      opt.exact = true;
     else {
       std::fprintf(stderr,
                    "usage: sph_bench [--quick] [--threads N] [--reps K] [--steps S] [--bandwidth] "
-                   "[--only NAME_PART] [--no-stream]\n");
+                   "[--only NAME_PART [--exact]] [--no-stream]\n");
       return 2;
     }
   }

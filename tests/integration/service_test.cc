@@ -97,6 +97,17 @@ TEST(Service, WholeLifecycle) {
     EXPECT_GT(resp.diagnostics().time(), 0);
     EXPECT_GT(resp.diagnostics().max_speed(), 0);
     EXPECT_FALSE(resp.truncated());
+    // What set the step: an adaptive bound, and a particle of the scene inside its tank.
+    const v1::Diagnostics& d = resp.diagnostics();
+    EXPECT_TRUE(d.dt_reason() == v1::DT_REASON_ACOUSTIC || d.dt_reason() == v1::DT_REASON_FORCE)
+        << d.DebugString();
+    EXPECT_GE(d.dt_acoustic(), d.dt());
+    EXPECT_GE(d.dt_particle(), 0);
+    EXPECT_LT(d.dt_particle(), d.num_fluid());
+    EXPECT_GT(d.dt_particle_position().x(), 0);
+    EXPECT_LT(d.dt_particle_position().x(), 5);
+    EXPECT_GT(d.dt_particle_position().y(), 0);
+    EXPECT_LT(d.dt_particle_position().y(), 3);
   }
   {  // Step to a time: lands on it exactly.
     grpc::ClientContext ctx;
@@ -693,6 +704,28 @@ TEST(Service, OversizedAndHugeScenesAreRefusedAndTheServerKeepsServing) {
   }
   v1::Session s;
   EXPECT_TRUE(create(stub.get(), small_dam_break(0.1), &s).ok());
+  {  // The column in a domain 1000x its tank (5 km x 3 km, 1.5e9 cells of h): a sparse grid,
+     // estimated and stepped like the tank.
+    v1::Scene sc = convert::scene_to_proto(scenes::in_large_domain(
+        [] {
+          scenes::DamBreakOptions o;
+          o.spacing = 0.1;
+          return scenes::dam_break_2d(o);
+        }(),
+        1000));
+    v1::Session big;
+    grpc::Status st = create(stub.get(), sc, &big);
+    ASSERT_TRUE(st.ok()) << st.error_message();
+    EXPECT_LT(big.facts().estimated_bytes(), 1 << 20);
+    grpc::ClientContext ctx;
+    v1::StepSessionRequest req;
+    req.set_name(big.name());
+    req.set_steps(20);
+    v1::StepSessionResponse resp;
+    ASSERT_TRUE(stub->StepSession(&ctx, req, &resp).ok());
+    EXPECT_EQ(resp.steps_taken(), 20);
+    EXPECT_EQ(resp.state(), v1::SESSION_STATE_READY);
+  }
 }
 
 TEST(Service, IdleSessionsExpire) {
