@@ -34,3 +34,8 @@ if(SPH_BUILD_TESTS)
   set_tests_properties(load_quick PROPERTIES LABELS integration TIMEOUT 180
                        PASS_REGULAR_EXPRESSION "load: PASS")
 endif()
+
+# Time per surface mesh for 100k and 1M particles and its share of the step (docs/surfaces.md).
+add_executable(sph_surface_bench surface_bench.cc)
+sph_target_defaults(sph_surface_bench)
+target_link_libraries(sph_surface_bench PRIVATE sph_surface sph_engine sph_scenes)

@@ -5,7 +5,7 @@
 #   deploy/install_deps.sh [build|runtime|test|hardening]   (default: test = build + test tools)
 #
 #   build    compilers, CMake and the -dev packages (Eigen, gRPC, Protobuf, abseil, spdlog,
-#            civetweb, GoogleTest, Google Benchmark)
+#            civetweb, OpenVDB, GoogleTest, Google Benchmark)
 #   runtime  only the shared libraries the two programs load
 #   test     build, plus the Python packages the tests use as real readers and clients, and
 #            headless Chromium for the live view's browser test
@@ -18,9 +18,10 @@ build_pkgs=(
   ca-certificates cmake g++ make pkg-config
   libeigen3-dev libgrpc++-dev libprotobuf-dev protobuf-compiler protobuf-compiler-grpc
   libabsl-dev libspdlog-dev libfmt-dev libgtest-dev libgmock-dev libbenchmark-dev zlib1g-dev
-  libcivetweb-dev
+  libcivetweb-dev libopenvdb-dev
 )
-runtime_pkgs=(libgrpc++1.51 libgrpc29 libprotobuf32 libspdlog1.10 libgomp1 zlib1g libcivetweb1)
+runtime_pkgs=(libgrpc++1.51 libgrpc29 libprotobuf32 libspdlog1.10 libgomp1 zlib1g libcivetweb1
+              libopenvdb10.0)
 # python3-protobuf, -setuptools, -wheel, -pip, -venv: building and installing sphclient
 # (client/python) offline. python3-websocket and chromium: the live view's tests (sphctl view), a
 # WebSocket client and a real browser (headless, software WebGL).

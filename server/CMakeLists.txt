@@ -1,5 +1,6 @@
 add_subdirectory(engine)
 add_subdirectory(convert)
 add_subdirectory(scenes)
+add_subdirectory(surface)
 add_subdirectory(service)
 add_subdirectory(app)

@@ -1,7 +1,7 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 add_subdirectory(engine)
-foreach(dir convert service client integration deploy docs)
+foreach(dir convert surface service client integration deploy docs)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()
