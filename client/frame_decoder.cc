@@ -95,6 +95,14 @@ bool field_layout(int field, int dimension, Dtype dtype, bool* dtype_ok, int* co
       *dtype_ok = dtype == Dtype::kU32;
       *components = 1;
       return true;
+    case v1::FIELD_SURFACE_VERTEX:
+      *dtype_ok = dtype == Dtype::kF32 || dtype == Dtype::kF16 || dtype == Dtype::kU16;
+      *components = dimension;
+      return true;
+    case v1::FIELD_SURFACE_FACE:
+      *dtype_ok = dtype == Dtype::kU32;
+      *components = dimension;
+      return true;
     default:
       return false;
   }
@@ -199,12 +207,26 @@ absl::Status validate_frame_header(const v1::FrameHeader& h) {
                                                      ": outside the payload of ", payload,
                                                      " bytes"));
     }
-    // length must be n * components * esize; compare without overflowing.
-    const int64_t per_particle = static_cast<int64_t>(components) * esize;
-    if (n > std::numeric_limits<int64_t>::max() / per_particle || n * per_particle != length) {
-      return absl::InvalidArgumentError(absl::StrCat(path, "length: ", length, " bytes, but ", n,
-                                                     " particles x ", components, " components x ",
-                                                     esize, " bytes (", b.dtype(), ") disagree"));
+    // length must be rows * components * esize; compare without overflowing. A surface block
+    // has its own row count, every other block one row per particle.
+    const bool surface_block = field == v1::FIELD_SURFACE_VERTEX || field == v1::FIELD_SURFACE_FACE;
+    const int64_t rows = surface_block ? b.rows() : n;
+    if (rows < 0) return absl::InvalidArgumentError(absl::StrCat(path, "rows: ", rows, " < 0"));
+    if (surface_block && h.has_surface()) {
+      const int64_t want =
+          field == v1::FIELD_SURFACE_VERTEX ? h.surface().num_vertices() : h.surface().num_faces();
+      if (rows != want) {
+        return absl::InvalidArgumentError(
+            absl::StrCat(path, "rows: ", rows, ", but header.surface says ", want,
+                         field == v1::FIELD_SURFACE_VERTEX ? " vertices" : " faces"));
+      }
+    }
+    const int64_t per_row = static_cast<int64_t>(components) * esize;
+    if (rows > std::numeric_limits<int64_t>::max() / per_row || rows * per_row != length) {
+      return absl::InvalidArgumentError(absl::StrCat(path, "length: ", length, " bytes, but ", rows,
+                                                     surface_block ? " rows x " : " particles x ",
+                                                     components, " components x ", esize,
+                                                     " bytes (", b.dtype(), ") disagree"));
     }
     if (dtype == Dtype::kU16) {
       if (b.quantization_lo_size() != components || b.quantization_hi_size() != components) {
@@ -229,6 +251,15 @@ absl::Status validate_frame_header(const v1::FrameHeader& h) {
   if (total != payload) {
     return absl::InvalidArgumentError(absl::StrCat("header.payload_bytes: ", payload,
                                                    ", but the blocks' lengths sum to ", total));
+  }
+  const bool has_vertices =
+      std::find(seen.begin(), seen.end(), v1::FIELD_SURFACE_VERTEX) != seen.end();
+  const bool has_faces = std::find(seen.begin(), seen.end(), v1::FIELD_SURFACE_FACE) != seen.end();
+  if (h.has_surface() != has_vertices || h.has_surface() != has_faces) {
+    return absl::InvalidArgumentError(
+        h.has_surface() ? "header.surface: set, but a FIELD_SURFACE_VERTEX or FIELD_SURFACE_FACE "
+                          "block is missing"
+                        : "header.blocks: surface blocks without header.surface");
   }
   std::sort(spans.begin(), spans.end());
   for (size_t i = 1; i < spans.size(); ++i) {
@@ -278,8 +309,26 @@ absl::StatusOr<DecodedFrame> decode_frame(const v1::FrameHeader& header,
         f.id.resize(static_cast<size_t>(count));
         for (int64_t i = 0; i < count; ++i) f.id[i] = load_le32(p + 4 * i);
         break;
+      case v1::FIELD_SURFACE_VERTEX:
+        decode_floats(b, dtype, count, p, &f.surface_vertices);
+        break;
+      case v1::FIELD_SURFACE_FACE:
+        f.surface_faces.resize(static_cast<size_t>(count));
+        for (int64_t i = 0; i < count; ++i) f.surface_faces[i] = load_le32(p + 4 * i);
+        break;
       default:
         break;  // a field this client does not know
+    }
+  }
+  if (header.has_surface()) {
+    f.has_surface = true;
+    const uint64_t nv = static_cast<uint64_t>(header.surface().num_vertices());
+    for (size_t i = 0; i < f.surface_faces.size(); ++i) {
+      if (f.surface_faces[i] >= nv) {
+        return absl::InvalidArgumentError(absl::StrCat(
+            "surface: face ", i / static_cast<size_t>(f.dimension), " has vertex index ",
+            f.surface_faces[i], ", not below the ", nv, " vertices"));
+      }
     }
   }
   f.header = header;

@@ -24,6 +24,17 @@ struct DecodedFrame {
   std::vector<float> pressure;  // num_particles, Pa
   std::vector<uint8_t> kind;    // num_particles: 0 fluid, 1 solid
   std::vector<uint32_t> id;     // num_particles
+  // The surface (header.has_surface()): vertices row-major, m; faces of `dimension` vertex
+  // indices each (3D triangles, 2D segments), every index below the vertex count.
+  bool has_surface = false;
+  std::vector<float> surface_vertices;  // num_vertices * dimension
+  std::vector<uint32_t> surface_faces;  // num_faces * dimension
+  int64_t num_surface_vertices() const {
+    return dimension > 0 ? static_cast<int64_t>(surface_vertices.size()) / dimension : 0;
+  }
+  int64_t num_surface_faces() const {
+    return dimension > 0 ? static_cast<int64_t>(surface_faces.size()) / dimension : 0;
+  }
 };
 
 // Reassembles a stream of chunks into frames. Feed the chunks in the order received:
@@ -64,8 +75,10 @@ absl::StatusOr<DecodedFrame> decode_frame(const v1::FrameHeader& header,
                                           const std::string& payload);
 
 // Checks a header's layout (dimension, counts, blocks within the payload and matching
-// num_particles * components * element size, known dtypes, no overlaps, lengths summing to
-// payload_bytes). OK or INVALID_ARGUMENT naming the problem.
+// num_particles (a surface block: its rows) * components * element size, known dtypes, no
+// overlaps, lengths summing to payload_bytes, a surface's two blocks present and matching
+// header.surface's counts). OK or INVALID_ARGUMENT naming the problem. (Face indices are checked
+// against the vertex count by decode_frame, which has the payload.)
 absl::Status validate_frame_header(const v1::FrameHeader& header);
 
 }  // namespace sph::client

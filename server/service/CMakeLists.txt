@@ -9,6 +9,7 @@ add_library(sph_service
   frame_encoder.cc
   frame_hub.cc
   frame_stream.cc
+  frame_surface.cc
   memory_estimate.cc
   state_store.cc
   probe_log.cc
@@ -19,4 +20,4 @@ add_library(sph_service
   step_session.cc
 )
 sph_target_defaults(sph_service)
-target_link_libraries(sph_service PUBLIC sph_engine sph_convert sph_proto gRPC::grpc++ PRIVATE spdlog::spdlog ZLIB::ZLIB)
+target_link_libraries(sph_service PUBLIC sph_engine sph_convert sph_proto sph_surface gRPC::grpc++ PRIVATE spdlog::spdlog ZLIB::ZLIB)

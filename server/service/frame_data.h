@@ -18,6 +18,7 @@ struct FrameData {
   int64_t num_fluid = 0;              // the first num_fluid rows are fluid, the rest solid
   std::array<double, 3> domain_lo{};  // m; the box ENCODING_QUANTIZED16 spans
   std::array<double, 3> domain_hi{};
+  double spacing = 0;  // the scene's particle spacing, m (for surfaces)
   // Row-major per particle, in id order (fluid first, then solids when asked for). Empty
   // when not requested.
   std::vector<double> position;  // num_particles * dimension, m

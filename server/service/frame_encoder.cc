@@ -2,12 +2,14 @@
 
 #include <algorithm>
 #include <bit>
+#include <cmath>
 #include <cstring>
 #include <limits>
 #include <utility>
 
 #include "absl/strings/str_cat.h"
 #include "server/engine/check.h"
+#include "server/service/frame_surface.h"
 
 namespace sph::service {
 
@@ -80,6 +82,10 @@ struct Block {
   // kU16: q = clamp(round((x - lo[a]) * scale[a]), 0, 65535) on axis a.
   double lo[3] = {0, 0, 0};
   double scale[3] = {0, 0, 0};
+  // A surface block: its rows (-1 for a per-particle block) and its quantisation box.
+  int64_t rows = -1;
+  double quant_lo[3] = {0, 0, 0};
+  double quant_hi[3] = {0, 0, 0};
 };
 
 // q = clamp(round((x - lo) * scale), 0, 65535); NaN gives 0.
@@ -246,6 +252,11 @@ absl::Status validate_frame_options(const v1::FrameRequestOptions& options,
     if (!v1::Field_IsValid(f)) {
       return absl::InvalidArgumentError(absl::StrCat(path, "unknown field ", f));
     }
+    if (f == v1::FIELD_SURFACE_VERTEX || f == v1::FIELD_SURFACE_FACE) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(path, v1::Field_Name(static_cast<v1::Field>(f)),
+                       " is not a particle field; ask for a surface with ", p, "surface"));
+    }
     if (seen[f]) {
       return absl::InvalidArgumentError(
           absl::StrCat(path, v1::Field_Name(static_cast<v1::Field>(f)), " given twice"));
@@ -260,10 +271,19 @@ absl::Status validate_frame_options(const v1::FrameRequestOptions& options,
     return absl::InvalidArgumentError(
         absl::StrCat(p, "particles: unknown value ", static_cast<int>(options.particles())));
   }
+  if (options.has_surface()) {
+    if (options.surface().omit_particles() && options.fields_size() > 0) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(p, "surface.omit_particles: a frame without particles takes no fields, got ",
+                       options.fields_size()));
+    }
+    return validate_surface_request(options.surface(), absl::StrCat(p, "surface."));
+  }
   return absl::OkStatus();
 }
 
 std::vector<v1::Field> effective_fields(const v1::FrameRequestOptions& options) {
+  if (options.has_surface() && options.surface().omit_particles()) return {};
   std::vector<v1::Field> out;
   out.reserve(std::max(1, options.fields_size()));
   for (int i = 0; i < options.fields_size(); ++i) out.push_back(options.fields(i));
@@ -273,7 +293,7 @@ std::vector<v1::Field> effective_fields(const v1::FrameRequestOptions& options) 
 
 bool encode_frame(const FrameData& data, const v1::FrameRequestOptions& options,
                   int64_t frame_index, int64_t frames_missed, int64_t chunk_bytes,
-                  const std::function<bool(v1::FrameChunk&&)>& sink) {
+                  const std::function<bool(v1::FrameChunk&&)>& sink, const FrameSurface* surface) {
   SPH_CHECK(chunk_bytes >= 1024, "encode_frame: chunk_bytes ", chunk_bytes, " < 1024");
   SPH_CHECK(data.dimension == 2 || data.dimension == 3, "encode_frame: dimension ", data.dimension);
   SPH_CHECK(data.num_particles >= 0, "encode_frame: num_particles ", data.num_particles);
@@ -336,6 +356,48 @@ bool encode_frame(const FrameData& data, const v1::FrameRequestOptions& options,
     payload += b.length;
     blocks.push_back(b);
   }
+  SPH_CHECK(options.has_surface() == (surface != nullptr), "encode_frame: a surface ",
+            options.has_surface() ? "requested but not given" : "given but not requested");
+  if (surface) {
+    const surface::SurfaceMesh& mesh = surface->mesh;
+    SPH_CHECK(mesh.dimension == dim, "encode_frame: a ", mesh.dimension, "D surface for a ", dim,
+              "D frame");
+    Block vb;
+    vb.field = v1::FIELD_SURFACE_VERTEX;
+    vb.components = dim;
+    vb.rows = mesh.num_vertices();
+    vb.src_f = mesh.vertices.data();
+    vb.dtype = quantized ? Dtype::kU16 : half ? Dtype::kF16 : Dtype::kF32;
+    if (quantized) {
+      // Over the vertices' own box (a surface reaches past the particles, and past the domain
+      // where the fluid touches a wall).
+      for (int a = 0; a < dim; ++a) {
+        double lo = INFINITY, hi = -INFINITY;
+        for (int64_t i = 0; i < vb.rows; ++i) {
+          lo = std::min(lo, mesh.vertices[i * dim + a]);
+          hi = std::max(hi, mesh.vertices[i * dim + a]);
+        }
+        if (vb.rows == 0) lo = hi = 0;
+        vb.quant_lo[a] = lo;
+        vb.quant_hi[a] = hi;
+        vb.lo[a] = lo;
+        vb.scale[a] = hi > lo ? 65535.0 / (hi - lo) : 0.0;
+      }
+    }
+    Block fb;
+    fb.field = v1::FIELD_SURFACE_FACE;
+    fb.components = dim;
+    fb.rows = mesh.num_faces();
+    fb.src_u32 = mesh.faces.data();
+    fb.dtype = Dtype::kU32;
+    for (Block* b : {&vb, &fb}) {
+      b->esize = dtype_size(b->dtype);
+      b->offset = payload;
+      b->length = b->rows * b->components * b->esize;
+      payload += b->length;
+      blocks.push_back(*b);
+    }
+  }
 
   const int64_t num_chunks = std::max<int64_t>(1, (payload + chunk_bytes - 1) / chunk_bytes);
   SPH_CHECK(num_chunks <= std::numeric_limits<int32_t>::max(), "encode_frame: ", num_chunks,
@@ -359,12 +421,21 @@ bool encode_frame(const FrameData& data, const v1::FrameRequestOptions& options,
         fb->set_components(b.components);
         fb->set_offset(b.offset);
         fb->set_length(b.length);
+        if (b.rows >= 0) fb->set_rows(b.rows);
         if (b.dtype == Dtype::kU16) {
           for (int a = 0; a < dim; ++a) {
-            fb->add_quantization_lo(data.domain_lo[a]);
-            fb->add_quantization_hi(data.domain_hi[a]);
+            fb->add_quantization_lo(b.rows >= 0 ? b.quant_lo[a] : data.domain_lo[a]);
+            fb->add_quantization_hi(b.rows >= 0 ? b.quant_hi[a] : data.domain_hi[a]);
           }
         }
+      }
+      if (surface) {
+        v1::SurfaceInfo* si = h->mutable_surface();
+        si->set_num_vertices(surface->mesh.num_vertices());
+        si->set_num_faces(surface->mesh.num_faces());
+        si->set_voxel_size(surface->mesh.voxel_size);
+        si->set_radius(surface->mesh.radius);
+        si->set_wall_seconds(surface->wall_seconds);
       }
       h->set_payload_bytes(payload);
       h->set_num_chunks(static_cast<int32_t>(num_chunks));

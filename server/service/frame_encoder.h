@@ -21,9 +21,11 @@
 
 namespace sph::service {
 
-// Checks a client's frame options: every field a known Field value other than FIELD_UNSPECIFIED,
-// none given twice, encoding and particle set known. Returns INVALID_ARGUMENT whose message starts
-// with `prefix` followed by the field path, e.g. with prefix "frame.":
+// Checks a client's frame options: every field a known Field value other than FIELD_UNSPECIFIED
+// and the surface's, none given twice, encoding and particle set known, a surface request's
+// parameters in range (validate_surface_request) and no fields with surface.omit_particles. Returns
+// INVALID_ARGUMENT whose message starts with `prefix` followed by the field path, e.g. with prefix
+// "frame.":
 //   "frame.fields[1]: unknown field 9", "frame.fields[2]: FIELD_DENSITY given twice",
 //   "frame.encoding: unknown value 7".
 // A non-empty prefix without a trailing '.' gets one ("frame" behaves as "frame.").
@@ -31,7 +33,7 @@ absl::Status validate_frame_options(const v1::FrameRequestOptions& options,
                                     const std::string& prefix);
 
 // The fields a frame carries: the requested ones in request order, or {FIELD_POSITION} when none
-// are requested. Expects validated options.
+// are requested, or none with surface.omit_particles. Expects validated options.
 std::vector<v1::Field> effective_fields(const v1::FrameRequestOptions& options);
 
 // Encodes `data` as one frame and hands its chunks to `sink` in order (chunk_index 0, 1, ...).
@@ -41,9 +43,13 @@ std::vector<v1::Field> effective_fields(const v1::FrameRequestOptions& options);
 // otherwise it returns true after the last chunk.
 // Preconditions (checked; a violation aborts): options validated, data.dimension 2 or 3, every
 // effective field present in `data` with num_particles rows, chunk_bytes >= 1024.
+// With options.surface, `surface` is the frame's surface (reconstruct_frame_surface), encoded
+// after the particle blocks as FIELD_SURFACE_VERTEX and FIELD_SURFACE_FACE; without, nullptr.
+struct FrameSurface;
 bool encode_frame(const FrameData& data, const v1::FrameRequestOptions& options,
                   int64_t frame_index, int64_t frames_missed, int64_t chunk_bytes,
-                  const std::function<bool(v1::FrameChunk&&)>& sink);
+                  const std::function<bool(v1::FrameChunk&&)>& sink,
+                  const FrameSurface* surface = nullptr);
 
 // IEEE 754 binary32 -> binary16, round to nearest even; overflow gives +-inf, small values become
 // subnormals or +-0, NaN stays NaN (quiet, sign kept).

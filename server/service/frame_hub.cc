@@ -112,6 +112,7 @@ std::shared_ptr<const FrameData> fluid_only(const FrameData& f) {
   o.num_fluid = f.num_fluid;
   o.domain_lo = f.domain_lo;
   o.domain_hi = f.domain_hi;
+  o.spacing = f.spacing;
   o.diagnostics = f.diagnostics;
   o.probes = f.probes;
   const size_t n = static_cast<size_t>(f.num_fluid), d = static_cast<size_t>(f.dimension);

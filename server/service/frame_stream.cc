@@ -7,6 +7,7 @@
 
 #include "absl/strings/str_format.h"
 #include "server/service/frame_encoder.h"
+#include "server/service/frame_surface.h"
 #include "server/service/step_session.h"
 #include "spdlog/spdlog.h"
 
@@ -184,11 +185,24 @@ absl::Status FrameStream::run(const std::shared_ptr<Session>& session,
     if (!sub->wants_solids() && frame->num_particles > frame->num_fluid) {
       frame = fluid_only(*frame);
     }
-    const bool sent = encode_frame(*frame, req.frame(), index, item->missed, chunk_bytes_,
-                                   [&](v1::FrameChunk&& chunk) {
-                                     *msg.mutable_chunk() = std::move(chunk);
-                                     return sink(msg);
-                                   });
+    // The surface is meshed here, on the writer's thread, while the driver steps on.
+    std::optional<FrameSurface> surface;
+    if (req.frame().has_surface()) {
+      absl::StatusOr<FrameSurface> got =
+          reconstruct_frame_surface(*frame, req.frame().surface(), s.threads());
+      if (!got.ok()) {
+        status = got.status();
+        break;
+      }
+      surface = *std::move(got);
+    }
+    const bool sent = encode_frame(
+        *frame, req.frame(), index, item->missed, chunk_bytes_,
+        [&](v1::FrameChunk&& chunk) {
+          *msg.mutable_chunk() = std::move(chunk);
+          return sink(msg);
+        },
+        surface ? &*surface : nullptr);
     if (!sent) {
       status = absl::CancelledError("client went away");
       break;

@@ -41,7 +41,8 @@ FieldMask& FieldMask::operator|=(const FieldMask& o) {
 
 FieldMask FieldMask::of(const v1::FrameRequestOptions& options) {
   FieldMask m;
-  if (options.fields().empty()) m.position = true;
+  // A surface is made from the fluid's positions.
+  if (options.fields().empty() || options.has_surface()) m.position = true;
   for (int f : options.fields()) {
     switch (f) {
       case v1::FIELD_POSITION:
@@ -328,6 +329,7 @@ std::shared_ptr<const FrameData> Session::snapshot(const FieldMask& mask, Snapsh
           f.domain_lo[d] = m.domain_lo[d];
           f.domain_hi[d] = m.domain_hi[d];
         }
+        f.spacing = m.spacing;
         f.diagnostics = convert::to_proto(s.last);
         // at[i]: the state's (cell-sorted) row of the frame's row i, the fluid particles in
         // increasing id order (all of them, or those left when open faces removed some).

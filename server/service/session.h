@@ -139,6 +139,9 @@ class Session {
   std::shared_ptr<const FrameData> snapshot(const FieldMask& mask,
                                             SnapshotProbes probes = SnapshotProbes::kNewest);
 
+  // The threads its steps (and its frames' surfaces) run on.
+  int threads() const { return threads_; }
+
   // Whether the scene has probes.
   bool has_probes() const { return probe_log_ != nullptr; }
   size_t num_probes() const { return probe_log_ ? probe_log_->num_probes() : 0; }

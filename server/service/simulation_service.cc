@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <memory>
+#include <optional>
 #include <type_traits>
 
 #include "absl/strings/str_format.h"
@@ -11,6 +12,7 @@
 #include "server/service/checkpoint_upload.h"
 #include "server/service/frame_encoder.h"
 #include "server/service/frame_stream.h"
+#include "server/service/frame_surface.h"
 #include "server/service/step_session.h"
 #include "spdlog/spdlog.h"
 
@@ -218,12 +220,21 @@ grpc::Status SimulationServiceImpl::GetFrame(grpc::ServerContext* ctx,
       [&](const Session&) { return validate_frame_options(req->frame(), "frame."); },
       [&](const std::shared_ptr<Session>& s) {
         std::shared_ptr<const FrameData> frame = s->snapshot(FieldMask::of(req->frame()));
+        std::optional<FrameSurface> surface;
+        if (req->frame().has_surface()) {
+          absl::StatusOr<FrameSurface> got =
+              reconstruct_frame_surface(*frame, req->frame().surface(), s->threads());
+          if (!got.ok()) return got.status();
+          surface = *std::move(got);
+        }
         v1::GetFrameResponse msg;
-        const bool sent = encode_frame(*frame, req->frame(), 0, 0, options_.frame_chunk_bytes,
-                                       [&](v1::FrameChunk&& chunk) {
-                                         *msg.mutable_chunk() = std::move(chunk);
-                                         return writer->Write(msg);
-                                       });
+        const bool sent = encode_frame(
+            *frame, req->frame(), 0, 0, options_.frame_chunk_bytes,
+            [&](v1::FrameChunk&& chunk) {
+              *msg.mutable_chunk() = std::move(chunk);
+              return writer->Write(msg);
+            },
+            surface ? &*surface : nullptr);
         return sent ? absl::OkStatus() : absl::CancelledError("client went away");
       });
 }

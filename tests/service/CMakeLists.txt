@@ -16,3 +16,7 @@ sph_add_test(state_store_test SOURCES state_store_test.cc LIBS sph_service LABEL
 # Sessions in a state directory through the SessionManager: restored as themselves; many threads.
 sph_add_test(durable_sessions_test SOURCES durable_sessions_test.cc LIBS sph_service sph_scenes
              LABELS unit)
+# A frame's surface: requests checked, reconstructed from the fluid rows, encoded in each
+# encoding and read back by sphctl's decoder.
+sph_add_test(frame_surface_test SOURCES frame_surface_test.cc LIBS sph_service sph_client_core
+             LABELS unit)
