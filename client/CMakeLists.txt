@@ -7,7 +7,7 @@ target_link_libraries(sph_client_core PUBLIC sph_proto protobuf::libprotobuf abs
 add_subdirectory(output)
 add_subdirectory(view)
 
-add_executable(sphctl sphctl_main.cc cli.cc)
+add_executable(sphctl sphctl_main.cc cli.cc surface_output.cc)
 sph_target_defaults(sphctl)
 target_link_libraries(sphctl PRIVATE sph_client_core sph_client_output sph_view_frame
                                      sph_view_server sph_health_proto

@@ -37,7 +37,9 @@
 #include "client/json_text.h"
 #include "client/output/frame_writers.h"
 #include "client/output/png_render.h"
+#include "client/output/surface_writers.h"
 #include "client/probe_samples.h"
+#include "client/surface_output.h"
 #include "client/view/view_frame.h"
 #include "client/view/view_server.h"
 #include "google/protobuf/struct.pb.h"
@@ -70,7 +72,8 @@ std::vector<FlagDoc> frame_flags(absl::string_view fields_doc, bool single_file)
   std::vector<FlagDoc> f = {
       {"--fields", "F", fields_doc},
       {"--format", "FMT",
-       "vtp (ParaView, with a .pvd time series), ply (Blender), csv, raw (stdout), png"},
+       "vtp (ParaView, with a .pvd time series), ply (Blender), csv, raw (stdout), png, obj "
+       "(surfaces)"},
       {"--out", "PATH",
        single_file ? "the file (the format from its extension); with --format raw, - = stdout"
                    : "folder for the frames (default frames)"},
@@ -79,6 +82,10 @@ std::vector<FlagDoc> frame_flags(absl::string_view fields_doc, bool single_file)
       {"--color-by", "F", "png: speed (default), density, pressure, vx, vy, vz, kind, id, none"},
       {"--range", "LO:HI", "png: fixed colour range in the field's unit (default: the frame's)"},
       {"--size", "WxH", "png: image size (default 800x600)"},
+      {"--surface", "", "also the fluid's surface, made by sphd: surface_NNNNNN.vtp|ply|obj"},
+      {"--surface-only", "", "the surface without the particles (--format obj implies it)"},
+      {"--surface-params", "LIST",
+       "voxel=F,radius=F,closing=F,smoothing=N,adaptivity=F (docs/surfaces.md)"},
   };
   return f;
 }
@@ -320,6 +327,7 @@ struct FrameOutput {
   std::string format = "vtp";
   std::string out = "frames";
   client::RenderOptions render;
+  SurfaceOutput surface;
 };
 
 absl::Status parse_frame_output(const Args& a, bool single_file, FrameOutput* fo,
@@ -364,8 +372,8 @@ absl::Status parse_frame_output(const Args& a, bool single_file, FrameOutput* fo
   }
   fo->format = fmt.empty() ? "vtp" : fmt;
   if (fo->format != "vtp" && fo->format != "ply" && fo->format != "csv" && fo->format != "raw" &&
-      fo->format != "png") {
-    return absl::InvalidArgumentError("--format: must be vtp, ply, csv, raw or png, got " +
+      fo->format != "png" && fo->format != "obj") {
+    return absl::InvalidArgumentError("--format: must be vtp, ply, csv, raw, png or obj, got " +
                                       fo->format);
   }
   fo->render.color_field = a.get("--color-by", "speed");
@@ -402,7 +410,7 @@ absl::Status parse_frame_output(const Args& a, bool single_file, FrameOutput* fo
     if (c == "kind") need(v1::FIELD_KIND);
     if (c == "id") need(v1::FIELD_ID);
   }
-  return absl::OkStatus();
+  return parse_surface_output(a, fo->format, &fo->request, &fo->surface);
 }
 
 // Writes one frame to `path` in `format` (vtp, ply, csv or png).
@@ -436,7 +444,7 @@ absl::Status write_frame_file(const std::string& format, const client::DecodedFr
 class FrameSink {
  public:
   FrameSink(const FrameOutput& fo, std::array<double, 3> lo, std::array<double, 3> hi)
-      : fo_(fo), lo_(lo), hi_(hi), pvd_(fo.out, "frames") {}
+      : fo_(fo), lo_(lo), hi_(hi), pvd_(fo.out, "frames"), surfaces_pvd_(fo.out, "surfaces") {}
 
   absl::Status open() {
     if (fo_.format == "raw") return absl::OkStatus();
@@ -454,8 +462,20 @@ class FrameSink {
       std::cout.flush();
       return std::string();
     }
+    std::string path;
+    if (fo_.surface.on) {
+      // surface_NNNNNN.EXT beside frame_NNNNNN.EXT; VTP ones in their own surfaces.pvd.
+      const std::string name = client::surface_file_name(index, fo_.format);
+      path = (std::filesystem::path(fo_.out) / name).string();
+      if (absl::Status st = write_surface_file(fo_.format, f, path); !st.ok()) return st;
+      if (fo_.format == "vtp") {
+        surfaces_pvd_.add(f.header.time(), name);
+        if (absl::Status s2 = surfaces_pvd_.write(); !s2.ok()) return s2;
+      }
+      if (fo_.surface.only) return path;
+    }
     const std::string name = client::frame_file_name(index, fo_.format);
-    const std::string path = (std::filesystem::path(fo_.out) / name).string();
+    path = (std::filesystem::path(fo_.out) / name).string();
     if (absl::Status st = write_frame_file(fo_.format, f, path, lo_, hi_, fo_.render); !st.ok()) {
       return st;
     }
@@ -470,12 +490,14 @@ class FrameSink {
   // frames from there on, which are written again.
   void rewind(int64_t index) {
     if (fo_.format == "vtp") pvd_.keep_first(static_cast<size_t>(index));
+    if (fo_.format == "vtp") surfaces_pvd_.keep_first(static_cast<size_t>(index));
   }
 
  private:
   FrameOutput fo_;
   std::array<double, 3> lo_, hi_;
   client::PvdCollection pvd_;
+  client::PvdCollection surfaces_pvd_;
 };
 
 // Informational lines, like the progress bar, only for a person at a terminal.
@@ -1852,8 +1874,19 @@ int cmd_snapshot(Context& c, const Args& a) {
     return ws.ok() ? kOk : fail(c.g, kError, std::string(ws.message()));
   }
   set_png_up(s->scene(), &fo);
-  const absl::Status ws = write_frame_file(fo.format, *frame, path, vec(s->scene().domain().lo()),
-                                           vec(s->scene().domain().hi()), fo.render);
+  // With a surface, FILE gets the surface (--surface-only) or the particles and
+  // surface_FILE beside it the surface.
+  if (fo.surface.on) {
+    const std::filesystem::path p(path);
+    const std::string surface_path =
+        fo.surface.only ? path : (p.parent_path() / ("surface_" + p.filename().string())).string();
+    const absl::Status ss = write_surface_file(fo.format, *frame, surface_path);
+    if (!ss.ok()) return fail(c.g, exit_code_for(ss), std::string(ss.message()));
+  }
+  const absl::Status ws =
+      fo.surface.only ? absl::OkStatus()
+                      : write_frame_file(fo.format, *frame, path, vec(s->scene().domain().lo()),
+                                         vec(s->scene().domain().hi()), fo.render);
   if (!ws.ok()) return fail(c.g, exit_code_for(ws), std::string(ws.message()));
   if (c.g.json) {
     std::printf("{\"file\":\"%s\",\"step\":%ld,\"time\":%.17g,\"particles\":%ld}\n", path.c_str(),

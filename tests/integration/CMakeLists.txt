@@ -81,3 +81,10 @@ add_test(NAME sphctl_view_browser_test
                  ${CMAKE_CURRENT_BINARY_DIR})
 set_tests_properties(sphctl_view_browser_test PROPERTIES LABELS integration TIMEOUT 300
                                                          SKIP_RETURN_CODE 77)
+# Surfaces (sphctl --surface, --surface-only, snapshot) against the real sphd: the 2D elliptical
+# drop's polylines and a 3D cube's meshes read back by VTK's readers, volumes, closedness.
+add_test(NAME sphctl_surface_test
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/sphctl_surface_test.py
+                 $<TARGET_FILE:sphd> $<TARGET_FILE:sphctl> ${PROJECT_SOURCE_DIR}/scenes
+                 ${PROJECT_SOURCE_DIR}/validation/refdata/elliptical_drop_monaghan1994.csv)
+set_tests_properties(sphctl_surface_test PROPERTIES LABELS integration TIMEOUT 300)
