@@ -18,8 +18,10 @@ build_pkgs=(
   ca-certificates cmake g++ make pkg-config
   libeigen3-dev libgrpc++-dev libprotobuf-dev protobuf-compiler protobuf-compiler-grpc
   libabsl-dev libspdlog-dev libfmt-dev libgtest-dev libgmock-dev libbenchmark-dev zlib1g-dev
-  libcivetweb-dev libopenvdb-dev
+  libcivetweb-dev libopenvdb-dev libboost-dev
 )
+# libboost-dev: OpenVDB's headers include header-only Boost (numeric conversion, any, uuid), which
+# libopenvdb-dev does not depend on; found by the container build, whose slim base has no Boost.
 runtime_pkgs=(libgrpc++1.51 libgrpc29 libprotobuf32 libspdlog1.10 libgomp1 zlib1g libcivetweb1
               libopenvdb10.0)
 # python3-protobuf, -setuptools, -wheel, -pip, -venv: building and installing sphclient
