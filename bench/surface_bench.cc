@@ -10,12 +10,15 @@
 // The fluid is meshed after 20 steps (the block has started to slump; its surface is the
 // block's). "share every N" is the mesh's time over N steps' time: what streaming a surface
 // every N steps adds, when the mesh is made on the stream's thread while the session steps.
+// particles_per_core_s is particles / (wall s x threads); particles_per_cpu_s divides by the
+// process's CPU seconds instead, the fairer figure on a loaded machine.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <ctime>
 #include <fstream>
 #include <string>
 #include <vector>
@@ -30,6 +33,14 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+// CPU time of the whole process (all threads), s: on a shared machine the wall time of a
+// 2-thread run grows with other jobs' load, its CPU time much less.
+double cpu_seconds() {
+  timespec t;
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
 }
 
 std::string loadavg() {
@@ -100,12 +111,14 @@ int main(int argc, char** argv) {
     for (size_t i = 0; i < s.x.size(); ++i) {
       for (int a = 0; a < 3; ++a) x[3 * i + a] = s.x[i][a];
     }
-    std::vector<double> times;
+    std::vector<double> times, cpu;
     sph::surface::SurfaceMesh mesh;
     for (int k = 0; k < reps; ++k) {
       t0 = Clock::now();
+      const double c0 = cpu_seconds();
       auto got = sph::surface::reconstruct_surface(x, 3, m.spacing, params, threads);
       times.push_back(since(t0));
+      cpu.push_back(cpu_seconds() - c0);
       if (!got.ok()) {
         std::fprintf(stderr, "surface: %s\n", std::string(got.status().message()).c_str());
         return 1;
@@ -113,7 +126,9 @@ int main(int argc, char** argv) {
       mesh = *std::move(got);
     }
     std::sort(times.begin(), times.end());
+    std::sort(cpu.begin(), cpu.end());
     const double med = times[times.size() / 2];
+    const double cpu_med = cpu[cpu.size() / 2];
     const double per_core = static_cast<double>(s.x.size()) / (med * threads);
     std::printf(
         "voxel_factor=%g radius_factor=%g closing_factor=%g smoothing_iterations=%d "
@@ -124,12 +139,14 @@ int main(int argc, char** argv) {
         "particles=%zu threads=%d mesh_s median=%.3f min=%.3f max=%.3f (rasterize %.3f, close + "
         "smooth %.3f, offset %.3f, mesh %.3f) vertices=%lld triangles=%lld active_voxels=%lld "
         "step_s=%.3f share_every_10=%.0f%% share_every_100=%.1f%% particles_per_core_s=%.3gM "
-        "vs_splashsurf=%.2fx\n",
+        "vs_splashsurf=%.2fx cpu_s=%.3f particles_per_cpu_s=%.3gM cpu_vs_splashsurf=%.2fx\n",
         s.x.size(), threads, med, times.front(), times.back(), mesh.rasterize_seconds,
         mesh.smooth_seconds, mesh.offset_seconds, mesh.mesh_seconds,
         static_cast<long long>(mesh.num_vertices()), static_cast<long long>(mesh.num_faces()),
         static_cast<long long>(mesh.num_active_voxels), step_s, 100 * med / (10 * step_s),
-        100 * med / (100 * step_s), per_core / 1e6, per_core / kSplashsurfPerCoreSecond);
+        100 * med / (100 * step_s), per_core / 1e6, per_core / kSplashsurfPerCoreSecond, cpu_med,
+        static_cast<double>(s.x.size()) / cpu_med / 1e6,
+        static_cast<double>(s.x.size()) / cpu_med / kSplashsurfPerCoreSecond);
     std::fflush(stdout);
   }
   std::printf("load average at end: %s\n", loadavg().c_str());
