@@ -3,7 +3,8 @@
 // NaN and infinities included) and chunk sizes. Options the server accepts must encode into
 // chunks the client reassembles into exactly the values the encoding promises: float32 and
 // float16 rounding bit for bit, positions quantised to 16 bits within half a step of the
-// domain-clamped value, kinds and ids exact.
+// domain-clamped value, kinds and ids exact; a surface's vertices as the positions (quantised
+// ones counted) and its faces exact.
 #include <fuzzer/FuzzedDataProvider.h>
 
 #include <algorithm>
@@ -18,6 +19,7 @@
 #include "client/frame_decoder.h"
 #include "fuzz/fuzz_check.h"
 #include "server/service/frame_encoder.h"
+#include "server/service/frame_surface.h"
 
 namespace {
 
@@ -73,6 +75,13 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     options.mutable_fields()->Add(in.ConsumeIntegralInRange(-1, 9));
   options.set_encoding(static_cast<sph::v1::Encoding>(in.ConsumeIntegralInRange(-1, 4)));
   options.set_particles(static_cast<sph::v1::ParticleSet>(in.ConsumeIntegralInRange(-1, 3)));
+  if (in.ConsumeIntegralInRange(0, 3) == 0) {
+    sph::v1::SurfaceRequest* s = options.mutable_surface();
+    if (in.ConsumeBool()) s->set_voxel_factor(any_double(in));
+    if (in.ConsumeBool()) s->set_adaptivity(any_double(in));
+    if (in.ConsumeBool()) s->set_smoothing_iterations(in.ConsumeIntegralInRange(-2, 60));
+    s->set_omit_particles(in.ConsumeBool());
+  }
   const absl::Status valid = sph::service::validate_frame_options(options, "frame");
   if (!valid.ok()) {
     FUZZ_CHECK(valid.code() == absl::StatusCode::kInvalidArgument &&
@@ -113,19 +122,34 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     for (auto& k : d.id) k = in.ConsumeIntegral<uint32_t>();
   }
   const int64_t chunk_bytes = in.ConsumeIntegralInRange<int64_t>(1024, 4096);
+  // A surface of any vertices (NaN and infinities included) and faces indexing them.
+  std::optional<sph::service::FrameSurface> surface;
+  if (options.has_surface()) {
+    surface.emplace();
+    sph::surface::SurfaceMesh& m = surface->mesh;
+    m.dimension = d.dimension;
+    const size_t nv = in.ConsumeIntegralInRange<size_t>(0, 200);
+    fill(in, nv * dim, &m.vertices);
+    if (nv > 0) {
+      m.faces.resize(dim * in.ConsumeIntegralInRange<size_t>(0, 200));
+      for (uint32_t& f : m.faces) f = in.ConsumeIntegralInRange<uint32_t>(0, nv - 1);
+    }
+  }
 
   // Two frames through one assembler, as a stream delivers them.
   sph::client::FrameAssembler assembler;
   for (int64_t frame_index = 0; frame_index < 2; ++frame_index) {
     std::optional<sph::client::DecodedFrame> got;
     sph::service::encode_frame(
-        d, options, frame_index, 3, chunk_bytes, [&](sph::v1::FrameChunk&& chunk) {
+        d, options, frame_index, 3, chunk_bytes,
+        [&](sph::v1::FrameChunk&& chunk) {
           auto r = assembler.add(chunk);
           FUZZ_CHECK(r.ok(), "the client refused the server's frame: ", r.status().ToString());
           FUZZ_CHECK(!got.has_value(), "a frame completed early");
           if (*r) got = std::move(**r);
           return true;
-        });
+        },
+        surface ? &*surface : nullptr);
     FUZZ_CHECK(got.has_value(), "no frame completed");
     FUZZ_CHECK(got->num_particles == d.num_particles && got->dimension == d.dimension &&
                    got->header.step() == d.step && got->header.frames_missed() == 3 &&
@@ -142,6 +166,16 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     check_floats(d.density, got->density, half, "density");
     check_floats(d.pressure, got->pressure, half, "pressure");
     FUZZ_CHECK(got->kind == d.kind && got->id == d.id, "kind or id changed");
+    FUZZ_CHECK(got->has_surface == surface.has_value(), "surface presence");
+    if (surface) {
+      const sph::surface::SurfaceMesh& m = surface->mesh;
+      FUZZ_CHECK(got->surface_faces == m.faces, "surface faces changed");
+      if (e == sph::v1::ENCODING_QUANTIZED16) {
+        FUZZ_CHECK(got->surface_vertices.size() == m.vertices.size(), "surface vertex count");
+      } else {
+        check_floats(m.vertices, got->surface_vertices, half, "surface vertex");
+      }
+    }
   }
   return 0;
 }

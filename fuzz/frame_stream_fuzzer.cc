@@ -9,6 +9,7 @@
 
 #include "client/frame_decoder.h"
 #include "client/output/frame_writers.h"
+#include "client/output/surface_writers.h"
 #include "fuzz/fuzz_check.h"
 #include "fuzz/records.h"
 
@@ -33,6 +34,10 @@ void check_frame(const sph::client::DecodedFrame& f) {
                  same_bits(back->density, f.density) && same_bits(back->pressure, f.pressure) &&
                  back->kind == f.kind && back->id == f.id,
              "raw stream round trip changed the frame");
+  if (f.has_surface) {
+    const absl::Status s = sph::client::check_decoded_surface(f);
+    FUZZ_CHECK(s.ok(), "the assembler completed an inconsistent surface: ", s.ToString());
+  }
 }
 
 }  // namespace

@@ -1,6 +1,7 @@
 // sphctl's file writers (client/output/): a decoded frame of any shape and any float values
 // (NaN, infinities, huge), any domain box and any render options, written as .vtp, .ply, .csv
-// and .png into a temporary folder. Each writer must succeed or refuse with INVALID_ARGUMENT;
+// and .png into a temporary folder, and its surface (any vertices, any face indices) as .vtp,
+// .ply and .obj. Each writer must succeed or refuse with INVALID_ARGUMENT;
 // nothing may crash or hit undefined behaviour.
 #include <fuzzer/FuzzedDataProvider.h>
 #include <unistd.h>
@@ -14,6 +15,7 @@
 
 #include "client/output/frame_writers.h"
 #include "client/output/png_render.h"
+#include "client/output/surface_writers.h"
 #include "fuzz/fuzz_check.h"
 
 namespace {
@@ -77,6 +79,17 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     f.id.resize(n);
     for (auto& k : f.id) k = in.ConsumeIntegral<uint32_t>();
   }
+  if (present & 64) {
+    // A surface: vertices of any values, faces of any indices (some past the vertices).
+    f.has_surface = true;
+    const size_t nv = in.ConsumeIntegralInRange<size_t>(0, 40);
+    fill(in, true, nv * dim, &f.surface_vertices);
+    f.surface_faces.resize(in.ConsumeIntegralInRange<size_t>(0, 40) *
+                           (in.ConsumeIntegralInRange(0, 7) == 0 ? 1 : dim));
+    for (uint32_t& v : f.surface_faces) {
+      v = in.ConsumeIntegralInRange<uint32_t>(0, static_cast<uint32_t>(nv + 1));
+    }
+  }
   std::array<double, 3> lo, hi;
   for (int a = 0; a < 3; ++a) lo[a] = any_double(in), hi[a] = any_double(in);
 
@@ -96,5 +109,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   check(sph::client::write_ply(f, base + ".ply"), "write_ply");
   check(sph::client::write_csv(f, base + ".csv"), "write_csv");
   check(sph::client::render_png(f, lo, hi, r, base + ".png"), "render_png");
+  check(sph::client::write_surface_vtp(f, base + "_surface.vtp"), "write_surface_vtp");
+  check(sph::client::write_surface_ply(f, base + "_surface.ply"), "write_surface_ply");
+  check(sph::client::write_surface_obj(f, base + "_surface.obj"), "write_surface_obj");
   return 0;
 }

@@ -3,7 +3,7 @@
 //                            fuzzers' limits (scene_exercise.h), as JSON and as binary protos
 //   frame_stream             the chunk sequences (records.h) of frames of two small sessions
 //                            (2D with probes, 3D with solid walls and an obstacle) in every
-//                            encoding, chunks of 1 KiB
+//                            encoding, chunks of 1 KiB, and with the fluid's surface
 //   raw_stream               the same frames as raw frame streams
 //   probe_samples            the 2D session's probe samples
 //   checkpoint               checkpoints of both sessions at step 0 and after 5 steps
@@ -15,6 +15,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -23,9 +24,10 @@
 #include "client/output/frame_writers.h"
 #include "fuzz/records.h"
 #include "fuzz/scene_exercise.h"
+#include "server/convert/convert.h"
 #include "server/engine/compile_scene.h"
 #include "server/service/frame_encoder.h"
-#include "server/convert/convert.h"
+#include "server/service/frame_surface.h"
 #include "server/service/session.h"
 
 namespace fs = std::filesystem;
@@ -89,10 +91,18 @@ Scene small_scene(int dim) {
 std::vector<v1::FrameChunk> encode(const service::FrameData& d, const v1::FrameRequestOptions& o,
                                    int64_t index) {
   std::vector<v1::FrameChunk> chunks;
-  service::encode_frame(d, o, index, 0, 1024, [&](v1::FrameChunk&& c) {
-    chunks.push_back(std::move(c));
-    return true;
-  });
+  std::optional<service::FrameSurface> surface;
+  if (o.has_surface()) {
+    auto got = service::reconstruct_frame_surface(d, o.surface(), 1);
+    if (got.ok()) surface = *std::move(got);
+  }
+  service::encode_frame(
+      d, o, index, 0, 1024,
+      [&](v1::FrameChunk&& c) {
+        chunks.push_back(std::move(c));
+        return true;
+      },
+      surface ? &*surface : nullptr);
   return chunks;
 }
 
@@ -162,13 +172,19 @@ int main(int argc, char** argv) {
         {"all",
          {v1::FIELD_POSITION, v1::FIELD_VELOCITY, v1::FIELD_DENSITY, v1::FIELD_PRESSURE,
           v1::FIELD_KIND, v1::FIELD_ID}},
-        {"mixed", {v1::FIELD_ID, v1::FIELD_PRESSURE, v1::FIELD_VELOCITY}}};
+        {"mixed", {v1::FIELD_ID, v1::FIELD_PRESSURE, v1::FIELD_VELOCITY}},
+        {"surface", {v1::FIELD_POSITION}},
+        {"surface_only", {}}};
     for (const auto& [set_name, fields] : field_sets) {
       for (v1::Encoding e :
            {v1::ENCODING_FLOAT32, v1::ENCODING_FLOAT16, v1::ENCODING_QUANTIZED16}) {
         v1::FrameRequestOptions o;
         for (v1::Field f : fields) o.add_fields(f);
         o.set_encoding(e);
+        // Frames with the fluid's surface (the frame format's "Surfaces").
+        if (std::string_view(set_name).starts_with("surface")) {
+          o.mutable_surface()->set_omit_particles(fields.empty());
+        }
         // Two frames in a row, as a stream sends them.
         std::string records;
         client::FrameAssembler assembler;

@@ -374,10 +374,12 @@ bool encode_frame(const FrameData& data, const v1::FrameRequestOptions& options,
       for (int a = 0; a < dim; ++a) {
         double lo = INFINITY, hi = -INFINITY;
         for (int64_t i = 0; i < vb.rows; ++i) {
-          lo = std::min(lo, mesh.vertices[i * dim + a]);
-          hi = std::max(hi, mesh.vertices[i * dim + a]);
+          const double x = mesh.vertices[i * dim + a];
+          if (!std::isfinite(x)) continue;  // (never in a reconstructed surface)
+          lo = std::min(lo, x);
+          hi = std::max(hi, x);
         }
-        if (vb.rows == 0) lo = hi = 0;
+        if (!(hi >= lo) || !std::isfinite(hi - lo)) lo = hi = 0;
         vb.quant_lo[a] = lo;
         vb.quant_hi[a] = hi;
         vb.lo[a] = lo;
