@@ -47,3 +47,8 @@ if(SPH_BUILD_TESTS)
   set_tests_properties(durable_bench_smoke PROPERTIES LABELS bench TIMEOUT 120
                        PASS_REGULAR_EXPRESSION "RESULT durable particles=[0-9]+ .*default_saved_step=0")
 endif()
+
+# Time per surface mesh for 100k and 1M particles and its share of the step (docs/surfaces.md).
+add_executable(sph_surface_bench surface_bench.cc)
+sph_target_defaults(sph_surface_bench)
+target_link_libraries(sph_surface_bench PRIVATE sph_surface sph_engine sph_scenes)

@@ -17,3 +17,7 @@ sph_add_test(state_store_test SOURCES state_store_test.cc LIBS sph_service LABEL
 # failed writes' log lines rate-limited (read from a spdlog sink).
 sph_add_test(durable_sessions_test SOURCES durable_sessions_test.cc
              LIBS sph_service sph_scenes spdlog::spdlog LABELS unit)
+# A frame's surface: requests checked, reconstructed from the fluid rows, encoded in each
+# encoding and read back by sphctl's decoder.
+sph_add_test(frame_surface_test SOURCES frame_surface_test.cc LIBS sph_service sph_client_core
+             LABELS unit)
