@@ -193,15 +193,22 @@ void apply_hydrostatic_masses(const FluidBlock& block, const Vec<Dim>& gravity, 
   }
 }
 
+// The coordinates of a lattice of pitch dx around the origin that covers a kernel's support.
+template <int Dim>
+std::array<std::vector<Real>, Dim> lattice_around_origin(Real support, Real dx) {
+  const int K = static_cast<int>(std::ceil(support / dx)) + 1;
+  std::array<std::vector<Real>, Dim> coords;
+  for (int d = 0; d < Dim; ++d) {
+    for (int k = -K; k <= K; ++k) coords[d].push_back(k * dx);
+  }
+  return coords;
+}
+
 template <int Dim>
 Real lattice_mass(const Kernel<Dim>& kernel, Real dx, Real rho0) {
   return std::visit(
       [&](const auto& W) {
-        const int K = static_cast<int>(std::ceil(W.support() / dx)) + 1;
-        std::array<std::vector<Real>, Dim> coords;
-        for (int d = 0; d < Dim; ++d) {
-          for (int k = -K; k <= K; ++k) coords[d].push_back(k * dx);
-        }
+        const auto coords = lattice_around_origin<Dim>(W.support(), dx);
         Real sum = 0;
         for_each_lattice_point<Dim>(coords,
                                     [&](const Vec<Dim>& p, const auto&) { sum += W.W(p.norm()); });
@@ -213,16 +220,10 @@ Real lattice_mass(const Kernel<Dim>& kernel, Real dx, Real rho0) {
 template <int Dim>
 Real lattice_laplacian_factor(const Kernel<Dim>& kernel, Real dx, Real eps_h2) {
   static_assert(Dim >= 2, "the test field varies across the flow");
+  const Real volume = lattice_mass(kernel, dx, 1);  // V_j = 1 / sum_k W(|k| dx)
   return std::visit(
       [&](const auto& W) {
-        const int K = static_cast<int>(std::ceil(W.support() / dx)) + 1;
-        std::array<std::vector<Real>, Dim> coords;
-        for (int d = 0; d < Dim; ++d) {
-          for (int k = -K; k <= K; ++k) coords[d].push_back(k * dx);
-        }
-        Real wsum = 0;
-        for_each_lattice_point<Dim>(coords,
-                                    [&](const Vec<Dim>& p, const auto&) { wsum += W.W(p.norm()); });
+        const auto coords = lattice_around_origin<Dim>(W.support(), dx);
         // At the origin i: v_i = 0, r_ij = -x_j, v_ij . r_ij = x_j y_j^2 / 2, grad W_ij = -F x_j.
         Real sum = 0;
         for_each_lattice_point<Dim>(coords, [&](const Vec<Dim>& p, const auto&) {
@@ -231,7 +232,7 @@ Real lattice_laplacian_factor(const Kernel<Dim>& kernel, Real dx, Real eps_h2) {
           const Real F = W.grad_factor(std::sqrt(r2));
           sum += -(p[0] * p[1] * p[1] / 2) / (r2 + eps_h2) * F * p[0];
         });
-        return 2 * (Dim + 2) * sum / wsum;
+        return 2 * (Dim + 2) * sum * volume;
       },
       kernel);
 }
