@@ -412,10 +412,40 @@ def degenerate_cases(quick):
     return out
 
 
+def body_cases(quick):
+    """Moving bodies (docs/bodies.md): a fast kinematic paddle, a dense body dropped from height."""
+    out = []
+    paddle = dam_break()
+    # A 0.4 m x 0.08 m blade spinning at 15 rad/s in the column: its tips move at 3 m/s, about
+    # the dam break's own speed scale, so the acoustic step must follow the blade.
+    paddle["bodies"] = [{
+        "name": "paddle",
+        "shape": {"box": {"size": vec(0.4, 0.08)}},
+        "center": vec(0.3, 0.3),
+        "motion": {"kinematic": {"angular_velocity": vec(0, 0, 15)}},
+    }]
+    out.append(case("body_fast_paddle", "bodies",
+                    "a blade spinning at 15 rad/s (tips at 3 m/s) inside the column",
+                    paddle, 0.5, "stable"))
+    drop = dam_break()
+    drop["fluid_blocks"] = [block((0, 0), (2.4, 0.3))]
+    # A box of density 3000 released 0.8 m above a 0.3 m pool: 4.4 m/s at the surface.
+    drop["bodies"] = [{
+        "name": "stone",
+        "shape": {"box": {"size": vec(0.16, 0.16)}},
+        "center": vec(1.2, 1.0),
+        "motion": {"dynamic": {"density": 3000}},
+    }]
+    out.append(case("body_dense_drop", "bodies",
+                    "a box of density 3000 dropped 0.8 m into a 0.3 m pool, resting on the floor",
+                    drop, 1.0, "stable"))
+    return out
+
+
 def cases(quick: bool) -> list:
     out = []
     for group in (sound_speed_cases, fixed_dt_cases, viscosity_cases, impact_cases,
-                  degenerate_cases):
+                  degenerate_cases, body_cases):
         out.extend(group(quick))
     return [copy.deepcopy(c) for c in out]
 

@@ -12,6 +12,7 @@ add_library(sph_engine
   pressure.cc
   probes.cc
   sampling.cc
+  bodies.cc
   sort_particles.cc
   state.cc
   state_memory.cc

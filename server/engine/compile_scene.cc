@@ -11,6 +11,7 @@
 #include "absl/strings/escaping.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "server/engine/bodies.h"
 #include "server/engine/candidate_test.h"
 #include "server/engine/check.h"
 #include "server/engine/sampling.h"
@@ -784,6 +785,9 @@ absl::StatusOr<ModelPtr<Dim>> build_model(const Scene& s, const SceneSize& size)
     g.inv_cell_size[d] = 1 / g.cell_size[d];
   }
 
+  // Bodies (before the fluid, which is not sampled inside them).
+  if (absl::Status st = compile_bodies<Dim>(s, layers, &m); !st.ok()) return st;
+
   // Fluid particles.
   Real min_spacing = m.spacing;
   RealArray p_init;  // per rest density, m^2/s^2
@@ -794,6 +798,16 @@ absl::StatusOr<ModelPtr<Dim>> build_model(const Scene& s, const SceneSize& size)
     const size_t before = m.x0.size();
     const Real mass = lattice_mass(m.kernel, dx, m.rho0);
     sample_fluid_block<Dim>(fb, dx, mass, s.obstacles, &m.x0, &m.v0, &m.m0, &p_init);
+    if (m.terms.bodies) {
+      // Particles inside a body (grown by dx / 2) are left out, as for obstacles.
+      size_t out = before;
+      for (size_t k = before; k < m.x0.size(); ++k) {
+        if (inside_initial_body<Dim>(m, m.x0[k], 0.5 * dx)) continue;
+        m.x0[out] = m.x0[k], m.v0[out] = m.v0[k], m.m0[out] = m.m0[k], p_init[out] = p_init[k];
+        ++out;
+      }
+      m.x0.resize(out), m.v0.resize(out), m.m0.resize(out), p_init.resize(out);
+    }
     if (fb.hydrostatic) {
       apply_hydrostatic_masses<Dim>(fb, m.gravity, m.eos, m.rho0, before, m.x0, &m.m0);
     }

@@ -14,6 +14,7 @@
 #include <variant>
 #include <vector>
 
+#include "server/engine/body_types.h"
 #include "server/engine/neighbor_grid.h"
 #include "server/engine/scene.h"
 #include "server/engine/terms/term_sets.h"
@@ -49,6 +50,8 @@ struct ActiveTerms {
   bool open_faces = false;     // some face is open: the commit removes particles past it
   bool wall_contact = false;   // solid-particle walls or obstacles: a particle reaching a face
                                // is put back on it (Model::put_back_on_face)
+  bool bodies = false;         // moving bodies (bodies.h): their own passes run after each stage's
+  bool body_no_slip = false;   // viscous coupling to the bodies' particles (boundary.no_slip)
 };
 
 // One probe, compiled (see probes.h for what each kind measures).
@@ -151,6 +154,10 @@ struct Model {
   std::array<std::array<bool, 2>, Dim> solid_wall_face{};  // [axis][0 lower, 1 upper]
   std::vector<std::array<Vec<Dim>, 2>> obstacle_boxes;  // lo, hi
   Real solid_margin = 0;  // half the solid spacing: a face to its first layer's centres, m
+
+  // Moving bodies (bodies.h), in scene order, and their surface particles in their own frames.
+  std::vector<CompiledBody<Dim>> bodies;
+  BodyParticles<Dim> body_particles;
 
   // Initial fluid particles (what a reset returns to).
   VecArray<Dim> x0, v0;

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "absl/strings/str_format.h"
+#include "server/engine/bodies.h"
 
 namespace sph {
 namespace {
@@ -33,6 +34,9 @@ DivergenceCheck check_particle(const Model<Dim>& model, const State<Dim>& s, int
   if (model.axis_outside_domain(s.x_next[i]) >= 0) return DivergenceCheck::kLeftDomain;
   // Inside the wall's layers, or in an obstacle: the wall did not hold.
   if (model.solid_at(s.x_next[i]).any()) return DivergenceCheck::kWallPenetration;
+  if (model.terms.bodies && body_at(model, s.bodies_next, s.x_next[i]).body >= 0) {
+    return DivergenceCheck::kWallPenetration;
+  }
   if (s.rho[i] > model.rho0 * (1 + model.max_compression)) return DivergenceCheck::kCompression;
   return DivergenceCheck::kNone;
 }
@@ -83,19 +87,28 @@ Diagnosis check_state(const Model<Dim>& model, const Parallel& par, const State<
         solid = absl::StrFormat("the wall at %c = %g (the domain's %s %c face)", "xyz"[axis],
                                 upper ? model.domain_hi[axis] : model.domain_lo[axis],
                                 upper ? "upper" : "lower", "xyz"[axis]);
-      } else {
+      } else if (at.obstacle >= 0) {
         solid = absl::StrFormat("obstacles[%d]", at.obstacle);
       }
+      Real depth = at.depth;
+      if (!at.any()) {
+        const BodyAt in = body_at(model, s.bodies_next, x);
+        solid = model.bodies[in.body].label;
+        depth = in.depth;
+      }
+      const auto in_solid = [&](int64_t i) {
+        return model.solid_at(s.x_next[i]).any() ||
+               (model.terms.bodies && body_at(model, s.bodies_next, s.x_next[i]).body >= 0);
+      };
       int64_t inside = 0;
 #pragma omp parallel for num_threads(par.threads) schedule(static) reduction(+ : inside)
-      for (int64_t i = 0; i < n; ++i) inside += model.solid_at(s.x_next[i]).any() ? 1 : 0;
+      for (int64_t i = 0; i < n; ++i) inside += in_solid(i) ? 1 : 0;
       d.message = absl::StrFormat(
           "WALL_PENETRATION: particle %d entered %s, %.3g particle spacings past its face "
           "(among its solid particles) in step %d (t = %g s, dt = %g s): %s with |v| = %g m/s; "
           "%d fluid particle(s) inside solids. The wall's pressure did not stop the fluid: a "
           "stiffer fluid (a higher sound speed) or a smaller time step holds it",
-          d.particle, solid, at.depth / model.spacing, d.step, d.time, dt, where, v.norm(),
-          inside);
+          d.particle, solid, depth / model.spacing, d.step, d.time, dt, where, v.norm(), inside);
       break;
     }
     case DivergenceCheck::kCompression:

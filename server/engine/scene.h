@@ -241,6 +241,132 @@ struct SolidBox {
   }
 };
 
+// Moving bodies (bodies.h): a solid whose surface particles move with it.
+// Body shapes, in the body's own frame (centred on its centre).
+struct BodyBoxShape {
+  static constexpr std::string_view kName = "box";
+  static constexpr std::string_view kDoc = "a box centred on the body's centre";
+  Vec3 size;  // edge lengths along the body's axes, m
+
+  template <class V>
+  void visit(V& v) {
+    v("size", &size,
+      {.unit = "m", .doc = "edge lengths along the body's own axes, each > 0 (z = 0 in 2D)"});
+  }
+  void check(Checker* c) const {
+    for (int d = 0; d < c->dimension() && c->ok(); ++d) {
+      if (!(size[d] > 0 && size[d] < 1e6)) {
+        c->fail("size", absl::StrFormat("%c must be in (0, 1e6), got %g", "xyz"[d], size[d]));
+      }
+    }
+  }
+};
+struct BodySphereShape {
+  static constexpr std::string_view kName = "sphere";
+  static constexpr std::string_view kDoc = "a ball (a disc in 2D) centred on the body's centre";
+  Real radius = 0;  // m
+
+  template <class V>
+  void visit(V& v) {
+    v("radius", &radius, {.unit = "m", .range = schema::Range::closed(0, 1e6), .required = true});
+  }
+  void check(Checker* c) const {
+    if (!(radius > 0)) c->fail("radius", absl::StrFormat("must be > 0, got %g", radius));
+  }
+};
+using BodyShapeChoice = std::variant<BodyBoxShape, BodySphereShape>;
+
+// The motion is given: centre(t) = center + velocity t + amplitude sin(2 pi f t + phase),
+// rotation(t) = the rotation by angular_velocity t (a fixed axis) after the initial one.
+struct KinematicBody {
+  static constexpr std::string_view kName = "kinematic";
+  static constexpr std::string_view kDoc =
+      "the motion is given (the fluid does not move it): constant velocities plus a sinusoid";
+  Vec3 velocity;          // m/s
+  Vec3 angular_velocity;  // rad/s (in 2D only z)
+  Vec3 amplitude;         // of the sinusoidal displacement, m
+  Real frequency = 0;     // Hz
+  Real phase = 0;         // rad
+
+  template <class V>
+  void visit(V& v) {
+    v("velocity", &velocity, {.unit = "m/s", .doc = "constant linear velocity"});
+    v("angular_velocity", &angular_velocity,
+      {.unit = "rad/s",
+       .doc = "constant angular velocity (world frame; in 2D only z)",
+       .axial = true});
+    v("amplitude", &amplitude,
+      {.unit = "m",
+       .doc = "a sinusoidal displacement amplitude sin(2 pi frequency t + phase) added to the "
+              "centre (a piston wave maker)"});
+    v("frequency", &frequency,
+      {.unit = "Hz", .range = schema::Range::closed(0, 1e6), .doc = "of the sinusoid"});
+    v("phase", &phase, {.unit = "rad", .range = schema::Range::closed(-1e3, 1e3)});
+  }
+};
+// The fluid's pressure and viscous forces and gravity move it, as a rigid body.
+struct DynamicBody {
+  static constexpr std::string_view kName = "dynamic";
+  static constexpr std::string_view kDoc =
+      "moved by gravity and the fluid's forces as a rigid body; mass from density or mass";
+  Real density = 0;       // kg/m^3 (kg/m^2 in 2D); or
+  Real mass = 0;          // kg (kg/m in 2D)
+  Vec3 velocity;          // initial, m/s
+  Vec3 angular_velocity;  // initial, rad/s
+
+  template <class V>
+  void visit(V& v) {
+    v("density", &density,
+      {.unit = "kg/m^3",
+       .range = schema::Range::closed(0, 1e6),
+       .doc = "uniform density (kg/m^2 in 2D); exactly one of density and mass is > 0"});
+    v("mass", &mass,
+      {.unit = "kg", .range = schema::Range::closed(0, 1e12), .doc = "the mass (kg/m in 2D)"});
+    v("velocity", &velocity, {.unit = "m/s", .doc = "initial linear velocity"});
+    v("angular_velocity", &angular_velocity,
+      {.unit = "rad/s",
+       .doc = "initial angular velocity (world frame; in 2D only z)",
+       .axial = true});
+  }
+  void check(Checker* c) const {
+    if ((density > 0) == (mass > 0)) {
+      c->fail("", absl::StrFormat("exactly one of density and mass must be > 0, got density %g, "
+                                  "mass %g",
+                                  density, mass));
+    }
+  }
+};
+using BodyMotionChoice = std::variant<KinematicBody, DynamicBody>;
+
+struct BodySpec {
+  std::string name;  // for messages and outputs; may be empty
+  BodyShapeChoice shape;
+  Vec3 center;    // m
+  Vec3 rotation;  // rotation vector (axis x angle), rad; in 2D only z, the angle
+  BodyMotionChoice motion;
+
+  template <class V>
+  void visit(V& v) {
+    v("name", &name, {.doc = "for messages and outputs (up to 64 characters); may be empty"});
+    v("shape", &shape, {.doc = "the body's shape in its own frame", .required = true});
+    v("center", &center, {.unit = "m", .doc = "the centre at t = 0, inside the domain"});
+    v("rotation", &rotation,
+      {.unit = "rad",
+       .doc = "the orientation at t = 0 as a rotation vector (axis x angle); in 2D only z",
+       .axial = true});
+    v("motion", &motion, {.doc = "how the body moves"});
+  }
+  void check(Checker* c) const {
+    if (name.size() > 64) c->fail("name", "must be at most 64 characters");
+    for (int k = 0; k < 3 && c->ok(); ++k) {
+      if (!(std::abs(rotation[k]) <= 1e3)) {
+        c->fail("rotation",
+                absl::StrFormat("components must be within +-1e3, got %g", rotation[k]));
+      }
+    }
+  }
+};
+
 // What a probe measures (one number per sample; see probes.h for the definitions).
 struct PressureProbe {
   static constexpr std::string_view kName = "pressure";
@@ -346,6 +472,7 @@ struct ProbeSpec {
 inline constexpr size_t kMaxFluidBlocks = 256;
 inline constexpr size_t kMaxObstacles = 256;
 inline constexpr size_t kMaxProbes = 256;
+inline constexpr size_t kMaxBodies = 64;
 
 struct Scene {
   int dimension = 2;               // 2 or 3
@@ -370,6 +497,7 @@ struct Scene {
   std::vector<FluidBlock> fluid_blocks;  // at least one
   std::vector<SolidBox> obstacles;
   std::vector<ProbeSpec> probes;
+  std::vector<BodySpec> bodies;  // moving and floating bodies (bodies.h)
   // A probe sample is taken at step 0 and after every probe_every_steps steps.
   int64_t probe_every_steps = 1;
 
@@ -418,6 +546,10 @@ struct Scene {
     v("probe_every_steps", &probe_every_steps,
       {.range = schema::Range::at_least(1),
        .doc = "a probe sample is taken at step 0 and after every this many steps"});
+    v("bodies", &bodies,
+      {.doc = "moving (kinematic) and floating (dynamic) solid bodies, their surfaces sampled "
+              "with solid particles that move with them (a scene without bodies pays nothing)",
+       .max_items = kMaxBodies});
   }
 };
 

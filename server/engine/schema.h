@@ -111,6 +111,9 @@ struct Field {
   std::string_view doc = "";  // one line: what it means, what 0 means where 0 is special
   bool required = false;      // the API has no default for it: a scene must set it
   size_t max_items = 0;       // std::vector: at most this many (0: no limit)
+  // Vec3: an axial vector (a rotation, an angular velocity): in 2D only z, the plane's normal,
+  // may be non-zero (else only z must be 0).
+  bool axial = false;
 };
 
 // Names of an enum's values, in the order of their numeric values 0, 1, ...: an overload

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "absl/strings/str_format.h"
+#include "server/engine/bodies.h"
 #include "server/engine/pressure.h"
 #include "server/engine/time_step.h"
 
@@ -18,6 +19,7 @@ State<Dim> make_initial_state(const Model<Dim>& model) {
   s.rho = model.rho_init;
   s.id.resize(model.num_fluid());
   for (size_t i = 0; i < s.id.size(); ++i) s.id[i] = static_cast<uint32_t>(i);
+  s.bodies = initial_body_states(model);
   s.last.num_fluid = static_cast<int64_t>(model.num_fluid());
   s.last.num_solid = static_cast<int64_t>(model.num_solid());
   s.last.dt = model.dt_initial;
@@ -44,6 +46,8 @@ State<Dim> copy_state_proper(const State<Dim>& s) {
   c.pending_rho_dt = s.pending_rho_dt;
   c.num_removed = s.num_removed;
   c.wall_contacts = s.wall_contacts;
+  c.bodies = s.bodies;
+  c.body_wall_contacts = s.body_wall_contacts;
   c.status = s.status;
   c.diagnosis = s.diagnosis;
   c.last = s.last;

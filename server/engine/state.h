@@ -40,6 +40,11 @@ struct State {
   // Fluid particles the walls' contact rule put back on a face since t = 0, counted once per
   // particle and step (Model::put_back_on_face).
   int64_t wall_contacts = 0;
+  // Moving bodies (Model::bodies): each one's pose and velocities (and the fluid's force and
+  // torque on it in the last step), and how many times a dynamic body was put back out of a wall
+  // since t = 0 (bodies.h).
+  std::vector<BodyState<Dim>> bodies;
+  int64_t body_wall_contacts = 0;
   RunStatus status = RunStatus::kRunning;
   Diagnosis diagnosis;  // set when status == kDiverged
   Diagnostics last;     // diagnostics of the last successful step (set by its commit)
@@ -69,6 +74,18 @@ struct State {
   // Integrate: how many of them the walls' contact rule put back on a face (the commit counts
   // them into wall_contacts).
   int64_t step_wall_contacts = 0;
+  // Bodies (bodies.h). Neighbours: each body particle's offset from its body's centre and its
+  // velocity, world frame, at the step's start; each body's rotation; the fastest body particle's
+  // speed; per fluid particle its body neighbours (body_nb[body_nb_start[i] ..
+  // body_nb_start[i + 1]]). Forces: the force on the body of each such pair, N. Integrate: the
+  // bodies' proposed states (the commit swaps them in) and the step's body-wall contacts.
+  VecArray<Dim> body_offset, body_velocity;
+  std::vector<Eigen::Matrix<Real, Dim, Dim>> body_rotation;
+  Real body_max_speed = 0;
+  std::vector<uint32_t> body_nb_start, body_nb;
+  VecArray<Dim> body_pair_force;
+  std::vector<BodyState<Dim>> bodies_next;
+  int64_t step_body_wall_contacts = 0;
 
   // --- Scratch of the sort, reused between steps. ---
   std::vector<uint32_t> order, cell_scratch;  // the permutation into cell order; cell of each

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <utility>
 
+#include "server/engine/bodies.h"
 #include "server/engine/density.h"
 #include "server/engine/forces.h"
 #include "server/engine/integrate.h"
@@ -136,6 +137,10 @@ void commit(const Model<Dim>& model, const Parallel& par, const TimeStepChoice& 
   s->step += 1;
   s->time += dt.dt;
   s->wall_contacts += s->step_wall_contacts;
+  if (model.terms.bodies) {
+    std::swap(s->bodies, s->bodies_next);
+    s->body_wall_contacts += s->step_body_wall_contacts;
+  }
   if (model.terms.open_faces) remove_past_open_faces(model, s);
   fill_diagnostics(model, par, dt, dt_particle_id, s);
 }
@@ -149,15 +154,21 @@ bool step(const Model<Dim>& model, State<Dim>* s, const StepOptions& options) {
   StageTimes t;
   timed(&t.sort, [&] { sort_particles_by_cell(model, par, s); });
   timed(&t.neighbors, [&] { build_neighbor_lists(model, par, s); });
+  const bool bodies = model.terms.bodies;  // each stage's body pass (bodies.h)
+  if (bodies) timed(&t.neighbors, [&] { prepare_bodies(model, par, s); });
   timed(&t.density, [&] { compute_density(model, par, s); });
+  if (bodies) timed(&t.density, [&] { add_body_density(model, par, s); });
   timed(&t.pressure, [&] { compute_pressure(model, par, s); });
   timed(&t.pressure, [&] { compute_solid_pressure(model, par, s); });
   timed(&t.forces, [&] { compute_forces(model, par, s); });
+  if (bodies) timed(&t.forces, [&] { add_body_forces(model, par, s); });
   const TimeStepChoice dt =
       timed(&t.time_step, [&] { return choose_time_step(model, par, *s, options.dt_limit); });
   Diagnosis d = timed(&t.monitor, [&] { return check_time_step(model, *s, dt); });
   if (d.check != DivergenceCheck::kNone) return diverge(model, par, std::move(d), s);
+  if (bodies) timed(&t.integrate, [&] { advance_bodies(model, dt.dt, s); });
   timed(&t.integrate, [&] { integrate(model, par, dt.dt, dt.max_speed, s); });
+  if (bodies) timed(&t.integrate, [&] { apply_body_contacts(model, par, s); });
   d = timed(&t.monitor, [&] { return check_state(model, par, *s, dt.dt); });
   if (d.check != DivergenceCheck::kNone) return diverge(model, par, std::move(d), s);
   timed(&t.monitor, [&] { commit(model, par, dt, s); });

@@ -145,7 +145,9 @@ TimeStepChoice choose_time_step(const Model<Dim>& model, const Parallel& par, co
   } else {
     const Real l = model.smoothing_length;
     // Acoustic: l / (c + |v|max + 0.6 (alpha c0 + beta max mu)), with the compressed sound speed.
-    Real signal = c.max_sound_speed + c.max_speed;
+    // A moving body's surface is as fast as its fastest particle (bodies.h).
+    Real signal = c.max_sound_speed +
+                  (model.terms.bodies ? std::max(c.max_speed, s.body_max_speed) : c.max_speed);
     if (const auto* av = std::get_if<ArtificialViscosity>(&model.viscosity)) {
       signal += 0.6 * av->alpha * av->c0;
       if (av->beta > 0) signal += 0.6 * av->beta * max_mu(model, par, s, *av);

@@ -108,7 +108,10 @@ struct FieldValidator {
         const std::string axis = schema::cat(name, ".", std::string(1, "xyz"[d]));
         c->in_range(axis, (*x)[d], schema::Range::any());
       }
-      if (c->ok() && c->dimension() == 2 && x->z != 0) {
+      if (c->ok() && c->dimension() == 2 && f.axial && (x->x != 0 || x->y != 0)) {
+        c->fail(name, absl::StrFormat("in a 2D scene only z may be non-zero, got (%g, %g, %g)",
+                                      x->x, x->y, x->z));
+      } else if (c->ok() && c->dimension() == 2 && !f.axial && x->z != 0) {
         c->fail(schema::cat(name, ".z"), absl::StrFormat("must be 0 in a 2D scene, got %g", x->z));
       }
     } else if constexpr (schema::IsVector<T>::value) {

@@ -12,6 +12,7 @@
 #include "absl/strings/str_join.h"
 #include "google/protobuf/util/time_util.h"
 #include "server/convert/convert.h"
+#include "server/engine/bodies.h"
 #include "server/engine/check.h"
 
 namespace sph::service {
@@ -236,6 +237,10 @@ uint32_t model_crc32(const Model<Dim>& m) {
                              bytes_of(m.solids.x), bytes_of(m.solids.psi)}) {
     c = crc32_update(c, b.data(), b.size());
   }
+  // Bodies' samples (a scene without bodies keeps the CRC it had before them).
+  for (std::string_view b : {bytes_of(m.body_particles.local), bytes_of(m.body_particles.psi)}) {
+    if (!b.empty()) c = crc32_update(c, b.data(), b.size());
+  }
   return c;
 }
 
@@ -277,6 +282,12 @@ std::string write_checkpoint(const CheckpointSource<Dim>& src) {
   if (s.rho.size() == n && n > 0) {
     sections.push_back({"density", "f64", 1, static_cast<int64_t>(n), bytes_of(s.rho)});
   }
+  const std::vector<Real> bodies = pack_body_states<Dim>(s.bodies);
+  if (!m.bodies.empty()) {
+    sections.push_back({"body_state", "f64", body_state_components<Dim>(),
+                        static_cast<int64_t>(m.bodies.size()), bytes_of(bodies)});
+    h.set_body_wall_contacts(s.body_wall_contacts);
+  }
   ProbeLog::Samples samples;
   if (src.probes) {
     samples = src.probes->kept_samples();
@@ -316,6 +327,7 @@ absl::StatusOr<RestoredRun<Dim>> restore_run(const Model<Dim>& m, const Checkpoi
   const size_t k = m.probes.size();
   std::set<std::string> known = {"position", "velocity", "id", "density"};
   if (!m.probes.empty()) known.insert({"probe_step", "probe_time", "probe_value"});
+  if (!m.bodies.empty()) known.insert("body_state");
   for (const auto& [name, bytes] : file.sections) {
     if (!known.count(name)) {
       return bad(
@@ -371,6 +383,24 @@ absl::StatusOr<RestoredRun<Dim>> restore_run(const Model<Dim>& m, const Checkpoi
         absl::StrFormat("diagnostics.wall_contacts: must be >= 0, got %d", s.last.wall_contacts));
   }
   s.wall_contacts = s.last.wall_contacts;
+  if (!m.bodies.empty()) {
+    auto sec = section("body_state", "f64", body_state_components<Dim>(),
+                       static_cast<int64_t>(m.bodies.size()));
+    if (!sec.ok()) return sec.status();
+    if (!*sec) return bad("section \"body_state\" is missing");
+    std::vector<Real> values;
+    copy_into("body_state", &values);
+    if (absl::Status st = unpack_body_states(m, values, &s.bodies); !st.ok()) {
+      return bad(std::string(st.message()));
+    }
+    if (h.body_wall_contacts() < 0) {
+      return bad(
+          absl::StrFormat("body_wall_contacts: must be >= 0, got %d", h.body_wall_contacts()));
+    }
+    s.body_wall_contacts = h.body_wall_contacts();
+  } else if (h.body_wall_contacts() != 0) {
+    return bad("body_wall_contacts for a scene without bodies");
+  }
   if (h.diverged()) {
     if (absl::Status st = convert::from_proto(h.diagnosis(), &s.diagnosis); !st.ok()) {
       return bad(std::string(st.message()));

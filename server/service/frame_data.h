@@ -29,6 +29,7 @@ struct FrameData {
   std::vector<uint32_t> id;      // num_particles
   v1::Diagnostics diagnostics;
   v1::ProbeSamples probes;  // the probe samples this frame carries (empty without probes)
+  std::vector<v1::BodyPose> bodies;  // scenes with bodies: each one's pose, in scene order
 };
 
 }  // namespace sph::service

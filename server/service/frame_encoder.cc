@@ -431,6 +431,7 @@ bool encode_frame(const FrameData& data, const v1::FrameRequestOptions& options,
           }
         }
       }
+      for (const v1::BodyPose& b : data.bodies) *h->add_bodies() = b;
       if (surface) {
         v1::SurfaceInfo* si = h->mutable_surface();
         si->set_num_vertices(surface->mesh.num_vertices());

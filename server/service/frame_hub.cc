@@ -115,6 +115,7 @@ std::shared_ptr<const FrameData> fluid_only(const FrameData& f) {
   o.spacing = f.spacing;
   o.diagnostics = f.diagnostics;
   o.probes = f.probes;
+  o.bodies = f.bodies;
   const size_t n = static_cast<size_t>(f.num_fluid), d = static_cast<size_t>(f.dimension);
   auto head = [](const auto& v, size_t k) {
     return std::decay_t<decltype(v)>(v.begin(), v.begin() + std::min(k, v.size()));

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <limits>
 
+#include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "google/protobuf/util/time_util.h"
 #include "server/convert/convert.h"
@@ -332,6 +333,28 @@ std::shared_ptr<const FrameData> Session::snapshot(const FieldMask& mask, Snapsh
         }
         f.spacing = m.spacing;
         f.diagnostics = convert::to_proto(s.last);
+        for (size_t k = 0; k < m.bodies.size(); ++k) {
+          const auto& b = s.bodies[k];
+          v1::BodyPose& pose = f.bodies.emplace_back();
+          pose.set_name(m.scene.bodies[k].name.empty() ? absl::StrCat("bodies[", k, "]")
+                                                       : m.scene.bodies[k].name);
+          const auto vec = [&](const auto& v, int n, int first, v1::Vec3* out) {
+            double c[3] = {0, 0, 0};
+            for (int d = 0; d < n; ++d) c[first + d] = v[d];
+            out->set_x(c[0]), out->set_y(c[1]), out->set_z(c[2]);
+          };
+          vec(b.center, D, 0, pose.mutable_center());
+          Eigen::Quaternion<double> q = b.orientation.q;
+          if constexpr (D == 2) {
+            q = Eigen::AngleAxis<double>(b.orientation.angle, Eigen::Vector3d::UnitZ());
+          }
+          pose.set_qw(q.w()), pose.set_qx(q.x()), pose.set_qy(q.y()), pose.set_qz(q.z());
+          vec(b.velocity, D, 0, pose.mutable_velocity());
+          vec(b.omega, 3, 0, pose.mutable_angular_velocity());
+          vec(b.force, D, 0, pose.mutable_force());
+          vec(b.torque, 3, 0, pose.mutable_torque());
+          pose.set_dynamic(m.bodies[k].dynamic);
+        }
         // at[i]: the state's (cell-sorted) row of the frame's row i, the fluid particles in
         // increasing id order (all of them, or those left when open faces removed some).
         const size_t n_model = m.num_fluid();

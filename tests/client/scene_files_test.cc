@@ -34,13 +34,14 @@ const fs::path kScenesDir{SPH_SCENES_DIR};
 
 // The scene files scenes/README.md documents.
 const std::vector<std::string> kExpectedScenes = {
-    "lecture_demo", "dam_break_2d", "dam_break_3d",   "hydrostatic_tank", "elliptical_drop",
-    "taylor_green", "poiseuille",   "drop_into_pool", "spheric_test2"};
+    "lecture_demo",    "dam_break_2d",  "dam_break_3d", "hydrostatic_tank",
+    "elliptical_drop", "taylor_green",  "poiseuille",   "drop_into_pool",
+    "spheric_test2",   "wave_flume_2d", "pond_3d"};
 
 // Steps taken by the smoke test: enough for the first pressure waves of the release or impact
 // to cross a few support radii, few enough that all files together step in about a second.
 const std::map<std::string, int> kSmokeSteps = {
-    {"dam_break_3d", 10}, {"drop_into_pool", 50}, {"spheric_test2", 5}};
+    {"dam_break_3d", 10}, {"drop_into_pool", 50}, {"spheric_test2", 5}, {"pond_3d", 20}};
 constexpr int kDefaultSmokeSteps = 100;
 
 const StepOptions kTwoThreads{.parallel = {2}};
@@ -418,6 +419,33 @@ TEST(SceneFiles, DropIntoPoolHasPoolAndFallingDrop) {
   EXPECT_NEAR(p_drop.y() / m_drop, -2, 1e-12);
   // c0 is 10 x an upper bound on the impact speed, sqrt(2 g 1 m) + 2 m/s.
   EXPECT_GE(m->c0, 10 * (std::sqrt(2 * 9.81 * 1.0) + 2) - 1);
+}
+
+TEST(SceneFiles, WaveFlumeHasAPistonAtTheDeepEnd) {
+  auto m = load_model<2>("wave_flume_2d");
+  ASSERT_NE(m, nullptr);
+  ASSERT_EQ(m->bodies.size(), 1u);
+  const CompiledBody<2>& piston = m->bodies[0];
+  EXPECT_FALSE(piston.dynamic);
+  // A stroke of 2 x 3 cm at 0.8 Hz, its face half a spacing from the water (x = 0.295).
+  EXPECT_EQ(piston.amplitude, Vec<2>(0.03, 0));
+  EXPECT_NEAR(piston.angular_frequency, 2 * std::numbers::pi * 0.8, 1e-12);
+  EXPECT_NEAR(piston.center0.x() + piston.half.x(), 0.295, 1e-12);
+  EXPECT_EQ(count_fluid_inside(*m, {{0, 0, 0}, {0.3, 1, 0}}), 0u);
+  EXPECT_EQ(m->num_fluid(), 285u * 25u);
+}
+
+TEST(SceneFiles, PondHasAFloatingDuckAndAFan) {
+  auto m = load_model<3>("pond_3d");
+  ASSERT_NE(m, nullptr);
+  ASSERT_EQ(m->bodies.size(), 2u);
+  const CompiledBody<3>& duck = m->bodies[0];
+  EXPECT_TRUE(duck.dynamic);
+  EXPECT_NEAR(duck.mass, 500 * 0.24 * 0.16 * 0.16, 1e-12);
+  // Half as dense as water: it floats at half its height (8 cm); it starts 2 cm higher.
+  EXPECT_NEAR(0.4 - (duck.center0.y() - 0.08), 0.08 - 0.02, 1e-12);
+  EXPECT_FALSE(m->bodies[1].dynamic);
+  EXPECT_EQ(m->bodies[1].omega, Eigen::Vector3d(0, 3, 0));
 }
 
 }  // namespace

@@ -538,10 +538,9 @@ TEST(SceneChoices, EveryChoiceOfTheSceneWithItsOptions) {
     }
   }
   EXPECT_EQ(fields, (std::set<std::string>{"kernel", "fluid.equation_of_state", "fluid.viscosity",
-                                           "fluid.density", "time_step", "walls",
-                                           "boundary.model", "boundary.pressure",
-                                           "fluid_blocks[].shape",
-                                           "probes[].kind"}));
+                                           "fluid.density", "time_step", "walls", "boundary.model",
+                                           "boundary.pressure", "fluid_blocks[].shape",
+                                           "probes[].kind", "bodies[].shape", "bodies[].motion"}));
 }
 
 // The compiled facts name the chosen terms as the scene names them.

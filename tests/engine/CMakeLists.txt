@@ -26,3 +26,4 @@ sph_add_test(solid_pressure_test SOURCES solid_pressure_test.cc LIBS sph_engine 
              LABELS physics)
 sph_add_test(open_faces_test SOURCES open_faces_test.cc LIBS sph_engine LABELS physics)
 sph_add_test(wall_contact_test SOURCES wall_contact_test.cc LIBS sph_engine sph_scenes LABELS physics)
+sph_add_test(bodies_test SOURCES bodies_test.cc LIBS sph_engine sph_scenes LABELS physics)

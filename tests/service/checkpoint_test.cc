@@ -298,6 +298,39 @@ TEST(CheckpointContinues, ThreeDimensionsWendlandObstacle) {
   expect_continues_bitwise(s, 8, 8, "3D dam break, Wendland, obstacle");
 }
 
+// Bodies: their poses, velocities and last forces are state proper (the "body_state" section,
+// compared bit for bit with every other section by expect_same).
+TEST(CheckpointContinues, DynamicAndKinematicBodies2d) {
+  Scene s = dam_break();
+  BodySpec box;
+  box.shape = BodyBoxShape{.size = {0.3, 0.2, 0}};
+  box.center = {0.3, 0.5, 0};
+  box.rotation = {0, 0, 0.2};
+  box.motion = DynamicBody{.density = 600, .angular_velocity = {0, 0, 1}};
+  s.bodies.push_back(box);
+  BodySpec paddle;
+  paddle.name = "paddle";
+  paddle.shape = BodySphereShape{.radius = 0.15};
+  paddle.center = {0.7, 1.0, 0};
+  paddle.motion =
+      KinematicBody{.angular_velocity = {0, 0, 2}, .amplitude = {0.05, 0, 0}, .frequency = 2};
+  s.bodies.push_back(paddle);
+  expect_continues_bitwise(s, 20, 20, "2D dynamic and kinematic bodies", 2);
+}
+
+TEST(CheckpointContinues, SpinningDynamicBody3d) {
+  scenes::DamBreakOptions o;
+  o.spacing = 0.1;
+  Scene s = scenes::dam_break_3d(o, false);
+  BodySpec b;
+  b.shape = BodyBoxShape{.size = {0.3, 0.2, 0.2}};
+  b.center = {0.5, 0.5, 0.5};
+  b.rotation = {0.1, 0.2, 0.3};
+  b.motion = DynamicBody{.density = 700, .angular_velocity = {1, -1, 0.5}};
+  s.bodies.push_back(b);
+  expect_continues_bitwise(s, 8, 8, "3D spinning dynamic body");
+}
+
 TEST(CheckpointContinues, FromStepZero) {
   // No densities yet (summation) or the initial ones (continuity); no pressures.
   expect_continues_bitwise(with_probes(dam_break()), 0, 10, "summation from t = 0");
