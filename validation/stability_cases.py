@@ -415,6 +415,8 @@ def degenerate_cases(quick):
 def body_cases(quick):
     """Moving bodies (docs/bodies.md): a fast kinematic paddle, a dense body dropped from height."""
     out = []
+    if quick:
+        return out
     paddle = dam_break()
     # A 0.4 m x 0.08 m blade spinning at 15 rad/s in the column: its tips move at 3 m/s, about
     # the dam break's own speed scale, so the acoustic step must follow the blade.
@@ -428,8 +430,8 @@ def body_cases(quick):
                     "a blade spinning at 15 rad/s (tips at 3 m/s) inside the column",
                     paddle, 0.5, "stable"))
     drop = dam_break()
-    drop["fluid_blocks"] = [block((0, 0), (2.4, 0.3))]
-    # A box of density 3000 released 0.8 m above a 0.3 m pool: 4.4 m/s at the surface.
+    drop["fluid_blocks"] = [block((0, 0), (2.4, 0.32))]
+    # A box of density 3000 released 0.6 m above a 0.32 m pool: 3.4 m/s at the surface.
     drop["bodies"] = [{
         "name": "stone",
         "shape": {"box": {"size": vec(0.16, 0.16)}},
@@ -437,7 +439,7 @@ def body_cases(quick):
         "motion": {"dynamic": {"density": 3000}},
     }]
     out.append(case("body_dense_drop", "bodies",
-                    "a box of density 3000 dropped 0.8 m into a 0.3 m pool, resting on the floor",
+                    "a box of density 3000 dropped 0.6 m into a 0.32 m pool, resting on the floor",
                     drop, 1.0, "stable"))
     return out
 

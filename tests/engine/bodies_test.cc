@@ -10,6 +10,7 @@
 #include <cstdio>
 #include <cstring>
 #include <map>
+#include <utility>
 
 #include "server/scenes/example_scenes.h"
 #include "tests/support/sph_test_util.h"
@@ -436,6 +437,44 @@ TEST(Bodies, DISABLED_CostOfABodyAgainstAnObstacle) {
           1e3 * total.integrate / steps);
     }
   }
+}
+
+// A fast body's surface speed enters the acoustic criterion like the fastest fluid particle's.
+TEST(Bodies, AFastBodySetsTheAcousticStep) {
+  Scene scene = tank(2, 0.025, 1.5, 0.8, 0.5);
+  scene.bodies.push_back(box_body({0.4, 0.25, 0}, {0.2, 0.2, 0}, KinematicBody{}));
+  Scene fast = scene;
+  std::get<KinematicBody>(fast.bodies[0].motion).velocity = {20, 0, 0};
+  const auto first_dt = [](const Scene& s) {
+    auto model = testing::compile_or_die<2>(s);
+    State<2> st = make_initial_state(*model);
+    EXPECT_TRUE(step(*model, &st, StepOptions{})) << st.diagnosis.message;
+    return std::pair(st.last.dt_acoustic, model->time_step.cfl * model->smoothing_length);
+  };
+  const auto [at_rest, cfl_l] = first_dt(scene);
+  const auto [moving, cfl_l_again] = first_dt(fast);
+  // dt = cfl l / (c_max + max(|v|, the body's speed)), c_max from the body at rest's step (the
+  // water is still, so |v| ~ 0 there).
+  const Real c_max = cfl_l / at_rest;
+  EXPECT_NEAR(moving, cfl_l / (c_max + 20), 1e-3 * moving);
+}
+
+// Fluid driven deep into a body in one step is the monitor's WALL_PENETRATION, naming the body.
+TEST(Bodies, FluidDeepInsideABodyIsDiagnosedNamingIt) {
+  Scene scene = tank(2, 0.025, 1.5, 0.8, 0.5);
+  BodySpec ram = box_body({0.4, 0.25, 0}, {0.2, 0.2, 0}, KinematicBody{.velocity = {5, 0, 0}});
+  ram.name = "ram";
+  scene.bodies.push_back(ram);
+  scene.time_step = FixedTimeStep{.dt = 0.01};  // 5 cm, two spacings, in one step
+  auto model = testing::compile_or_die<2>(scene);
+  State<2> s = make_initial_state(*model);
+  EXPECT_FALSE(step_n(*model, &s, 5, StepOptions{}) == 5);
+  ASSERT_TRUE(s.diverged());
+  EXPECT_EQ(s.diagnosis.check, DivergenceCheck::kWallPenetration);
+  EXPECT_NE(s.diagnosis.message.find("entered bodies[0] (ram)"), std::string::npos)
+      << s.diagnosis.message;
+  // The failed step was not committed: the body is where the last good step left it.
+  EXPECT_NEAR(s.bodies[0].center[0], 0.4 + 5 * s.time, 1e-12);
 }
 
 }  // namespace

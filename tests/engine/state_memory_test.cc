@@ -80,12 +80,14 @@ Scene with_continuity_and_shifting(Scene s) {
 
 void expect_both_variants_close(const std::string& name, const Scene& scene) {
   const Scene variant = with_continuity_and_shifting(scene);
+  // Bodies take summation density without shifting only (docs/bodies.md).
+  const bool variant_ok = scene.bodies.empty();
   if (scene.dimension == 2) {
     expect_estimate_close<2>(name, scene);
-    expect_estimate_close<2>(name + " +continuity+shifting", variant);
+    if (variant_ok) expect_estimate_close<2>(name + " +continuity+shifting", variant);
   } else {
     expect_estimate_close<3>(name, scene);
-    expect_estimate_close<3>(name + " +continuity+shifting", variant);
+    if (variant_ok) expect_estimate_close<3>(name + " +continuity+shifting", variant);
   }
 }
 

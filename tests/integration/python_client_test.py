@@ -78,6 +78,8 @@ def main():
             "boundary.pressure": "SOLID_PRESSURE_MIRROR",
             "fluid_blocks[].shape": "box",
             "probes[].kind": "pressure",
+            "bodies[].shape": "box",
+            "bodies[].motion": "kinematic",
         }
         assert set(choices) == set(some) and all(v in choices[k] for k, v in some.items()), choices
         # The same list from the Python descriptors: each choice's options are the fields of
