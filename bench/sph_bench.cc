@@ -10,6 +10,8 @@
 //      the ratio to SPlisHSPlasH's ns per fluid particle-step, peak RSS per particle, and the
 //      time per stage (State::last.stages: sort, neighbors, density, pressure, forces,
 //      time_step, integrate, monitor) in ms per step and %.
+//   1b. cycles per pair of each pair loop (density, forces; the list build per pair and per
+//      candidate; the time step per particle) from the stage times, the pair counts and the clock.
 //   2. scaling series: ns per fluid particle-step against the ~10k scene of the same dimension.
 //   3. thread series: 1 vs N threads on the two ~100k reference scenes.
 //   3b. sparse domains: the reference columns (2D r = 0.005, 3D r = 0.0125) with reflecting
@@ -30,6 +32,7 @@
 #include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
+#include <x86intrin.h>
 
 #include <algorithm>
 #include <chrono>
@@ -44,6 +47,7 @@
 
 #include "server/engine/compile_scene.h"
 #include "server/engine/cpu_features.h"
+#include "server/engine/neighbor_grid.h"
 #include "server/engine/state_memory.h"
 #include "server/engine/step.h"
 #include "server/scenes/example_scenes.h"
@@ -59,6 +63,8 @@ struct Options {
   std::string only;  // run only the cases whose name contains this (empty = all)
   bool exact = false;  // --exact: only the case named `only`
   bool stream = true;  // run sph_stream_bench (streaming overhead, round trip) at the end
+  double to_time = 0;  // --to-time T: time to solution, step each chosen scene from t = 0 to T
+  int trace = 20;      // --trace N: dt trace lines per --to-time run (0 = none)
 };
 
 // What a child sends back through its pipe (plain struct, same binary).
@@ -74,9 +80,14 @@ struct Result {
   double rss_peak_bytes = 0, rss_delta_bytes = 0;
   double compile_s = 0;
   double pairs_per_particle = 0;  // neighbour-list entries (fluid + solid, self included) per fluid
+  double candidates_per_particle = 0;  // particles in the cells the list build tests, per fluid
   double grid_cells = 0;
   int sparse = 0;             // the grid's layout
   double estimate_bytes = 0;  // estimate_state_bytes() of the model
+  // --to-time: the simulated time reached, the wall seconds of stepping to it (the scene's
+  // compilation not counted), the smallest and the last dt, and the steps by DtReason.
+  double sim_time = 0, wall_s = 0, dt_min = 0, dt_last = 0, dt_first = 0;
+  int64_t reason_steps[6] = {};
 };
 
 double proc_status_kb(const char* key) {
@@ -151,6 +162,15 @@ Result run_scene(const sph::Scene& scene, const Options& opt, int threads,
   r.stages = stages;
   r.stages *= f;
   r.pairs_per_particle = r.fluid > 0 ? static_cast<double>(s.neighbors.entries()) / r.fluid : 0;
+  {  // The candidates the last list build tested: the particles in the cells around each one.
+    double cand = 0;
+    for (size_t i = 0; i < s.num_fluid(); ++i) {
+      auto count = [&](uint32_t b, uint32_t e, const sph::Vec<Dim>&) { cand += e - b; };
+      sph::for_each_neighbor_cell<Dim>(m.grid, s.cells, s.x[i], count);
+      if (m.terms.solids) sph::for_each_neighbor_cell<Dim>(m.grid, m.solids.cells, s.x[i], count);
+    }
+    r.candidates_per_particle = r.fluid > 0 ? cand / r.fluid : 0;
+  }
   r.rss_peak_bytes = proc_status_kb("VmHWM:") * 1024;
   if (r.rss_peak_bytes == 0) {
     rusage ru{};
@@ -158,6 +178,87 @@ Result run_scene(const sph::Scene& scene, const Options& opt, int threads,
     r.rss_peak_bytes = static_cast<double>(ru.ru_maxrss) * 1024;
   }
   r.rss_delta_bytes = r.rss_peak_bytes - rss0;
+  r.ok = 1;
+  return r;
+}
+
+// --to-time: steps the scene from t = 0 to `t_end` and times it (time to solution). Prints a dt
+// trace (`trace` lines, evenly spaced in simulated time) from the child: what set the step, the
+// particle behind it (its neighbour count, density and acceleration), and how far the largest
+// acceleration stands out of the rest (the 99.9th and 99.99th percentile of |a| over the fluid).
+template <int Dim>
+Result run_to_time(const sph::Scene& scene, const Options& opt, int threads, const char* name) {
+  Result r;
+  auto model = sph::compile_scene_as<Dim>(scene);
+  if (!model.ok()) {
+    std::snprintf(r.error, sizeof r.error, "%s", std::string(model.status().message()).c_str());
+    return r;
+  }
+  const sph::Model<Dim>& m = **model;
+  sph::State<Dim> s = sph::make_initial_state(m);
+  r.fluid = static_cast<int64_t>(m.num_fluid());
+  r.solid = static_cast<int64_t>(m.num_solid());
+  r.threads = threads;
+  sph::StepOptions o;
+  o.parallel.threads = threads;
+  const double t_end = opt.to_time;
+  double next_trace = 0;
+  const double trace_every = opt.trace > 0 ? t_end / opt.trace : 2 * t_end;
+  if (opt.trace > 0) {
+    std::printf("DT %-16s %8s %7s %10s %-8s %10s %10s %9s %6s %7s %9s %9s %9s %9s  %s\n", "scene",
+                "t", "step", "dt", "reason", "dt_acou", "dt_force", "particle", "nbrs", "rho/r0",
+                "|a|", "a_p99.9", "a_p99.99", "|v|max", "position");
+  }
+  double wall = 0;
+  r.dt_min = 1e30;
+  std::vector<double> amag;
+  while (s.time < t_end) {
+    const auto t0 = std::chrono::steady_clock::now();
+    if (!sph::step(m, &s, o)) {
+      std::snprintf(r.error, sizeof r.error, "step %lld (t = %.4g): %s",
+                    static_cast<long long>(s.step), static_cast<double>(s.time),
+                    s.diagnosis.message.c_str());
+      return r;
+    }
+    wall += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const sph::Diagnostics& d = s.last;
+    if (r.steps == 0) r.dt_first = d.dt;
+    ++r.steps;
+    r.dt_min = std::min<double>(r.dt_min, d.dt);
+    r.dt_last = d.dt;
+    r.reason_steps[static_cast<int>(d.dt_reason)]++;
+    if (opt.trace > 0 && s.time >= next_trace) {  // (not timed)
+      next_trace += trace_every;
+      int64_t i = -1;
+      for (size_t k = 0; k < s.id.size() && d.dt_particle >= 0; ++k) {
+        if (s.id[k] == d.dt_particle) i = static_cast<int64_t>(k);
+      }
+      amag.resize(s.num_fluid());
+      for (size_t k = 0; k < s.num_fluid(); ++k) amag[k] = s.a[k].norm();
+      std::sort(amag.begin(), amag.end());
+      auto pct = [&](double q) {
+        return amag.empty() ? 0.0
+                            : amag[static_cast<size_t>(q * static_cast<double>(amag.size() - 1))];
+      };
+      std::printf(
+          "DT %-16s %8.4f %7lld %10.3e %-8s %10.3e %10.3e %9lld %6d %7.3f %9.3g %9.3g %9.3g %9.3g  "
+          "(%.3f, %.3f, %.3f)\n",
+          name, static_cast<double>(s.time), static_cast<long long>(s.step),
+          static_cast<double>(d.dt), sph::to_string(d.dt_reason),
+          static_cast<double>(d.dt_acoustic), static_cast<double>(d.dt_force),
+          static_cast<long long>(d.dt_particle),
+          i >= 0 ? static_cast<int>(s.neighbors.fluid(i).size() + s.neighbors.solid(i).size()) : -1,
+          i >= 0 ? static_cast<double>(s.rho[i] / m.rho0) : 0.0,
+          i >= 0 ? static_cast<double>(s.a[i].norm()) : 0.0, pct(0.999), pct(0.9999),
+          static_cast<double>(d.max_speed), static_cast<double>(d.dt_particle_position[0]),
+          static_cast<double>(d.dt_particle_position[1]),
+          static_cast<double>(d.dt_particle_position[2]));
+      std::fflush(stdout);
+    }
+  }
+  r.sim_time = s.time;
+  r.wall_s = wall;
+  r.ns_median = r.ns_min = r.ns_max = 1e9 * wall / (static_cast<double>(r.steps) * r.fluid);
   r.ok = 1;
   return r;
 }
@@ -193,6 +294,7 @@ Result run_variant(const Case& c, const Options& opt, int threads) {
       copt.max_grid_cells = 0;
       break;
   }
+  if (opt.to_time > 0) return run_to_time<Dim>(s, opt, threads, c.name.c_str());
   return run_scene<Dim>(s, opt, threads, copt);
 }
 
@@ -368,12 +470,16 @@ int main(int argc, char** argv) {
     else if (a == "--bandwidth") opt.bandwidth_only = true;
     else if (a == "--only" && i + 1 < argc) opt.only = argv[++i];
     else if (a == "--no-stream") opt.stream = false;
+    else if (a == "--to-time" && i + 1 < argc)
+      opt.to_time = std::atof(argv[++i]);
+    else if (a == "--trace")
+      opt.trace = next();
     else if (a == "--exact")
       opt.exact = true;
     else {
       std::fprintf(stderr,
                    "usage: sph_bench [--quick] [--threads N] [--reps K] [--steps S] [--bandwidth] "
-                   "[--only NAME_PART [--exact]] [--no-stream]\n");
+                   "[--only NAME_PART [--exact]] [--no-stream] [--to-time T [--trace N]]\n");
       return 2;
     }
   }
@@ -411,6 +517,44 @@ int main(int argc, char** argv) {
       {"ref_3d_r0.0125", 3, 0.0125, 1410, 59319, 177095},
       {"ref_3d_r0.01", 3, 0.01, 1280, 117649, 276678},
   };
+  if (opt.to_time > 0) {  // time to solution only
+    std::printf(
+        "\n== time to solution: wall seconds of stepping from t = 0 to %g s (compilation "
+        "not counted) ==\n",
+        opt.to_time);
+    std::vector<std::pair<Case, Result>> done;
+    for (const Case& c : refs) {
+      const Result r = run_case(c, opt, opt.threads);
+      if (r.skipped) continue;
+      if (!r.ok) {
+        std::printf("%-18s FAILED: %s\n", c.name.c_str(), r.error);
+        continue;
+      }
+      done.emplace_back(c, r);
+    }
+    std::printf("%-18s %8s %8s %4s %9s %8s %10s %10s %10s %10s %9s   %s\n", "scene", "fluid",
+                "solid", "thr", "sim_s", "steps", "wall_s", "ns/pstep", "dt_first", "dt_last",
+                "dt_min", "steps by reason");
+    for (const auto& [c, r] : done) {
+      std::string reasons;
+      for (int k = 0; k < 6; ++k) {
+        if (r.reason_steps[k] == 0) continue;
+        reasons +=
+            std::string(sph::kDtReasonNames[k]) + "=" + std::to_string(r.reason_steps[k]) + " ";
+      }
+      std::printf("%-18s %8lld %8lld %4d %9.4f %8d %10.2f %10.1f %10.3e %10.3e %9.3e   %s\n",
+                  c.name.c_str(), static_cast<long long>(r.fluid), static_cast<long long>(r.solid),
+                  r.threads, r.sim_time, r.steps, r.wall_s, r.ns_median, r.dt_first, r.dt_last,
+                  r.dt_min, reasons.c_str());
+      std::printf(
+          "RESULT section=to_time,scene=%s,threads=%d,fluid=%lld,sim_s=%.5f,steps=%d,"
+          "wall_s=%.3f,ns_per_particle_step=%.2f,dt_first=%.4e,dt_last=%.4e,dt_min=%.4e,"
+          "load1=%s\n",
+          c.name.c_str(), r.threads, static_cast<long long>(r.fluid), r.sim_time, r.steps, r.wall_s,
+          r.ns_median, r.dt_first, r.dt_last, r.dt_min, load_now().c_str());
+    }
+    return done.empty() ? 1 : 0;
+  }
   std::vector<Result> ref_results;
   for (const Case& c : refs) {
     ref_results.push_back(run_case(c, opt, opt.threads));
@@ -452,6 +596,64 @@ int main(int argc, char** argv) {
     std::printf("%-18s %s\n", refs[i].name.c_str(), stage_line(ref_results[i], ' ').c_str());
   }
   std::fflush(stdout);
+
+  // 1b. Cycles per pair: a stage's wall time x the clock x the threads, over the pairs it
+  // evaluates (the neighbour-list entries, fluid and solid, self included) or, for the list
+  // build, the candidates it tests. The clock: /proc/cpuinfo's "cpu MHz" of the first core (the
+  // nominal rate; a boosting core runs faster, so these are cycles at that rate), with the TSC
+  // rate measured over 200 ms beside it.
+  {
+    double mhz = 0;
+    {
+      std::ifstream f("/proc/cpuinfo");
+      std::string line;
+      while (std::getline(f, line)) {
+        if (line.rfind("cpu MHz", 0) == 0) {
+          mhz = std::atof(line.substr(line.find(':') + 1).c_str());
+          break;
+        }
+      }
+    }
+    const auto t0 = std::chrono::steady_clock::now();
+    const uint64_t c0 = __rdtsc();
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    const uint64_t c1 = __rdtsc();
+    const double tsc_ghz =
+        static_cast<double>(c1 - c0) /
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / 1e9;
+    const double ghz = mhz > 0 ? mhz / 1e3 : tsc_ghz;
+    std::printf(
+        "\n== cycles per pair (%.3f GHz from /proc/cpuinfo, TSC %.3f GHz; x %d threads; "
+        "pairs = list entries incl. self; cand = particles in the cells tested) ==\n",
+        ghz, tsc_ghz, opt.threads);
+    std::printf("%-18s %10s %10s %12s %12s %12s %14s %14s\n", "scene", "pairs/part", "cand/part",
+                "density", "forces", "neighbors", "neighb/cand", "time_step/part");
+    for (size_t i = 0; i < refs.size(); ++i) {
+      const Result& r = ref_results[i];
+      if (!r.ok) continue;
+      const double pairs = r.pairs_per_particle * static_cast<double>(r.fluid);
+      const double cand = r.candidates_per_particle * static_cast<double>(r.fluid);
+      const double cyc = ghz * 1e6 * r.threads;  // cycles per ms, all threads
+      auto per = [&](double ms, double n) { return n > 0 ? ms * cyc / n : 0.0; };
+      std::printf("%-18s %10.1f %10.1f %12.1f %12.1f %12.1f %14.2f %14.1f\n", refs[i].name.c_str(),
+                  r.pairs_per_particle, r.candidates_per_particle, per(r.stages.density, pairs),
+                  per(r.stages.forces, pairs), per(r.stages.neighbors, pairs),
+                  per(r.stages.neighbors, cand),
+                  per(r.stages.time_step, static_cast<double>(r.fluid)));
+      char buf[400];
+      std::snprintf(buf, sizeof buf,
+                    "RESULT section=cycles,scene=%s,ghz=%.3f,tsc_ghz=%.3f,threads=%d,"
+                    "pairs_per_particle=%.2f,candidates_per_particle=%.2f,density_cpp=%.2f,"
+                    "forces_cpp=%.2f,neighbors_cpp=%.2f,neighbors_cpc=%.3f,time_step_cpp=%.2f",
+                    refs[i].name.c_str(), ghz, tsc_ghz, r.threads, r.pairs_per_particle,
+                    r.candidates_per_particle, per(r.stages.density, pairs),
+                    per(r.stages.forces, pairs), per(r.stages.neighbors, pairs),
+                    per(r.stages.neighbors, cand),
+                    per(r.stages.time_step, static_cast<double>(r.fluid)));
+      g_results.push_back(buf);
+    }
+    std::fflush(stdout);
+  }
 
   // 2. Scaling series.
   std::vector<double> sizes2 = {1e4, 3e4, 1e5, 3e5, 1e6};
