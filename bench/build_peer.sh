@@ -46,9 +46,24 @@ if [[ -n ${PEER_COMPACTNSEARCH_TAG:-} ]]; then
   }
 fi
 
+# An older CompactNSearch (a mirror's) has no NeighborhoodSearch::reset(), which 2.16 calls only in
+# SimulatorBase::reset(), the GUI's reset button and method-change callbacks: never in a --no-gui
+# run. Where the installed header lacks it, that one call is commented out (original kept).
+fix_reset() {
+  local hdr f=$PEER_DIR/Simulator/SimulatorBase.cpp
+  hdr=$BUILD/extern/install/NeighborhoodSearch/include/CompactNSearch.h
+  if [[ -f $hdr ]] && ! grep -q 'void reset' "$hdr" && grep -q '^\s*Simulation::getCurrent()->getNeighborhoodSearch()->reset();' "$f"; then
+    sed -i.orig 's|^\(\s*\)Simulation::getCurrent()->getNeighborhoodSearch()->reset();|\1// (bench/build_peer.sh: this CompactNSearch has no reset(); GUI only) &|' "$f"
+    echo "NOTE: $f: the GUI-only NeighborhoodSearch::reset() call commented out (original kept as $f.orig)"
+  fi
+}
+
 dbl=OFF
 [[ ${PEER_DOUBLE:-0} == 1 ]] && dbl=ON
 cmake -S "$PEER_DIR" -B "$BUILD" -DCMAKE_BUILD_TYPE=Release -DUSE_DOUBLE_PRECISION=$dbl \
   -DUSE_PYTHON_BINDINGS=OFF -DCMAKE_POLICY_VERSION_MINIMUM=3.10
+# CompactNSearch is installed first, so its header can be checked before the simulator compiles.
+nice -n 10 cmake --build "$BUILD" -j2 --target Ext_NeighborhoodSearch
+fix_reset
 nice -n 10 cmake --build "$BUILD" -j2 --target SPHSimulator
 ls -l "$PEER_DIR/bin/SPHSimulator"

@@ -16,7 +16,13 @@
 #     set-up not counted), so both count the stepping alone;
 #   * ns per fluid particle-step = stepping seconds / (steps x fluid particles), both over the
 #     same simulated interval;
-#   * the process's whole wall time, for reference.
+#   * the process's whole wall time, for reference;
+#   * CPU core-seconds of stepping (user + sys of the process, /usr/bin/time, less those of a
+#     run to T0 = 1/50 of T, which holds the set-up and a few steps), and from them CPU ns per
+#     fluid particle-step = core-seconds / (the steps past T0 x fluid). On a loaded machine the
+#     wall figures measure the load as much as the code (a preempted thread stalls its team at
+#     every barrier); the CPU figures much less so, cleanly at 1 thread (--threads 1; with more,
+#     a thread spinning at a barrier counts as busy).
 # It prints the load average (uptime) before each run, then a table: median (min-max) per code,
 # and the ratios peer / sphd of the medians with the spread (min/max ratio over the pairs
 # run back to back).
@@ -113,7 +119,7 @@ run_sphd() {  # scene_name dim T rep
   local name=$1 t=$3 rep=$4 log=$OUT/sphd_$1_$4.txt t0 t1 line
   echo "  [load $(load)] sphd $name, rep $rep"
   t0=$(now)
-  OMP_NUM_THREADS=$THREADS "$BENCH" --threads "$THREADS" --only "$name" --exact --to-time "$t" --trace 0 > "$log" 2>&1
+  OMP_NUM_THREADS=$THREADS /usr/bin/time -f '%U %S' -o "$log.cpu" "$BENCH" --threads "$THREADS" --only "$name" --exact --to-time "$t" --trace 0 > "$log" 2>&1
   t1=$(now)
   line=$(grep '^RESULT section=to_time' "$log") || { echo "    sphd failed: $(tail -3 "$log")"; return; }
   local fluid steps wall ns
@@ -121,7 +127,7 @@ run_sphd() {  # scene_name dim T rep
   steps=$(sed 's/.*,steps=\([0-9]*\).*/\1/' <<< "$line")
   wall=$(sed 's/.*,wall_s=\([0-9.]*\).*/\1/' <<< "$line")
   ns=$(sed 's/.*,ns_per_particle_step=\([0-9.]*\).*/\1/' <<< "$line")
-  echo "sphd $name $rep $fluid $steps $wall $ns $(awk "BEGIN{print $t1-$t0}") $(load | cut -d' ' -f1)" >> "$OUT/runs.txt"
+  echo "sphd $name $rep $fluid $steps $wall $ns $(awk "BEGIN{print $t1-$t0}") $(load | cut -d' ' -f1) $(awk '{print $1+$2}' "$log.cpu")" >> "$OUT/runs.txt"
   echo "    fluid $fluid, $steps steps, stepping $wall s, $ns ns/particle-step"
 }
 
@@ -133,7 +139,7 @@ run_peer() {  # code(wcsph|dfsph) scene_name dim r T rep
   log=$OUT/${code}_${name}_${rep}.txt
   echo "  [load $(load)] SPlisHSPlasH $code $name, rep $rep"
   t0=$(now)
-  (cd "$OUT" && OMP_NUM_THREADS=$THREADS "$SIM" --no-gui --output-dir "$OUT/peer_out_$code" "$scene" > "$log" 2>&1)
+  (cd "$OUT" && OMP_NUM_THREADS=$THREADS /usr/bin/time -f '%U %S' -o "$log.cpu" "$SIM" --no-gui --output-dir "$OUT/peer_out_$code" "$scene" > "$log" 2>&1)
   t1=$(now)
   local fluid avg sum steps ns
   fluid=$(grep -o 'Number of fluid particles: [0-9]*' "$log" | tail -1 | grep -o '[0-9]*$')
@@ -142,7 +148,7 @@ run_peer() {  # code(wcsph|dfsph) scene_name dim r T rep
   if [[ -z $fluid || -z $avg || -z $sum ]]; then echo "    SPlisHSPlasH failed: $(tail -3 "$log")"; return; fi
   steps=$(awk "BEGIN{printf \"%d\", $sum/$avg + 0.5}")
   ns=$(awk "BEGIN{print 1e6*$avg/$fluid}")
-  echo "$code $name $rep $fluid $steps $(awk "BEGIN{print $sum/1000}") $ns $(awk "BEGIN{print $t1-$t0}") $(load | cut -d' ' -f1)" >> "$OUT/runs.txt"
+  echo "$code $name $rep $fluid $steps $(awk "BEGIN{print $sum/1000}") $ns $(awk "BEGIN{print $t1-$t0}") $(load | cut -d' ' -f1) $(awk '{print $1+$2}' "$log.cpu")" >> "$OUT/runs.txt"
   echo "    fluid $fluid, $steps steps, stepping $(awk "BEGIN{print $sum/1000}") s, $ns ns/particle-step"
 }
 
@@ -160,6 +166,13 @@ for s in "${want[@]}"; do
     3d) name=ref_3d_r0.0125; dim=3; r=0.0125; t=$T3D ;;
     *) echo "unknown scene $s" >&2; exit 2 ;;
   esac
+  t0=$(awk "BEGIN{print $t/50}")
+  echo "  set-up runs (to T0 = $t0 s, rep 0; subtracted from the CPU seconds); SPlisHSPlasH first"
+  echo "  fills its boundary-sampling cache (rep -1, not counted), which every later run reads:"
+  run_peer wcsph "$name" "$dim" "$r" "$t0" -1
+  run_sphd "$name" "$dim" "$t0" 0
+  run_peer wcsph "$name" "$dim" "$r" "$t0" 0
+  [[ $DFSPH == 1 ]] && run_peer dfsph "$name" "$dim" "$r" "$t0" 0
   for ((k = 1; k <= REPS; k++)); do
     run_sphd "$name" "$dim" "$t" "$k"
     run_peer wcsph "$name" "$dim" "$r" "$t" "$k"
@@ -175,13 +188,21 @@ import sys, statistics as st
 rows = [l.split() for l in open(sys.argv[1]) if l.strip()]
 T = {"ref_2d_r0.005": sys.argv[2], "ref_3d_r0.0125": sys.argv[3]}
 by = {}
-for code, scene, rep, fluid, steps, wall, ns, proc, load in rows:
-    by.setdefault((scene, code), {})[int(rep)] = (int(fluid), int(steps), float(wall), float(ns), float(proc), float(load))
+zero = {}
+for code, scene, rep, fluid, steps, wall, ns, proc, load, cpu in rows:
+    v = (int(fluid), int(steps), float(wall), float(ns), float(proc), float(load), float(cpu))
+    if int(rep) < 0: continue
+    if int(rep) == 0: zero[(scene, code)] = v
+    else: by.setdefault((scene, code), {})[int(rep)] = v
+def cpu_ns(scene, code, v):
+    z = zero.get((scene, code))
+    if not z or v[1] <= z[1]: return float("nan")
+    return 1e9 * (v[6] - z[6]) / ((v[1] - z[1]) * v[0])
 def med(v): return st.median(v)
 def fmt(v, f="%.1f"): return (f % med(v)) + " (" + (f % min(v)) + "-" + (f % max(v)) + ")"
 print()
-print("| scene | T (s) | code | fluid | steps | ns / fluid particle-step | stepping s (time to solution) | process s | load 1-min | peer / sphd, ns | peer / sphd, time to solution |")
-print("|---|---|---|---|---|---|---|---|---|---|---|")
+print("| scene | T (s) | code | fluid | steps | ns / fluid particle-step (wall) | stepping s (time to solution) | process s | load 1-min | CPU ns / fluid particle-step | peer / sphd, ns (wall) | peer / sphd, CPU ns | peer / sphd, time to solution |")
+print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
 for scene in ["ref_2d_r0.005", "ref_3d_r0.0125"]:
     base = by.get((scene, "sphd"))
     for code in ["sphd", "wcsph", "dfsph"]:
@@ -191,8 +212,13 @@ for scene in ["ref_2d_r0.005", "ref_3d_r0.0125"]:
         ns = [d[k][3] for k in reps]; wall = [d[k][2] for k in reps]; proc = [d[k][4] for k in reps]
         loads = [d[k][5] for k in reps]
         steps = [d[k][1] for k in reps]
-        rn = rt = "-"
+        cns = [cpu_ns(scene, code, d[k]) for k in reps]
+        rn = rt = rc = "-"
         if base and code != "sphd":
+            bc = [cpu_ns(scene, "sphd", base[k]) for k in sorted(base)]
+            pc = [k for k in reps if k in base]
+            rcs = [cpu_ns(scene, code, d[k]) / cpu_ns(scene, "sphd", base[k]) for k in pc]
+            rc = "%.2fx (%.2f-%.2f)" % (med(cns) / med(bc), min(rcs), max(rcs)) if pc else "-"
             pairs = [k for k in reps if k in base]
             if pairs:
                 r_ns = [d[k][3] / base[k][3] for k in pairs]
@@ -200,7 +226,7 @@ for scene in ["ref_2d_r0.005", "ref_3d_r0.0125"]:
                 rn = "%.2fx (%.2f-%.2f)" % (med([d[k][3] for k in reps]) / med([base[k][3] for k in base]), min(r_ns), max(r_ns))
                 rt = "%.2fx (%.2f-%.2f)" % (med(wall) / med([base[k][2] for k in base]), min(r_t), max(r_t))
         name = {"sphd": "sphd", "wcsph": "SPlisHSPlasH WCSPH", "dfsph": "SPlisHSPlasH DFSPH"}[code]
-        print("| %s | %s | %s | %d | %s | %s | %s | %s | %.1f-%.1f | %s | %s |" % (
+        print("| %s | %s | %s | %d | %s | %s | %s | %s | %.1f-%.1f | %s | %s | %s | %s |" % (
             scene, T[scene], name, d[reps[0]][0], "%d-%d" % (min(steps), max(steps)) if min(steps) != max(steps) else str(steps[0]),
-            fmt(ns), fmt(wall, "%.2f"), fmt(proc, "%.1f"), min(loads), max(loads), rn, rt))
+            fmt(ns), fmt(wall, "%.2f"), fmt(proc, "%.1f"), min(loads), max(loads), fmt(cns), rn, rc, rt))
 EOF

@@ -81,6 +81,7 @@ struct Result {
   double compile_s = 0;
   double pairs_per_particle = 0;  // neighbour-list entries (fluid + solid, self included) per fluid
   double candidates_per_particle = 0;  // particles in the cells the list build tests, per fluid
+  double cpu_share = 0;                // CPU seconds / (wall seconds x threads) of the timed steps
   double grid_cells = 0;
   int sparse = 0;             // the grid's layout
   double estimate_bytes = 0;  // estimate_state_bytes() of the model
@@ -137,6 +138,13 @@ Result run_scene(const sph::Scene& scene, const Options& opt, int threads,
   std::vector<double> ns;
   sph::StageTimes stages;
   double total_s = 0;
+  auto cpu_now = [] {
+    rusage ru{};
+    getrusage(RUSAGE_SELF, &ru);
+    return static_cast<double>(ru.ru_utime.tv_sec + ru.ru_stime.tv_sec) +
+           1e-6 * static_cast<double>(ru.ru_utime.tv_usec + ru.ru_stime.tv_usec);
+  };
+  const double cpu0 = cpu_now();
   for (int k = 0; k < r.reps; ++k) {
     const auto t0 = std::chrono::steady_clock::now();
     for (int i = 0; i < r.steps; ++i) {
@@ -150,6 +158,7 @@ Result run_scene(const sph::Scene& scene, const Options& opt, int threads,
     total_s += secs;
     ns.push_back(1e9 * secs / (static_cast<double>(r.steps) * static_cast<double>(r.fluid)));
   }
+  r.cpu_share = std::min(1.0, (cpu_now() - cpu0) / (total_s * threads));
   std::vector<double> sorted = ns;
   std::sort(sorted.begin(), sorted.end());
   const size_t n = sorted.size();
@@ -626,30 +635,33 @@ int main(int argc, char** argv) {
         "\n== cycles per pair (%.3f GHz from /proc/cpuinfo, TSC %.3f GHz; x %d threads; "
         "pairs = list entries incl. self; cand = particles in the cells tested) ==\n",
         ghz, tsc_ghz, opt.threads);
-    std::printf("%-18s %10s %10s %12s %12s %12s %14s %14s\n", "scene", "pairs/part", "cand/part",
-                "density", "forces", "neighbors", "neighb/cand", "time_step/part");
+    std::printf("%-18s %6s %10s %10s %12s %12s %12s %14s %14s\n", "scene", "cpu%", "pairs/part",
+                "cand/part", "density", "forces", "neighbors", "neighb/cand", "time_step/part");
     for (size_t i = 0; i < refs.size(); ++i) {
       const Result& r = ref_results[i];
       if (!r.ok) continue;
       const double pairs = r.pairs_per_particle * static_cast<double>(r.fluid);
       const double cand = r.candidates_per_particle * static_cast<double>(r.fluid);
-      const double cyc = ghz * 1e6 * r.threads;  // cycles per ms, all threads
+      // Cycles per ms of stage wall time, all threads, scaled by the share of that time the
+      // threads were on a CPU (a loaded machine preempts them; spinning at a barrier counts as
+      // on a CPU, so with several threads the figures include the waits).
+      const double cyc = ghz * 1e6 * r.threads * (r.cpu_share > 0 ? r.cpu_share : 1.0);
       auto per = [&](double ms, double n) { return n > 0 ? ms * cyc / n : 0.0; };
-      std::printf("%-18s %10.1f %10.1f %12.1f %12.1f %12.1f %14.2f %14.1f\n", refs[i].name.c_str(),
-                  r.pairs_per_particle, r.candidates_per_particle, per(r.stages.density, pairs),
-                  per(r.stages.forces, pairs), per(r.stages.neighbors, pairs),
-                  per(r.stages.neighbors, cand),
-                  per(r.stages.time_step, static_cast<double>(r.fluid)));
+      std::printf(
+          "%-18s %6.1f %10.1f %10.1f %12.1f %12.1f %12.1f %14.2f %14.1f\n", refs[i].name.c_str(),
+          100 * r.cpu_share, r.pairs_per_particle, r.candidates_per_particle,
+          per(r.stages.density, pairs), per(r.stages.forces, pairs), per(r.stages.neighbors, pairs),
+          per(r.stages.neighbors, cand), per(r.stages.time_step, static_cast<double>(r.fluid)));
       char buf[400];
-      std::snprintf(buf, sizeof buf,
-                    "RESULT section=cycles,scene=%s,ghz=%.3f,tsc_ghz=%.3f,threads=%d,"
-                    "pairs_per_particle=%.2f,candidates_per_particle=%.2f,density_cpp=%.2f,"
-                    "forces_cpp=%.2f,neighbors_cpp=%.2f,neighbors_cpc=%.3f,time_step_cpp=%.2f",
-                    refs[i].name.c_str(), ghz, tsc_ghz, r.threads, r.pairs_per_particle,
-                    r.candidates_per_particle, per(r.stages.density, pairs),
-                    per(r.stages.forces, pairs), per(r.stages.neighbors, pairs),
-                    per(r.stages.neighbors, cand),
-                    per(r.stages.time_step, static_cast<double>(r.fluid)));
+      std::snprintf(
+          buf, sizeof buf,
+          "RESULT section=cycles,scene=%s,ghz=%.3f,tsc_ghz=%.3f,threads=%d,cpu_share=%.3f,"
+          "pairs_per_particle=%.2f,candidates_per_particle=%.2f,density_cpp=%.2f,"
+          "forces_cpp=%.2f,neighbors_cpp=%.2f,neighbors_cpc=%.3f,time_step_cpp=%.2f",
+          refs[i].name.c_str(), ghz, tsc_ghz, r.threads, r.cpu_share, r.pairs_per_particle,
+          r.candidates_per_particle, per(r.stages.density, pairs), per(r.stages.forces, pairs),
+          per(r.stages.neighbors, pairs), per(r.stages.neighbors, cand),
+          per(r.stages.time_step, static_cast<double>(r.fluid)));
       g_results.push_back(buf);
     }
     std::fflush(stdout);
