@@ -90,7 +90,7 @@ struct AdaptiveTimeStep {
   static constexpr std::string_view kName = "adaptive";
   static constexpr std::string_view kDoc =
       "the acoustic CFL, force and viscous criteria each step (refdata criteria table)";
-  Real cfl = 0.4;               // dt <= cfl * l / max_i (c_i + |v_i|)
+  Real cfl = 0.4;               // dt <= cfl * l / (c_max + |v|max)
   Real force_factor = 0.25;     // dt <= force_factor * sqrt(l / |a|max)
   Real viscous_factor = 0.125;  // dt <= viscous_factor * l^2 / nu
   Real dt_max = 0;              // upper bound on the step, s; 0 = none
@@ -99,7 +99,7 @@ struct AdaptiveTimeStep {
   template <class V>
   void visit(V& v) {
     v("cfl", &cfl,
-      {.range = schema::Range::closed(1e-6, 1), .doc = "dt <= cfl l / max_i (c_i + |v_i|)"});
+      {.range = schema::Range::closed(1e-6, 1), .doc = "dt <= cfl l / (c_max + |v|max)"});
     v("force_factor", &force_factor,
       {.range = schema::Range::closed(1e-6, 1), .doc = "dt <= force_factor sqrt(l / |a|max)"});
     v("viscous_factor", &viscous_factor,

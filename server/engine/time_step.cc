@@ -18,23 +18,6 @@ Real max_sound_speed(const Model<Dim>& model, const State<Dim>&, Real rho_max) {
   return model.c0 * std::pow(rho_max / model.rho0, 0.5 * (tait->gamma - 1));
 }
 
-// The local sound speed c(rho) of max_sound_speed(), cheap enough for every particle: the
-// exponent (gamma - 1) / 2 is 3 for the usual gamma = 7, a cube.
-struct LocalSoundSpeed {
-  Real c0 = 0, inv_rho0 = 0, e = 0;  // e = 0: c0 everywhere (not Tait)
-  Real operator()(Real rho) const {
-    const Real x = rho * inv_rho0;
-    if (e == 0 || !(x > 1)) return c0;
-    return c0 * (e == 3 ? x * x * x : std::pow(x, e));
-  }
-};
-template <int Dim>
-LocalSoundSpeed local_sound_speed(const Model<Dim>& model) {
-  LocalSoundSpeed c{model.c0, 1 / model.rho0, 0};
-  if (const auto* tait = std::get_if<TaitEos>(&model.eos)) c.e = 0.5 * (tait->gamma - 1);
-  return c;
-}
-
 // max over the approaching pairs of one neighbour list (Nb, pair_neighbors.h) of
 // -v_ij . r_ij / (r_ij^2 + eps h^2).
 template <int Dim, class Nb>
@@ -142,18 +125,14 @@ template <int Dim>
 TimeStepChoice choose_time_step(const Model<Dim>& model, const Parallel& par, const State<Dim>& s,
                                 Real limit) {
   const int64_t n = static_cast<int64_t>(s.num_fluid());
-  const LocalSoundSpeed c_of = local_sound_speed(model);
-  // The signal speed of each particle, c(rho_i) + |v_i|.
-  auto signal_of = [&](int64_t i) { return c_of(s.rho[i]) + std::sqrt(s.v[i].squaredNorm()); };
-  Real v2max = 0, a2max = 0, rho_max = 0, sig_max = 0;
+  Real v2max = 0, a2max = 0, rho_max = 0;
 #pragma omp parallel for num_threads(par.threads) schedule(static) \
     reduction(max                                                  \
-              : v2max, a2max, rho_max, sig_max)
+              : v2max, a2max, rho_max)
   for (int64_t i = 0; i < n; ++i) {
     v2max = std::max(v2max, s.v[i].squaredNorm());
     a2max = std::max(a2max, s.a[i].squaredNorm());
     rho_max = std::max(rho_max, s.rho[i]);
-    sig_max = std::max(sig_max, signal_of(i));
   }
   TimeStepChoice c;
   c.max_speed = std::sqrt(v2max);
@@ -165,10 +144,8 @@ TimeStepChoice choose_time_step(const Model<Dim>& model, const Parallel& par, co
     c.reason = DtReason::kFixed;
   } else {
     const Real l = model.smoothing_length;
-    // Acoustic: l / (max_i (c_i + |v_i|) + 0.6 (alpha c0 + beta max mu)), with each particle's
-    // own compressed sound speed: the densest particle (at a wall) and the fastest one (in a
-    // splash) are seldom the same, and c_max + |v|max would add the two.
-    Real signal = n > 0 ? sig_max : c.max_sound_speed;
+    // Acoustic: l / (c + |v|max + 0.6 (alpha c0 + beta max mu)), with the compressed sound speed.
+    Real signal = c.max_sound_speed + c.max_speed;
     if (const auto* av = std::get_if<ArtificialViscosity>(&model.viscosity)) {
       signal += 0.6 * av->alpha * av->c0;
       if (av->beta > 0) signal += 0.6 * av->beta * max_mu(model, par, s, *av);
@@ -204,7 +181,11 @@ TimeStepChoice choose_time_step(const Model<Dim>& model, const Parallel& par, co
   if (c.reason == DtReason::kForce) {
     c.particle = first_at_max(n, par, a2max, [&](int64_t i) { return s.a[i].squaredNorm(); });
   } else if (c.reason == DtReason::kAcoustic) {
-    c.particle = first_at_max(n, par, sig_max, signal_of);
+    if (c.max_sound_speed - model.c0 > c.max_speed) {
+      c.particle = first_at_max(n, par, rho_max, [&](int64_t i) { return s.rho[i]; });
+    } else {
+      c.particle = first_at_max(n, par, v2max, [&](int64_t i) { return s.v[i].squaredNorm(); });
+    }
   }
   if (c.particle >= 0) {
     for (int d = 0; d < Dim; ++d) c.particle_x[d] = s.x[c.particle][d];

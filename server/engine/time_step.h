@@ -1,9 +1,9 @@
 // Stage 6: choose the time step (criteria from ../shared/refdata/wcsph_timestep_criteria.csv,
 // with l = h/2 the smoothing length):
-//   acoustic  dt <= cfl * l / (max_i (c_i + |v_i|) + 0.6 (alpha c0 + beta max_ij mu_ij))
-//             (Monaghan 1992, per particle; alpha, beta only with artificial viscosity), where
-//             c_i is the particle's local sound speed: for Tait c_i = c0 (rho_i/rho0)^((gamma-1)/2)
-//             (never below c0), which compression raises (3.4 c0 at 50 % with gamma 7), and
+//   acoustic  dt <= cfl * l / (c_max + |v|max + 0.6 (alpha c0 + beta max_ij mu_ij))
+//             (Monaghan 1992; alpha, beta only with artificial viscosity), where c_max is the
+//             largest local sound speed: for Tait c_i = c0 (rho_i/rho0)^((gamma-1)/2), which a
+//             compressed particle raises (3.4 c0 at 50 % compression with gamma 7), and
 //             mu_ij = l |v_ij . r_ij| / (r_ij^2 + eps h^2) over approaching pairs
 //   force     dt <= force_factor * sqrt(l / |a|max)           (Monaghan 1989)
 //   viscous   dt <= viscous_factor * l^2 / nu                 (Morris, Fox & Zhu 1997)
@@ -30,9 +30,10 @@ struct TimeStepChoice {
   Real dt_acoustic = 0, dt_force = 0;
   // The fluid particle that set the step, by index in the state's order at the step's start
   // (-1: none; the viscous bound, the cap, the caller's limit and a fixed step depend on no
-  // particle), and its position then. kForce: the largest |a|. kAcoustic: the largest signal
-  // speed c_i + |v_i|; the artificial viscosity's pair term is not traced. Ties go to the first in
-  // the state's order, so the thread count changes nothing.
+  // particle), and its position then. kForce: the largest |a|. kAcoustic: the fastest particle,
+  // or the densest one (the largest local sound speed) where compression adds more to the signal
+  // speed (c_max - c0) than speed does (|v|max); the artificial viscosity's pair term is not
+  // traced. Ties go to the first in the state's order, so the thread count changes nothing.
   int64_t particle = -1;
   Vec3 particle_x;  // m (z = 0 in 2D)
 };

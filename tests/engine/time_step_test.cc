@@ -1,5 +1,5 @@
-// The adaptive step follows the signal speed the flow actually has: each particle's own sound
-// speed (Tait: raised by compression) plus its speed, and Monaghan's artificial-viscosity terms.
+// The adaptive step follows the signal speed the flow actually has: the sound speed of the most
+// compressed particle (Tait), the particles' speed, and Monaghan's artificial-viscosity terms.
 #include "server/engine/time_step.h"
 
 #include <gtest/gtest.h>
@@ -111,34 +111,6 @@ TEST(TimeStep, StepZeroReportsTheCriterionOfTheFirstStep) {
   Scene fixed = pair_scene();
   fixed.time_step = FixedTimeStep{.dt = 1e-5};
   EXPECT_EQ(reason_at_step_0(fixed), DtReason::kFixed);
-}
-
-// The signal speed is each particle's own, c(rho_i) + |v_i| (Monaghan 1992's criterion per
-// particle): a dense particle at rest and a fast one at rest density do not add up, as
-// c_max + |v|max would have them.
-TEST(TimeStep, TheSignalSpeedIsEachParticlesOwn) {
-  auto model = testing::compile_or_die<2>(pair_scene());
-  State<2> s = prepared(*model);
-  for (auto& a : s.a) a.setZero();
-  for (auto& v : s.v) v.setZero();
-  ASSERT_EQ(s.num_fluid(), 2u);
-  const Real l = model->smoothing_length;
-  s.rho[0] = model->rho0;
-  s.rho[1] = 1.2 * model->rho0;  // c_1 = 50 * 1.2^3 = 86.4 m/s, at rest
-  s.v[0] = Vec<2>(0, 30);        // 50 + 30 = 80 m/s
-  TimeStepChoice c = choose_time_step(*model, {}, s);
-  EXPECT_EQ(c.reason, DtReason::kAcoustic);
-  EXPECT_NEAR(c.max_sound_speed, 86.4, 1e-9);
-  EXPECT_NEAR(c.dt, 0.4 * l / 86.4, 1e-15);  // not 0.4 l / (86.4 + 30)
-  EXPECT_EQ(c.particle, 1);
-  s.v[0] = Vec<2>(0, 40);  // 90 m/s: the fast one now
-  c = choose_time_step(*model, {}, s);
-  EXPECT_NEAR(c.dt, 0.4 * l / 90, 1e-15);
-  EXPECT_EQ(c.particle, 0);
-  s.v[1] = Vec<2>(0, 10);  // the dense one moving too: 96.4 m/s
-  c = choose_time_step(*model, {}, s);
-  EXPECT_NEAR(c.dt, 0.4 * l / 96.4, 1e-15);
-  EXPECT_EQ(c.particle, 1);
 }
 
 // ---- Which particle set the step (TimeStepChoice::particle, Diagnostics::dt_particle) ----
