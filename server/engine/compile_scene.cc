@@ -746,6 +746,16 @@ absl::StatusOr<ModelPtr<Dim>> build_model(const Scene& s, const SceneSize& size)
                       .gravity = s.gravity,
                       .clamp_negative_pressure = f.clamp_negative_pressure};
   m.kernel = KernelTerms::compile<Dim>(s.kernel, context);
+  // A kernel whose lattice is a stable rest state has its gradient divided by the lattice's
+  // factor (sampling.h), so water at rest balances gravity at rho0 g depth.
+  std::visit(
+      [&](auto& W) {
+        if constexpr (std::decay_t<decltype(W)>::kStableLattice) {
+          m.gradient_factor = lattice_gradient_factor(m.kernel, m.spacing);
+          W.scale_gradient(1 / m.gradient_factor);
+        }
+      },
+      m.kernel);
   m.eos = EosTerms::compile(f.equation_of_state, context);
   m.c0 = sound_speed(m.eos);
   context.c0 = m.c0;

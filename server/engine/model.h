@@ -120,7 +120,11 @@ struct Model {
   Real domain_tolerance = 0;
 
   // Physics: the compiled terms (terms/term_sets.h) and the flags the stages dispatch on.
-  Kernel<Dim> kernel;
+  Kernel<Dim> kernel;  // its gradient divided by gradient_factor
+  // Kernels with a stable lattice (Wendland; kStableLattice): lattice_gradient_factor
+  // (sampling.h) at the base spacing, 0.941 for Wendland C2 at support 2 dx in 2D, by which every
+  // kernel gradient the stages use is divided; 1 for the cubic spline.
+  Real gradient_factor = 1;
   Eos eos;
   Viscosity viscosity;
   DensityMethod density;

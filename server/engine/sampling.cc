@@ -238,6 +238,24 @@ Real lattice_laplacian_factor(const Kernel<Dim>& kernel, Real dx, Real eps_h2) {
 }
 
 template <int Dim>
+Real lattice_gradient_factor(const Kernel<Dim>& kernel, Real dx) {
+  const Real volume = lattice_mass(kernel, dx, 1);
+  return std::visit(
+      [&](const auto& W) {
+        const auto coords = lattice_around_origin<Dim>(W.support(), dx);
+        // At the origin i: f_i = 0, f_j = x_j, r_ij = -x_j, grad W_ij = -F x_j; the x component.
+        Real sum = 0;
+        for_each_lattice_point<Dim>(coords, [&](const Vec<Dim>& p, const auto&) {
+          const Real r2 = p.squaredNorm();
+          if (r2 == 0) return;
+          sum += p[0] * (-W.grad_factor(std::sqrt(r2)) * p[0]);
+        });
+        return sum * volume;
+      },
+      kernel);
+}
+
+template <int Dim>
 void compute_akinci_weights(const Kernel<Dim>& kernel, const GridGeometry<Dim>& grid, Real rho0,
                             SolidParticles<Dim>* solids) {
   std::visit(
@@ -273,6 +291,7 @@ void compute_akinci_weights(const Kernel<Dim>& kernel, const GridGeometry<Dim>& 
                                             size_t, const VecArray<D>&, RealArray*);               \
   template Real lattice_mass<D>(const Kernel<D>&, Real, Real);                                     \
   template Real lattice_laplacian_factor<D>(const Kernel<D>&, Real, Real);                         \
+  template Real lattice_gradient_factor<D>(const Kernel<D>&, Real);                                \
   template void compute_akinci_weights<D>(const Kernel<D>&, const GridGeometry<D>&, Real,          \
                                           SolidParticles<D>*);
 SPH_INSTANTIATE(2)

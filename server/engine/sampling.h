@@ -54,6 +54,19 @@ Real lattice_mass(const Kernel<Dim>& kernel, Real dx, Real rho0);
 template <int Dim>
 Real lattice_laplacian_factor(const Kernel<Dim>& kernel, Real dx, Real eps_h2);
 
+// What the SPH gradient sum_j V_j (f_j - f_i) grad W_ij gives for the field f = x at a particle
+// inside a full lattice of pitch dx with V_j = 1 / sum_k W(|k| dx) (lattice_mass's volume): 1 in
+// the continuum; on the lattice 1.012 for the cubic spline at support 2 dx in 2D (1.020 in 3D),
+// 0.941 for Wendland C2 (0.950). The symmetric pressure force of a linear pressure field, and the
+// continuity equation's divergence of a linear velocity field, carry the same factor, so without
+// it the water at rest balances gravity at a pressure off by 1 / factor: a hydrostatic bias that
+// does not fall as dx falls. For kernels whose lattice is a stable rest state (Wendland C2, C4;
+// kStableLattice) compile_scene() divides every kernel gradient by it (scale_gradient), which
+// makes the lattice's hydrostatic balance exact; the cubic spline's particles leave the square
+// lattice at rest (pairing), so its factor is not the one of the state it rests in.
+template <int Dim>
+Real lattice_gradient_factor(const Kernel<Dim>& kernel, Real dx);
+
 // Akinci et al. (2012), eq. (4)-(5): psi_b = rho0 V_b with V_b = 1 / sum_k W_bk over the solid
 // particles k near b (b itself included). `solids` must be sorted by cell of `grid`.
 template <int Dim>

@@ -43,6 +43,13 @@ class CubicSpline {
     grad_scale_ = sigma_ * inv_h_ * inv_h_;
   }
   Real support() const { return h_; }
+  // Its square lattice is not a stable rest state (the pairing instability: a tank at rest
+  // rearranges by about half a spacing within a second, tests/engine/hydrostatic_test.cc), so
+  // compile_scene() does not divide its gradient by the lattice's factor (sampling.h).
+  static constexpr bool kStableLattice = false;
+  // Multiplies every gradient (grad_factor, grad_factor_simd) by `s`; W is unchanged
+  // (compile_scene divides by lattice_gradient_factor, sampling.h).
+  void scale_gradient(Real s) { grad_scale_ *= s; }
 
   Real W(Real r) const {
     const Real q = r * inv_h_;

@@ -42,6 +42,12 @@ class WendlandC2 {
     grad_scale_ = sigma_ * inv_h_ * inv_h_;
   }
   Real support() const { return h_; }
+  // Free of the pairing instability (Dehnen & Aly 2012): particles at rest keep their lattice, so
+  // compile_scene() divides its gradient by the lattice's factor (lattice_gradient_factor).
+  static constexpr bool kStableLattice = true;
+  // Multiplies every gradient (grad_factor, grad_factor_simd) by `s`; W is unchanged
+  // (compile_scene divides by lattice_gradient_factor, sampling.h).
+  void scale_gradient(Real s) { grad_scale_ *= s; }
 
   Real W(Real r) const {
     const Real q = r * inv_h_;
