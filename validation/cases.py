@@ -198,9 +198,14 @@ class DamBreak2D:
     refdata = ["dambreak2d_martin_moyce_n2-2_front_table.csv", "dambreak2d_martin_moyce_n2-2_height_table.csv"]
     # SPlisHSPlasH 2.16 WCSPH, stiffness 5e4, gamma 7 (the issue's table): (wall s, RMS front error T <= 2.5).
     splishsplash = [(0.56, 0.130), (4.2, 0.094), (33.0, 0.072), (321.0, 0.063)]
-    peer = {"metric": "front_rms_T2.5", "label": "SPlisHSPlasH WCSPH (B=5e4)", "points": splishsplash,
-            "goal": 0.05, "text": "SPlisHSPlasH 2.16 WCSPH (B = 5e4, gamma 7; the issue's table), RMS front "
-                                  "error T <= 2.5 against run time"}
+    # SPlisHSPlasH's FluidBlock gives each particle 0.8 (2r)^d of volume, so its blocks start at
+    # 0.8 rho0 and its fronts lag partly for want of a fifth of the water (issue 15).
+    peer = {"metric": "front_rms_T2.5", "label": "SPlisHSPlasH WCSPH (B=5e4; blocks at 0.8 rho0)",
+            "points": splishsplash, "goal": 0.05,
+            "text": "SPlisHSPlasH 2.16 WCSPH (B = 5e4, gamma 7; the issue's table), RMS front error "
+                    "T <= 2.5 against run time; its FluidBlock gives each particle 0.8 (2r)^d of "
+                    "volume, so its column starts at 0.8 rho0 and its front lags partly for want of "
+                    "a fifth of the water"}
     # Each setting: the fluid's stiffness and viscosity, and whether the walls are no-slip.
     # "no-slip": the issue's viscosity 0.01 read as nu = 0.01 m^2/s (10^4 x water's) with
     # no-slip walls, which slows the front along the bed but holds water up on the back wall.
