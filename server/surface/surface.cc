@@ -223,7 +223,10 @@ absl::StatusOr<SurfaceMesh> reconstruct_surface(std::span<const double> position
   auto seconds_since = [](Clock::time_point t0) {
     return std::chrono::duration<double>(Clock::now() - t0).count();
   };
-  tbb::task_arena arena(std::max(1, threads));
+  // A 2D run's slab is meshed on one thread: there OpenVDB 10's stages after the smoothing are
+  // not deterministic on several (the elliptical drop at dx = 0.05: vertices differing by up to
+  // 5e-4 dx from run to run; surface_test), and the slab is small.
+  tbb::task_arena arena(dim == 2 ? 1 : std::max(1, threads));
   arena.execute([&] {
     Clock::time_point t0 = Clock::now();
     // The band, in voxels: OpenVDB's default for level sets. The spheres are drawn with a band

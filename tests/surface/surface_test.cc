@@ -195,6 +195,28 @@ TEST(Surface2D, SamePolylineOnAnyThreadCount) {
   const SurfaceMesh two = reconstruct(x, 2, {}, 2);
   EXPECT_EQ(one.vertices, two.vertices);
   EXPECT_EQ(one.faces, two.faces);
+  // sphd's elliptical drop at dx = 0.05 (a unit circle, 1 256 particles; the smoothing's
+  // threads once gave its vertices differing by up to 5e-4 dx from run to run): the same on
+  // every run.
+  std::vector<double> y;
+  const double dx = 0.05;
+  for (int i = -20; i < 20; ++i) {
+    for (int j = -20; j < 20; ++j) {
+      const double px = (i + 0.5) * dx, py = (j + 0.5) * dx;
+      if (px * px + py * py < 1) y.insert(y.end(), {px, py});
+    }
+  }
+  auto drop = [&](int threads) {
+    absl::StatusOr<SurfaceMesh> m = reconstruct_surface(y, 2, dx, {}, threads);
+    EXPECT_TRUE(m.ok()) << m.status();
+    return m.ok() ? *std::move(m) : SurfaceMesh{};
+  };
+  const SurfaceMesh ref = drop(1);
+  for (int run = 0; run < 6; ++run) {
+    const SurfaceMesh again = drop(run % 2 == 0 ? 2 : 8);
+    EXPECT_EQ(ref.vertices, again.vertices) << "run " << run;
+    EXPECT_EQ(ref.faces, again.faces) << "run " << run;
+  }
 }
 
 TEST(Surface, NoParticlesGiveAnEmptySurface) {
