@@ -88,3 +88,9 @@ add_test(NAME sphctl_surface_test
                  $<TARGET_FILE:sphd> $<TARGET_FILE:sphctl> ${PROJECT_SOURCE_DIR}/scenes
                  ${PROJECT_SOURCE_DIR}/validation/refdata/elliptical_drop_monaghan1994.csv)
 set_tests_properties(sphctl_surface_test PROPERTIES LABELS integration TIMEOUT 300)
+# Surfaces through sphclient against the real sphd, compared with sphctl's files of the same
+# state; a mutation fuzz of the Python decoder on real surface frames.
+add_test(NAME sphclient_surface_test
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/sphclient_surface_test.py
+                 $<TARGET_FILE:sphd> $<TARGET_FILE:sphctl> ${PROJECT_SOURCE_DIR})
+set_tests_properties(sphclient_surface_test PROPERTIES LABELS integration TIMEOUT 300)

@@ -10,10 +10,10 @@
 docs/python_client.md is the guide; proto/sph/v1/simulation_service.proto the contract.
 """
 from .client import (Client, FrameStream, Session, connect, frame_options, load_scene,
-                     scene_to_dict)
+                     scene_to_dict, surface_request)
 from .errors import (AlreadyExists, DeadlineExceeded, FailedPrecondition, InvalidArgument,
                      NotFound, ResourceExhausted, SphError, Unauthenticated, Unavailable)
-from .frames import Frame, FrameAssembler, FrameError, Probes, decode_frame
+from .frames import Frame, FrameAssembler, FrameError, Probes, Surface, decode_frame
 
 
 def plot_frame(frame, **kwargs):
@@ -25,6 +25,7 @@ def plot_frame(frame, **kwargs):
 __all__ = [
     "AlreadyExists", "Client", "DeadlineExceeded", "FailedPrecondition", "Frame",
     "FrameAssembler", "FrameError", "FrameStream", "InvalidArgument", "NotFound", "Probes",
-    "ResourceExhausted", "Session", "SphError", "Unauthenticated", "Unavailable", "connect",
-    "decode_frame", "frame_options", "load_scene", "plot_frame", "scene_to_dict",
+    "ResourceExhausted", "Session", "SphError", "Surface", "Unauthenticated", "Unavailable",
+    "connect", "decode_frame", "frame_options", "load_scene", "plot_frame", "scene_to_dict",
+    "surface_request",
 ]

@@ -67,12 +67,46 @@ def _enum_value(enum, prefix, value, what, field):
                               f"{field}: unknown {what} {value!r}; one of {valid}", field) from None
 
 
-def frame_options(fields=DEFAULT_FIELDS, encoding="float32", particles="fluid"):
+# surface= keys and the SurfaceRequest fields they set (docs/surfaces.md, "Parameters").
+SURFACE_PARAMS = {"voxel": "voxel_factor", "radius": "radius_factor", "closing": "closing_factor",
+                  "smoothing": "smoothing_iterations", "adaptivity": "adaptivity",
+                  "omit_particles": "omit_particles"}
+
+
+def surface_request(surface):
+    """A SurfaceRequest from True (the defaults), a dict of SURFACE_PARAMS' keys or the
+    proto's field names ({"voxel": 0.4, "smoothing": 0, "omit_particles": True}), or a
+    SurfaceRequest; None or False: None. An unknown key is InvalidArgument naming it."""
+    if surface is None or surface is False:
+        return None
+    if surface is True:
+        return pb.SurfaceRequest()
+    if isinstance(surface, pb.SurfaceRequest):
+        return surface
+    req = pb.SurfaceRequest()
+    for key, value in dict(surface).items():
+        name = SURFACE_PARAMS.get(key, key)
+        if name not in SURFACE_PARAMS.values():
+            valid = ", ".join(SURFACE_PARAMS)
+            raise InvalidArgument(grpc.StatusCode.INVALID_ARGUMENT,
+                                  f"frame.surface: unknown parameter {key!r}; one of {valid}",
+                                  "frame.surface")
+        setattr(req, name, value)
+    return req
+
+
+def frame_options(fields=DEFAULT_FIELDS, encoding="float32", particles="fluid", surface=None):
     """A FrameRequestOptions from names: fields of position, velocity, density, pressure, kind,
-    id; encoding float32, float16 or quantized16; particles fluid or all."""
+    id; encoding float32, float16 or quantized16; particles fluid or all; surface (see
+    surface_request) asks for the fluid's surface with each frame (Frame.surface); with
+    omit_particles the frame has the surface alone and `fields` are not sent."""
     if isinstance(fields, str):
         fields = [f.strip() for f in fields.split(",")]
+    surface = surface_request(surface)
+    if surface is not None and surface.omit_particles:
+        fields = []  # the surface alone: no particle fields (sphd refuses any)
     return pb.FrameRequestOptions(
+        surface=surface,
         fields=[_enum_value(pb.Field, "FIELD_", f, "field", f"frame.fields[{i}]")
                 for i, f in enumerate(fields)],
         encoding=_enum_value(pb.Encoding, "ENCODING_", encoding, "encoding", "frame.encoding"),
@@ -249,26 +283,29 @@ class Session:
     def delete(self, timeout=30.0):
         self.client.call("DeleteSession", pb.DeleteSessionRequest(name=self.name), timeout)
 
-    def frame(self, fields=DEFAULT_FIELDS, encoding="float32", particles="fluid", timeout=60.0):
-        """The current state as a Frame (GetFrame)."""
+    def frame(self, fields=DEFAULT_FIELDS, encoding="float32", particles="fluid", surface=None,
+              timeout=60.0):
+        """The current state as a Frame (GetFrame); surface=True (or parameters) adds the
+        fluid's surface, Frame.surface."""
         req = pb.GetFrameRequest(name=self.name,
-                                 frame=frame_options(fields, encoding, particles))
+                                 frame=frame_options(fields, encoding, particles, surface))
         frames = list(FrameStream(self.client, self.client.stub.GetFrame, req, timeout))
         if len(frames) != 1:
             raise FrameError(f"GetFrame sent {len(frames)} frames, not 1")
         return frames[0]
 
     def stream(self, every_steps=0, every_time=0.0, until_time=0.0, max_frames=0,
-               fields=DEFAULT_FIELDS, encoding="float32", particles="fluid",
+               fields=DEFAULT_FIELDS, encoding="float32", particles="fluid", surface=None,
                latest_only=False, watch=False, timeout=None):
         """Advances the session and yields a Frame every `every_steps` steps or `every_time` s
         (one of them), until simulated time `until_time` or after `max_frames` frames; the first
         frame is the state at the start. latest_only: the run does not wait for this client
         (Frame.frames_missed counts what it skipped). watch: only watch frames another stream
-        produces. Returns a FrameStream: iterate it; `.diagnosis` is set if the session diverged.
+        produces. surface=True (or parameters, see surface_request): each frame's Frame.surface.
+        Returns a FrameStream: iterate it; `.diagnosis` is set if the session diverged.
         """
         req = pb.StreamFramesRequest(
-            name=self.name, frame=frame_options(fields, encoding, particles),
+            name=self.name, frame=frame_options(fields, encoding, particles, surface),
             every_steps=every_steps, every_time=every_time, until_time=until_time,
             max_frames=max_frames, watch=watch,
             delivery=pb.DELIVERY_LATEST_ONLY if latest_only else pb.DELIVERY_LOSSLESS)

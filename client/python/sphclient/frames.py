@@ -10,6 +10,11 @@ the header as the proto asks a reader to, and decodes every dtype the server wri
     "u8"   FIELD_KIND             -> uint8
     "u32"  FIELD_ID               -> uint32
 
+and a frame's surface (FrameRequestOptions.surface; FIELD_SURFACE_VERTEX, FIELD_SURFACE_FACE,
+each with its own row count in FieldBlock.rows) as Frame.surface, a Surface of vertices
+(num_vertices, dimension) and faces (num_faces, dimension) uint32 vertex indices: triangles in
+3D, line segments in 2D.
+
 It needs numpy and nothing else, not even the generated stubs (headers are read by attribute),
 so validation/sphd_client.py loads this file by its path. Keep it free of package imports.
 """
@@ -30,6 +35,9 @@ _DTYPES = {"f32": np.dtype("<f4"), "f16": np.dtype("<f2"), "u16": np.dtype("<u2"
 _FIELD_DTYPES = {1: ("f32", "f16", "u16"), 2: ("f32", "f16"), 3: ("f32", "f16"),
                  4: ("f32", "f16"), 5: ("u8",), 6: ("u32",)}
 _VECTOR_FIELDS = (1, 2)
+FIELD_SURFACE_VERTEX, FIELD_SURFACE_FACE = 7, 8
+_SURFACE_FIELDS = {FIELD_SURFACE_VERTEX: ("surface vertex", ("f32", "f16", "u16")),
+                   FIELD_SURFACE_FACE: ("surface face", ("u32",))}
 
 
 class FrameError(ValueError):
@@ -59,7 +67,24 @@ def validate_header(header):
         if b.dtype not in _DTYPES:
             raise FrameError(f"{path}dtype: unknown dtype {b.dtype!r}")
         components = b.components
-        if b.field in _FIELD_DTYPES:
+        rows = n
+        if b.field in _SURFACE_FIELDS:
+            # Not per particle: dimension components per row, rows of the block's own.
+            name, dtypes = _SURFACE_FIELDS[b.field]
+            if b.dtype not in dtypes:
+                raise FrameError(f'{path}dtype: "{b.dtype}" is not a dtype of {name}')
+            if components != dim:
+                raise FrameError(f"{path}components: {components} for {name}, expected {dim}")
+            rows = b.rows
+            if rows < 0:
+                raise FrameError(f"{path}rows: {rows} < 0")
+            if header.HasField("surface"):
+                want = (header.surface.num_vertices if b.field == FIELD_SURFACE_VERTEX
+                        else header.surface.num_faces)
+                if rows != want:
+                    unit = "vertices" if b.field == FIELD_SURFACE_VERTEX else "faces"
+                    raise FrameError(f"{path}rows: {rows}, but header.surface says {want} {unit}")
+        elif b.field in _FIELD_DTYPES:
             if b.dtype not in _FIELD_DTYPES[b.field]:
                 raise FrameError(f'{path}dtype: "{b.dtype}" is not a dtype of '
                                  f"{FIELD_NAMES[b.field]}")
@@ -73,8 +98,9 @@ def validate_header(header):
             raise FrameError(f"{path}offset {b.offset}, length {b.length}: outside the payload "
                              f"of {payload} bytes")
         size = _DTYPES[b.dtype].itemsize
-        if n * components * size != b.length:
-            raise FrameError(f"{path}length: {b.length} bytes, but {n} particles x {components} "
+        if rows * components * size != b.length:
+            what = "rows" if b.field in _SURFACE_FIELDS else "particles"
+            raise FrameError(f"{path}length: {b.length} bytes, but {rows} {what} x {components} "
                              f"components x {size} bytes ({b.dtype}) disagree")
         if b.dtype == "u16":
             if len(b.quantization_lo) != components or len(b.quantization_hi) != components:
@@ -88,6 +114,11 @@ def validate_header(header):
         spans.append((b.offset, b.length))
     if total != payload:
         raise FrameError(f"header.payload_bytes: {payload}, but the blocks' lengths sum to {total}")
+    has_surface = header.HasField("surface")
+    if not has_surface == (FIELD_SURFACE_VERTEX in seen) == (FIELD_SURFACE_FACE in seen):
+        raise FrameError("header.surface: set, but a FIELD_SURFACE_VERTEX or FIELD_SURFACE_FACE "
+                         "block is missing" if has_surface else
+                         "header.blocks: surface blocks without header.surface")
     spans.sort()
     for (o0, l0), (o1, _) in zip(spans, spans[1:]):
         if o1 < o0 + l0:
@@ -95,7 +126,8 @@ def validate_header(header):
 
 
 def decode_blocks(header, payload):
-    """The payload's blocks as {Field number: array of shape (num_particles, components)}.
+    """The payload's blocks as {Field number: array of shape (rows, components)}: rows are
+    num_particles, or a surface block's FieldBlock.rows.
 
     Blocks of Field values this module does not know are decoded by their dtype too (u16 ones
     without a box stay integers). Raises FrameError for a header that contradicts itself or a
@@ -109,7 +141,8 @@ def decode_blocks(header, payload):
     arrays = {}
     for b in header.blocks:
         raw = np.frombuffer(payload[b.offset:b.offset + b.length], dtype=_DTYPES[b.dtype])
-        raw = raw.reshape(header.num_particles, b.components)
+        rows = b.rows if b.field in _SURFACE_FIELDS else header.num_particles
+        raw = raw.reshape(rows, b.components)
         if b.dtype == "f16" or b.dtype == "f32":
             a = raw.astype(np.float32)  # native byte order; exact for f16
         elif b.dtype == "u16" and len(b.quantization_lo) == b.components:
@@ -163,13 +196,58 @@ class Probes:
 
 
 @dataclass
+class Surface:
+    """A frame's water surface (docs/surfaces.md). 3D: `faces` are triangles of vertex indices,
+    wound counter-clockwise seen from outside the fluid; 2D: line segments with the fluid on
+    their left, in closed loops. `info` is the header's sph.v1.SurfaceInfo (num_vertices,
+    num_faces, voxel_size and radius in m, wall_seconds)."""
+    vertices: np.ndarray  # (num_vertices, dimension), m; float32, or float64 from "u16"
+    faces: np.ndarray     # (num_faces, dimension) uint32
+    info: object          # sph.v1.SurfaceInfo
+
+    num_vertices = property(lambda self: len(self.vertices))
+    num_faces = property(lambda self: len(self.faces))
+    dimension = property(lambda self: self.vertices.shape[1])
+
+    def volume(self):
+        """The volume the closed mesh encloses (3D, m^3) or the area inside the closed
+        polylines (2D, m^2), by the divergence theorem, in float64: sum over triangles of
+        a . (b x c) / 6, over segments of (a x b) / 2 (holes count negative)."""
+        v = self.vertices.astype(np.float64)
+        if len(self.faces) == 0:
+            return 0.0
+        if self.dimension == 3:
+            a, b, c = (v[self.faces[:, k]] for k in range(3))
+            return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
+        a, b = v[self.faces[:, 0]], v[self.faces[:, 1]]
+        return float((a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]).sum() / 2.0)
+
+    def area(self):
+        """The mesh's area (3D, m^2) or the polylines' length (2D, m), in float64."""
+        v = self.vertices.astype(np.float64)
+        if len(self.faces) == 0:
+            return 0.0
+        if self.dimension == 3:
+            a, b, c = (v[self.faces[:, k]] for k in range(3))
+            return float(np.linalg.norm(np.cross(b - a, c - a), axis=1).sum() / 2.0)
+        return float(np.linalg.norm(v[self.faces[:, 1]] - v[self.faces[:, 0]], axis=1).sum())
+
+    def __repr__(self):
+        kind = "triangles" if self.dimension == 3 else "segments"
+        return (f"Surface({self.num_vertices} vertices, {self.num_faces} {kind}, "
+                f"voxel {self.info.voxel_size:g} m)")
+
+
+@dataclass
 class Frame:
     """One decoded frame. `arrays` maps a field name ("position", "velocity", "density",
     "pressure", "kind", "id") to its array, rows in the proto's order (fluid particles by id,
     then solids); vectors are (num_particles, dimension), scalars (num_particles,). A field the
-    frame does not carry is absent (its attribute is None)."""
+    frame does not carry is absent (its attribute is None). `surface` is the Surface when the
+    request asked for one (FrameRequestOptions.surface), else None."""
     header: object  # sph.v1.FrameHeader
     arrays: dict = dataclass_field(default_factory=dict)
+    surface: object = None  # Surface
 
     index = property(lambda self: self.header.frame_index)
     step = property(lambda self: self.header.step)
@@ -208,12 +286,24 @@ class Frame:
 
 
 def decode_frame(header, payload):
-    """A Frame from a complete header and payload (FrameError when they disagree)."""
+    """A Frame from a complete header and payload (FrameError when they disagree, or when a
+    surface face names a vertex past the last)."""
     arrays = {}
-    for number, a in decode_blocks(header, payload).items():
+    blocks = decode_blocks(header, payload)
+    for number, a in blocks.items():
         if number in FIELD_NAMES:
             arrays[FIELD_NAMES[number]] = a if number in _VECTOR_FIELDS else a[:, 0]
-    return Frame(header=header, arrays=arrays)
+    surface = None
+    if header.HasField("surface"):
+        faces = blocks[FIELD_SURFACE_FACE]
+        nv = header.surface.num_vertices
+        if faces.size and int(faces.max()) >= nv:
+            i = int(np.argmax(faces.max(axis=1) >= nv))
+            raise FrameError(f"surface: face {i} has vertex index {int(faces[i].max())}, not "
+                             f"below the {nv} vertices")
+        surface = Surface(vertices=blocks[FIELD_SURFACE_VERTEX], faces=faces,
+                          info=header.surface)
+    return Frame(header=header, arrays=arrays, surface=surface)
 
 
 class FrameAssembler:
