@@ -218,6 +218,11 @@ const std::vector<CommandDoc>& commands() {
         {"--until", "S", "stop stepping at simulated time S (the page stays)"},
         {"--fps", "N", "at most N frames a second to the page (default 60)"},
         {"--encoding", "E", "on the wire from sphd: f32 (default), f16, q16"},
+        {"--surface", "",
+         "also the fluid's surface (mesh, 2D outline), made by sphd; the\n"
+         "page's surface switch turns it on and off"},
+        {"--surface-params", "LIST",
+         "voxel=F,radius=F,closing=F,smoothing=N,adaptivity=F (docs/surfaces.md)"},
         {"--play", "", "NAME: start stepping at once (default: watch)"},
         {"--watch", "", "SCENE.json: start paused (the page's play button steps)"},
         {"--keep", "", "SCENE.json: keep the session on exit instead of deleting it"}},
@@ -1222,8 +1227,8 @@ int cmd_run(Context& c, const Args& a) {
 // threads (the page's controls and state).
 class ViewFeed {
  public:
-  ViewFeed(view::ColorField color, std::optional<view::Range> fixed, bool play)
-      : color_(std::move(color)), fixed_(fixed), want_play_(play) {}
+  ViewFeed(view::ColorField color, std::optional<view::Range> fixed, bool play, bool surface)
+      : color_(std::move(color)), fixed_(fixed), want_play_(play), want_surface_(surface) {}
 
   void set_server(view::ViewServer* server) { server_ = server; }
 
@@ -1241,9 +1246,18 @@ class ViewFeed {
     publish_locked();
   }
 
-  // The page's controls: "play", "pause", "color-by NAME".
+  // The page's controls: "play", "pause", "color-by NAME", "surface on", "surface off".
   absl::Status control(const std::string& what, const std::vector<v1::Field>& fetched) {
     std::lock_guard<std::mutex> lock(m_);
+    if (what == "surface on" || what == "surface off") {
+      const bool on = what == "surface on";
+      if (on != want_surface_) {
+        want_surface_ = on;
+        refetch_ = true;                           // paused: the current state, with or without
+        if (call_ != nullptr) call_->TryCancel();  // the feed asks again
+      }
+      return absl::OkStatus();
+    }
     if (what == "play" || what == "pause") {
       if (diverged_ && what == "play") {
         return absl::FailedPreconditionError("the session diverged; it cannot step on");
@@ -1270,7 +1284,7 @@ class ViewFeed {
       return absl::OkStatus();
     }
     return absl::InvalidArgumentError("unknown control '" + what +
-                                      "' (play, pause, color-by NAME)");
+                                      "' (play, pause, color-by NAME, surface on, surface off)");
   }
 
   std::string state_json() {
@@ -1288,6 +1302,11 @@ class ViewFeed {
     f["frames_missed"].set_number_value(static_cast<double>(missed_));
     f["browsers"].set_number_value(server_ ? server_->connections() : 0);
     f["status"].set_string_value(status_);
+    f["surface"].set_bool_value(want_surface_);
+    f["surface_faces"].set_number_value(
+        last_ && last_->has_surface ? static_cast<double>(last_->num_surface_faces()) : 0.0);
+    f["surface_seconds"].set_number_value(
+        last_ && last_->has_surface ? last_->header.surface().wall_seconds() : 0.0);
     std::string out;
     (void)google::protobuf::util::MessageToJsonString(state, &out);
     return out;
@@ -1296,6 +1315,15 @@ class ViewFeed {
   bool want_play() {
     std::lock_guard<std::mutex> lock(m_);
     return want_play_;
+  }
+  bool want_surface() {
+    std::lock_guard<std::mutex> lock(m_);
+    return want_surface_;
+  }
+  // Whether the surface was switched since the last call: a paused view fetches the state again.
+  bool take_refetch() {
+    std::lock_guard<std::mutex> lock(m_);
+    return std::exchange(refetch_, false);
   }
   void stop_playing(const std::string& status, bool diverged = false) {
     std::lock_guard<std::mutex> lock(m_);
@@ -1345,6 +1373,8 @@ class ViewFeed {
   view::ColorField color_;
   std::optional<view::Range> fixed_;
   bool want_play_;
+  bool want_surface_;
+  bool refetch_ = false;
   bool stepping_ = false;
   bool diverged_ = false;
   std::string status_;
@@ -1358,7 +1388,8 @@ class ViewFeed {
 
 // What the page draws besides the particles, as JSON (GET /api/info).
 std::string view_info_json(const v1::Session& s, bool own, const FrameOutput& fo,
-                           const view::ColorField& color, const std::optional<view::Range>& fixed) {
+                           const view::ColorField& color, const std::optional<view::Range>& fixed,
+                           bool surface) {
   google::protobuf::Struct info;
   auto& f = *info.mutable_fields();
   const auto num = [](double v) {
@@ -1410,6 +1441,7 @@ std::string view_info_json(const v1::Session& s, bool own, const FrameOutput& fo
   }
   f["color_fields"] = fields;
   f["color_by"] = str(color.name);
+  f["surface"].set_bool_value(surface);
   if (fixed) {
     google::protobuf::Value r;
     *r.mutable_list_value()->add_values() = num(fixed->lo);
@@ -1481,6 +1513,12 @@ int cmd_view(Context& c, const Args& a) {
       !st.ok()) {
     return fail(c.g, kUsage, std::string(st.message()));
   }
+  // --surface: the fluid's surface with every frame (the page's "surface" switch too), made
+  // with --surface-params; kept apart from the request, which the feed sets per stream.
+  const bool surface_at_start = fo.surface.on;
+  const v1::SurfaceRequest surface_request = fo.request.surface();
+  fo.request.clear_surface();
+  fo.surface = SurfaceOutput{};
   auto color = view::find_color_field(a.get("--color-by", "speed"));
   if (!color.ok()) return fail(c.g, kUsage, std::string(color.status().message()));
   std::optional<view::Range> fixed;
@@ -1531,7 +1569,14 @@ int cmd_view(Context& c, const Args& a) {
   std::vector<v1::Field> fetched;
   for (int x : fo.request.fields()) fetched.push_back(static_cast<v1::Field>(x));
 
-  ViewFeed feed(*color, fixed, a.has("--play") || (from_scene && !a.has("--watch")));
+  ViewFeed feed(*color, fixed, a.has("--play") || (from_scene && !a.has("--watch")),
+                surface_at_start);
+  // The request of the next stream: with the surface while the page wants it.
+  auto request_now = [&] {
+    v1::FrameRequestOptions r = fo.request;
+    if (feed.want_surface()) *r.mutable_surface() = surface_request;
+    return r;
+  };
   // The web server first, so a port in use is said before a session is made.
   std::string info_json = "{}";
   std::mutex info_m;
@@ -1560,7 +1605,7 @@ int cmd_view(Context& c, const Args& a) {
   const std::string name = s->name();
   {
     std::lock_guard<std::mutex> lock(info_m);
-    info_json = view_info_json(*s, from_scene, fo, *color, fixed);
+    info_json = view_info_json(*s, from_scene, fo, *color, fixed, surface_at_start);
   }
   const std::string url = (*server)->url();
   if (c.g.json) {
@@ -1581,8 +1626,9 @@ int cmd_view(Context& c, const Args& a) {
   int failures = 0;
   while (!c.interrupted()) {
     const bool play = feed.want_play();
-    if (!play && !feed.has_frame()) {
-      auto f = fetch_frame(c, name, fo.request);
+    const bool refetch = feed.take_refetch();
+    if (!play && (!feed.has_frame() || refetch)) {
+      auto f = fetch_frame(c, name, request_now());
       if (!f.ok()) {
         if (c.interrupted()) break;
         rc = fail(c.g, exit_code_for(f.status()), std::string(f.status().message()));
@@ -1592,7 +1638,7 @@ int cmd_view(Context& c, const Args& a) {
     }
     v1::StreamFramesRequest req;
     req.set_name(name);
-    *req.mutable_frame() = fo.request;
+    *req.mutable_frame() = request_now();
     req.set_delivery(v1::DELIVERY_LATEST_ONLY);
     if (play) {
       if (every > 0) {

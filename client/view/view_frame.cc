@@ -138,7 +138,15 @@ absl::StatusOr<std::string> encode_message(const client::DecodedFrame& f,
   int64_t fluid = static_cast<int64_t>(n);
   if (has_kind) fluid = std::count(f.kind.begin(), f.kind.end(), uint8_t{0});
   const size_t kind_bytes = has_kind ? (n + 3) / 4 * 4 : 0;
-  std::string out(kHeaderBytes + 12 * n + (values.empty() ? 0 : 4 * n) + kind_bytes, '\0');
+  // The surface: d coordinates and d indices per row, as the decoder checked them.
+  const size_t nv = f.has_surface ? f.surface_vertices.size() / d : 0;
+  const size_t nf = f.has_surface ? f.surface_faces.size() / d : 0;
+  if (nv > std::numeric_limits<uint32_t>::max() || nf > std::numeric_limits<uint32_t>::max()) {
+    return absl::InvalidArgumentError("the surface is too large for the view");
+  }
+  const size_t surface_bytes = f.has_surface ? 8 + 12 * nv + 4 * d * nf : 0;
+  std::string out(kHeaderBytes + 12 * n + (values.empty() ? 0 : 4 * n) + kind_bytes + surface_bytes,
+                  '\0');
   std::memcpy(out.data(), "SPHV", 4);
   put_u32(&out, 4, kVersion);
   put_u32(&out, 8, static_cast<uint32_t>(d));
@@ -148,7 +156,9 @@ absl::StatusOr<std::string> encode_message(const client::DecodedFrame& f,
   put_f64(&out, 32, info.steps_per_second);
   put_f32(&out, 40, info.range.lo);
   put_f32(&out, 44, info.range.hi);
-  put_u32(&out, 48, (values.empty() ? 0u : 1u) | (has_kind ? 2u : 0u) | (info.stepping ? 4u : 0u));
+  put_u32(&out, 48,
+          (values.empty() ? 0u : 1u) | (has_kind ? 2u : 0u) | (info.stepping ? 4u : 0u) |
+              (f.has_surface ? 8u : 0u));
   put_u32(&out, 52, clamp_u32(fluid));
   put_u32(&out, 56,
           clamp_u32(static_cast<int64_t>(
@@ -163,6 +173,21 @@ absl::StatusOr<std::string> encode_message(const client::DecodedFrame& f,
     at += 4;
   }
   if (has_kind) std::memcpy(out.data() + at, f.kind.data(), n);
+  at += kind_bytes;
+  if (f.has_surface) {
+    put_u32(&out, at, static_cast<uint32_t>(nv));
+    put_u32(&out, at + 4, static_cast<uint32_t>(nf));
+    at += 8;
+    for (size_t i = 0; i < nv; ++i) {
+      for (size_t a = 0; a < 3; ++a, at += 4) {
+        put_f32(&out, at, a < d ? f.surface_vertices[i * d + a] : 0.0f);
+      }
+    }
+    for (uint32_t index : f.surface_faces) {
+      put_u32(&out, at, index);
+      at += 4;
+    }
+  }
   return out;
 }
 

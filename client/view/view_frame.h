@@ -11,13 +11,19 @@
 //  32  f64      steps per second of wall time, as sphctl measured it (0 = unknown)
 //  40  f32      colour range low end, in the colour field's unit
 //  44  f32      colour range high end (> low end)
-//  48  u32      flags: 1 = colour values follow, 2 = kind bytes follow, 4 = the view is stepping
+//  48  u32      flags: 1 = colour values follow, 2 = kind bytes follow, 4 = the view is stepping,
+//               8 = a surface follows
 //  52  u32      fluid particles (the first ones)
 //  56  u32      frames the server dropped before this one (latest-only delivery), capped
 //  60  u32      sequence number of this message, 1, 2, ... within sphctl's run
 //  64  f32[3N]  positions x, y, z, m (z = 0 in 2D)
 //      f32[N]   colour values (flag 1), in the colour field's unit
 //      u8[N]    kind (flag 2): 0 fluid, 1 solid; padded with zeros to a multiple of 4 bytes
+//   the surface (flag 8), the fluid's as sphd made it (docs/surfaces.md):
+//      u32      V, its vertices
+//      u32      F, its faces: triangles in 3D, line segments in 2D
+//      f32[3V]  vertices x, y, z, m (z = 0 in 2D)
+//      u32[dF]  vertex indices, d = dimension per face (3D triangles, 2D segments), each < V
 // docs/live_view.md describes it for other readers.
 #pragma once
 
@@ -73,8 +79,9 @@ struct MessageInfo {
   uint32_t sequence = 0;
 };
 
-// The message for frame `f` (positions required) with `values` (empty: no colour). The number
-// of fluid particles is taken from the kind field when the frame has it, else all are fluid.
+// The message for frame `f` (positions required) with `values` (empty: no colour), and the
+// frame's surface when it has one (f.has_surface). The number of fluid particles is taken from
+// the kind field when the frame has it, else all are fluid.
 // INVALID_ARGUMENT when the frame has no positions or values has the wrong size.
 absl::StatusOr<std::string> encode_message(const client::DecodedFrame& f,
                                            const std::vector<float>& values,

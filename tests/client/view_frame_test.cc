@@ -92,6 +92,31 @@ TEST(ViewFrameTest, NoColourAndNoKindLeaveTheirArraysOut) {
   EXPECT_EQ(u32_at(*m, 52), 3u);  // all fluid without a kind field
 }
 
+TEST(ViewFrameTest, SurfaceFollowsTheKindBytes) {
+  client::DecodedFrame f = small_frame();
+  // A 2D surface: a triangle's outline, three vertices and three segments.
+  f.has_surface = true;
+  f.surface_vertices = {0, 0, 1, 0, 0, 2};
+  f.surface_faces = {0, 1, 1, 2, 2, 0};
+  auto m = encode_message(f, {}, MessageInfo{});
+  ASSERT_TRUE(m.ok()) << m.status();
+  // 64 header + 36 positions + 4 kind + 8 counts + 3 x 12 vertices + 6 x 4 indices.
+  ASSERT_EQ(m->size(), 64u + 36 + 4 + 8 + 36 + 24);
+  EXPECT_EQ(u32_at(*m, 48), 2u | 8u);
+  EXPECT_EQ(u32_at(*m, 104), 3u);  // vertices
+  EXPECT_EQ(u32_at(*m, 108), 3u);  // faces (segments)
+  const float expect_v[] = {0, 0, 0, 1, 0, 0, 0, 2, 0};
+  for (int i = 0; i < 9; ++i) EXPECT_EQ(f32_at(*m, 112 + 4 * i), expect_v[i]) << i;
+  for (int i = 0; i < 6; ++i) EXPECT_EQ(u32_at(*m, 148 + 4 * i), f.surface_faces[i]) << i;
+  // An empty surface (no fluid) still says so: flag 8 and two zero counts.
+  f.surface_vertices.clear();
+  f.surface_faces.clear();
+  auto e = encode_message(f, {}, MessageInfo{});
+  ASSERT_TRUE(e.ok());
+  EXPECT_EQ(e->size(), 64u + 36 + 4 + 8);
+  EXPECT_EQ(u32_at(*e, 48), 2u | 8u);
+}
+
 TEST(ViewFrameTest, RefusesFramesWithoutPositionsOrWithWrongValueCounts) {
   client::DecodedFrame f = small_frame();
   EXPECT_FALSE(encode_message(f, {1.0f}, MessageInfo{}).ok());

@@ -144,9 +144,10 @@ def lit_fraction(img, x0=0.0, x1=1.0):
     return float(np.mean(np.abs(part - BACKGROUND).sum(axis=2) > 0.1))
 
 
-def look(page, browser, info, label, expect_particles):
-    d = wait_for(page, lambda d: int(d.get("frames", 0)) >= 15 and int(d.get("changes", 0)) >= 5)
-    check(int(d.get("frames", 0)) >= 15, f"{label}: frames drawn {d}")
+def look(page, browser, info, label, expect_particles, min_frames=15):
+    d = wait_for(page, lambda d: int(d.get("frames", 0)) >= min_frames and
+                 int(d.get("changes", 0)) >= 5)
+    check(int(d.get("frames", 0)) >= min_frames, f"{label}: frames drawn {d}")
     check(int(d.get("particles", 0)) == expect_particles,
           f"{label}: {d.get('particles')} particles drawn, the session has {expect_particles}")
     pixels = 1000 * 650
@@ -199,6 +200,43 @@ def look(page, browser, info, label, expect_particles):
             shutil.copy(files[0], os.path.join(OUT, f"sphctl_view_{label}_button.png"))
 
 
+def look_at_surface(page, label, toggle):
+    """The surface: switched on by the page's box (toggle; the view paused: the state is
+    fetched again with it) or by --surface; drawn with the particles hidden."""
+    if toggle:
+        check(page.evaluate("document.getElementById('surface').checked") is False,
+              f"{label}: the surface box starts off")
+        page.evaluate("document.getElementById('surface').click()")
+    d = wait_for(page, lambda d: int(d.get("surfaceFaces", 0)) > 0, 60)
+    check(int(d.get("surfaceFaces", 0)) > 50 and int(d.get("surfaceVertices", 0)) > 50,
+          f"{label}: surface drawn with {d.get('surfaceFaces')} faces, "
+          f"{d.get('surfaceVertices')} vertices")
+    check(page.evaluate("document.getElementById('surface').checked") is True,
+          f"{label}: the surface box is on")
+    # Particles hidden: what is lit is the surface (and the domain's outline).
+    page.evaluate("document.getElementById('particles').click()")
+    page.evaluate("document.getElementById('solids').click()")
+    frames = int(page.dataset().get("frames", 0))
+    d = wait_for(page, lambda d: int(d.get("frames", 0)) > frames or toggle, 30)
+    time.sleep(0.5)
+    d = page.dataset()
+    check(d.get("surfaceShown") == "true", f"{label}: the surface is shown ({d})")
+    png, img = page.screenshot()
+    if OUT:
+        open(os.path.join(OUT, f"sphctl_view_{label}.png"), "wb").write(png)
+    # The surface's pixels: 3D the blue mesh, 2D the white outline, with no particles drawn.
+    h, w = img.shape[:2]
+    body = img[int(0.2 * h):int(0.9 * h), :int(0.8 * w), :3].reshape(-1, 3)
+    if label.startswith("3d"):
+        shown = np.sum((body[:, 2] > 0.45) & (body[:, 2] > body[:, 0] + 0.15))
+    else:
+        shown = np.sum(body.min(axis=1) > 0.85)
+    check(shown > 300, f"{label}: {shown} surface pixels in the screenshot")
+    print(f"{label}: {d.get('surfaceFaces')} faces, {shown} surface pixels", flush=True)
+    page.evaluate("document.getElementById('particles').click()")
+    page.evaluate("document.getElementById('solids').click()")
+
+
 def main():
     sphd, address = start_sphd()
     chromium, browser, page = start_chromium()
@@ -210,6 +248,7 @@ def main():
         # the token of the printed URL (the scripts by the cookie the page sets).
         for label, scene, args in [("2d", "dam_break_2d.json", ()),
                                    ("3d", "dam_break_3d.json", ()),
+                                   ("3d_surface", "dam_break_3d.json", ("--surface",)),
                                    ("token", "dam_break_2d.json", ("--bind", "0.0.0.0"))]:
             view, info = start_view(address, scene, *args)
             check(("?token=" in info["url"]) == (label == "token"), f"{label}: URL {info['url']}")
@@ -219,7 +258,8 @@ def main():
             n = int(facts["num_fluid"]) + int(facts["num_solid"])
             page.call("Page.navigate",
                       url=info["url"] + ("&test" if "?" in info["url"] else "?test"))
-            look(page, browser, info, label, n)
+            # (With its surface a 3D frame takes SwiftShader seconds to draw on this machine.)
+            look(page, browser, info, label, n, 6 if label == "3d_surface" else 15)
             if label == "2d":
                 # Pause: the button stops the stepping; the page says so.
                 page.evaluate("document.getElementById('play').click()")
@@ -232,6 +272,9 @@ def main():
                 s = float(page.dataset()["step"])
                 time.sleep(1.0)
                 check(float(page.dataset()["step"]) == s, "paused: the step stays")
+                look_at_surface(page, "2d_surface", toggle=True)
+            if label == "3d_surface":
+                look_at_surface(page, label, toggle=False)
             view.send_signal(signal.SIGINT)
             check(view.wait(timeout=30) == 0, f"{label}: sphctl view exits 0 on Ctrl-C")
     finally:

@@ -22,6 +22,7 @@ import urllib.error
 import urllib.parse
 import urllib.request
 
+import numpy as np
 import websocket  # python3-websocket
 
 SPHD, SPHCTL, SCENES, THREE = sys.argv[1:5]
@@ -145,9 +146,18 @@ def parse(message):
     if flags & 2:
         kind = message[at:at + n]
         at += (n + 3) // 4 * 4
+    surface = None
+    if flags & 8:
+        nv, nf = struct.unpack_from("<2I", message, at)
+        at += 8
+        vertices = struct.unpack_from(f"<{3 * nv}f", message, at)
+        at += 12 * nv
+        faces = struct.unpack_from(f"<{dim * nf}I", message, at)
+        at += 4 * dim * nf
+        surface = dict(nv=nv, nf=nf, vertices=vertices, faces=faces)
     return dict(magic=magic, version=version, dim=dim, n=n, time=t, step=step, rate=rate, lo=lo,
                 hi=hi, flags=flags, fluid=fluid, missed=missed, seq=seq, pos=pos, values=values,
-                kind=kind, size=len(message), end=at)
+                kind=kind, surface=surface, size=len(message), end=at)
 
 
 def next_frame(ws):
@@ -250,6 +260,56 @@ def access(server, scene_path):
                             "--port", "0"], capture_output=True, timeout=60)
         check(r.returncode == code, f"view {what}: exit {r.returncode} {r.stderr!r}")
     check(secure.stop() == 0, "the TLS sphd exits 0")
+
+
+def surface_view(server):
+    """--surface: each message carries the fluid's outline (2D) after the particles, closed and
+    around them; "surface off" and "surface on" switch it; a bad --surface-params ends the view
+    naming the field."""
+    drop = json.load(open(os.path.join(SCENES, "elliptical_drop.json")))
+    drop["particle_spacing"] = 0.05
+    path = os.path.join(WORK, "drop_view.json")
+    json.dump(drop, open(path, "w"))
+    v = View(server, path, "--port", "0", "--surface", "--watch")
+    info = json.loads(v.http("/api/info")[1])
+    check(info.get("surface") is True, f"--surface: /api/info surface {info.get('surface')}")
+    ws = v.socket()
+    f = next_frame(ws)
+    s = f["surface"]
+    check(f["flags"] & 8 and s is not None and s["nf"] > 50 and f["size"] == f["end"],
+          f"--surface: flag {f['flags']}, surface {s and (s['nv'], s['nf'])}, size {f['size']} "
+          f"vs layout {f['end']}")
+    if s:
+        faces = np.array(s["faces"]).reshape(-1, 2)
+        vert = np.array(s["vertices"]).reshape(-1, 3)
+        check(faces.max() < s["nv"] and np.array_equal(np.sort(faces[:, 0]), np.sort(faces[:, 1])),
+              "--surface: segments index the vertices and close")
+        a, b = vert[faces[:, 0]], vert[faces[:, 1]]
+        area = float((a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]).sum() / 2)
+        n = f["fluid"]
+        check(abs(area / (n * 0.05 ** 2) - 1) < 0.03 and np.all(vert[:, 2] == 0),
+              f"--surface: the outline's area {area} vs N dx^2 {n * 0.05 ** 2}")
+    check(v.state().get("surface") is True and v.state().get("surface_faces", 0) > 50,
+          f"state with the surface: {v.state()}")
+    check(v.control("surface off")[0] == 200, "surface off")
+    g = next_frame(ws)
+    check(not g["flags"] & 8 and g["surface"] is None and v.state()["surface"] is False,
+          f"surface off: flags {g['flags']}")
+    check(v.control("surface on")[0] == 200, "surface on")
+    h = next_frame(ws)
+    check(h["flags"] & 8 and h["surface"]["nf"] == s["nf"],
+          f"surface on (paused: the same state): flags {h['flags']}")
+    check(v.control("play")[0] == 200, "play with the surface")
+    k = next_frame(ws)
+    k = next_frame(ws)
+    check(k["step"] > 0 and k["flags"] & 8, f"stepping with the surface: step {k['step']}")
+    ws.close()
+    check(v.stop() == 0, "--surface view exits 0")
+    r = ctl(server, "view", path, "--port", "0", "--surface-params", "voxel=0.05")
+    check(r.returncode != 0 and b"frame.surface.voxel_factor" in r.stderr,
+          f"bad --surface-params: {r.returncode} {r.stderr!r}")
+    r = ctl(server, "view", path, "--port", "0", "--surface-params", "size=3")
+    check(r.returncode == 2 and b"size" in r.stderr, f"unknown --surface-params: {r.stderr!r}")
 
 
 def main():
@@ -412,6 +472,7 @@ def main():
     check(rc != 0 and "deleted" in d.stderr(), f"deleted session: exit {rc}, {d.stderr()}")
     ws.close()
 
+    surface_view(server)
     access(server, scene_path)
 
     # ---- errors --------------------------------------------------------------------------------

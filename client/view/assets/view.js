@@ -23,10 +23,13 @@ const playButton = document.getElementById('play');
 const colorSelect = document.getElementById('color');
 const holdBox = document.getElementById('hold');
 const solidsBox = document.getElementById('solids');
+const particlesBox = document.getElementById('particles');
+const surfaceBox = document.getElementById('surface');
 const messageLine = document.getElementById('message');
 
 const info = await (await fetch(withToken('/api/info'))).json();
 const dim = info.dimension;
+surfaceBox.checked = !!info.surface;
 document.title = `sphctl view: ${info.session}`;
 
 // ---- the scene: points, the domain's outline, the obstacles -------------------------------
@@ -122,6 +125,43 @@ for (const p of [points, solidPoints]) {
   scene.add(p);
 }
 solidPoints.renderOrder = 1;  // after the fluid, which writes depth
+
+// The surface sphd made (flag 8 of a message): in 3D a lit, opaque mesh over the particles; in 2D the outline as line segments in front of them.
+const surfaceGeometry = new THREE.BufferGeometry();
+const surfaceMaterial = dim === 3
+  ? new THREE.MeshPhongMaterial({ color: 0x4f9fe8, specular: 0x333333, shininess: 40,
+                                  side: THREE.DoubleSide })
+  : new THREE.LineBasicMaterial({ color: 0xf2f6ff });
+const surface = dim === 3 ? new THREE.Mesh(surfaceGeometry, surfaceMaterial)
+                          : new THREE.LineSegments(surfaceGeometry, surfaceMaterial);
+surface.frustumCulled = false;
+surface.visible = false;
+surface.renderOrder = 2;
+if (dim === 2) surface.position.z = spacing;  // in front of the particles
+scene.add(surface);
+if (dim === 3) {
+  scene.add(new THREE.AmbientLight(0xffffff, 0.45));
+  const sun = new THREE.DirectionalLight(0xffffff, 1.1);
+  scene.add(sun);
+  scene.add(sun.target);
+  // Lit from above and a little from the camera's side, wherever the camera is.
+  sun.userData.follow = true;
+  surface.userData.sun = sun;
+}
+const surfaceCounts = { vertices: 0, faces: 0 };
+
+function applySurface(v, buffer, at) {
+  const nv = v.getUint32(at, true), nf = v.getUint32(at + 4, true);
+  at += 8;
+  const positions = new Float32Array(buffer.slice(at, at + 12 * nv));
+  at += 12 * nv;
+  const indices = new Uint32Array(buffer.slice(at, at + 4 * dim * nf));
+  surfaceGeometry.setAttribute('position', new THREE.BufferAttribute(positions, 3));
+  surfaceGeometry.setIndex(new THREE.BufferAttribute(indices, 1));
+  if (dim === 3 && nf > 0) surfaceGeometry.computeVertexNormals();
+  surfaceCounts.vertices = nv;
+  surfaceCounts.faces = nf;
+}
 
 const edgeMaterial = new THREE.LineBasicMaterial({ color: 0x8a92a0 });
 function boxEdges(a, b, mat) {
@@ -249,8 +289,15 @@ function applyMessage(buffer) {
   if (flags & 2) {
     const k = new Uint8Array(buffer, at, n);
     for (let i = 0; i < n; ++i) kind[i] = k[i];
+    at += 4 * Math.ceil(n / 4);
   } else {
     kind.fill(0, 0, n);
+  }
+  current.hasSurface = (flags & 8) !== 0;
+  if (current.hasSurface) {
+    applySurface(v, buffer, at);
+  } else {
+    surfaceCounts.vertices = surfaceCounts.faces = 0;
   }
   for (const name of ['position', 'value', 'kind']) {
     geometry.attributes[name].needsUpdate = true;
@@ -280,6 +327,13 @@ function render() {
     m.uniforms.scale.value = pointScale();
   }
   solidPoints.visible = solidsBox.checked;
+  points.visible = particlesBox.checked;
+  surface.visible = current.hasSurface && surfaceBox.checked;
+  const sun = surface.userData.sun;
+  if (sun) {
+    sun.position.copy(camera.position).addScaledVector(camera.up, extent.length());
+    sun.target.position.copy(controls.target);
+  }
   renderer.render(scene, camera);
   if (TEST) pixelStatistics();
   drawOverlay();
@@ -341,6 +395,12 @@ function drawOverlay() {
     `${current.fluid} fluid` + (solid > 0 ? ` + ${solid} solid particles` : ' particles'),
     `${runText()}    ${fps().toFixed(0)} frames/s drawn`,
   ];
+  if (current.hasSurface) {
+    lines.push(`surface: ${surfaceCounts.faces} ${dim === 3 ? 'triangles' : 'segments'}` +
+               (state.surface_seconds ? `, made in ${format(state.surface_seconds)} s` : ''));
+  } else if (surfaceBox.checked) {
+    lines.push('surface: waiting for sphd');
+  }
   if (state.status && !state.status.startsWith('stepping') && !state.status.startsWith('watching')) {
     lines.push(state.status);
   }
@@ -349,7 +409,7 @@ function drawOverlay() {
   ctx.fillStyle = '#f0f0f0';
   lines.forEach((l, i) => ctx.fillText(l, 18, 14 + 21 * i));
 
-  if (!current.hasValue) return;
+  if (!current.hasValue || !particlesBox.checked) return;  // (the bar colours the particles)
   // The bar: top = high end.
   const [a, b] = range();
   const barW = 22, barH = Math.min(360, h * 0.55), x = w - 166, y = 60;
@@ -394,6 +454,9 @@ function publishStatistics() {
   d.fps = fps().toFixed(1);
   d.drawMs = drawMs.toFixed(1);
   d.stepping = current.stepping;
+  d.surfaceVertices = surfaceCounts.vertices;
+  d.surfaceFaces = surfaceCounts.faces;
+  d.surfaceShown = surface.visible;
   document.title = `sphctl view: ${info.session} step ${current.step}`;
 }
 
@@ -447,6 +510,7 @@ async function pollState() {
   try {
     state = await (await fetch(withToken('/api/state'))).json();
     playButton.textContent = state.playing ? 'Pause' : 'Play';
+    surfaceBox.checked = !!state.surface;
     needsRender = true;
   } catch (e) { /* sphctl went away; the socket says so */ }
 }
@@ -466,6 +530,13 @@ colorSelect.addEventListener('change', async () => {
 });
 holdBox.addEventListener('change', () => { held = null; needsRender = true; });
 solidsBox.addEventListener('change', () => { needsRender = true; });
+particlesBox.addEventListener('change', () => { needsRender = true; });
+surfaceBox.addEventListener('change', async () => {
+  if (!await control(surfaceBox.checked ? 'surface on' : 'surface off')) {
+    surfaceBox.checked = !surfaceBox.checked;
+  }
+  needsRender = true;
+});
 playButton.addEventListener('click', () => control(state.playing ? 'pause' : 'play'));
 document.getElementById('home').addEventListener('click', home);
 document.getElementById('png').addEventListener('click', () => {
