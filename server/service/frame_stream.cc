@@ -68,8 +68,12 @@ int64_t first_frame_on_grid(double origin, double every_time, double time) {
   return k > 0 ? static_cast<int64_t>(k) : 0;
 }
 
-FrameStream::FrameStream(StepPool* pool, int64_t max_steps_per_call, int64_t chunk_bytes)
-    : pool_(pool), max_steps_per_call_(max_steps_per_call), chunk_bytes_(chunk_bytes) {}
+FrameStream::FrameStream(StepPool* pool, int64_t max_steps_per_call, int64_t chunk_bytes,
+                         int64_t max_session_bytes)
+    : pool_(pool),
+      max_steps_per_call_(max_steps_per_call),
+      chunk_bytes_(chunk_bytes),
+      max_session_bytes_(max_session_bytes) {}
 
 absl::Status FrameStream::check(const Session& s, const v1::StreamFramesRequest& req) const {
   if (absl::Status st = validate_frame_options(req.frame(), "frame."); !st.ok()) return st;
@@ -189,7 +193,8 @@ absl::Status FrameStream::run(const std::shared_ptr<Session>& session,
     std::optional<FrameSurface> surface;
     if (req.frame().has_surface()) {
       absl::StatusOr<FrameSurface> got =
-          reconstruct_frame_surface(*frame, req.frame().surface(), s.threads());
+          reconstruct_frame_surface(*frame, req.frame().surface(), s.threads(),
+                                    surface_budget(max_session_bytes_, s.estimated_bytes()));
       if (!got.ok()) {
         status = got.status();
         break;

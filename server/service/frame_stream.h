@@ -33,8 +33,10 @@ class FrameStream {
   using Sink = std::function<bool(const v1::StreamFramesResponse&)>;
 
   // Drivers run on `pool`; every_steps may be at most `max_steps_per_call`; each FrameChunk
-  // carries at most `chunk_bytes` (>= 1024) payload bytes.
-  FrameStream(StepPool* pool, int64_t max_steps_per_call, int64_t chunk_bytes);
+  // carries at most `chunk_bytes` (>= 1024) payload bytes; a frame's surface may take what
+  // `max_session_bytes` leaves beside the session's estimate (reconstruct_frame_surface).
+  FrameStream(StepPool* pool, int64_t max_steps_per_call, int64_t chunk_bytes,
+              int64_t max_session_bytes = INT64_MAX);
 
   // Whether `request` may stream `session` now. INVALID_ARGUMENT naming the field: frame.* (as
   // validate_frame_options), every_time / every_steps (>= 0; exactly one of them > 0 unless
@@ -59,6 +61,7 @@ class FrameStream {
   StepPool* const pool_;
   const int64_t max_steps_per_call_;
   const int64_t chunk_bytes_;
+  const int64_t max_session_bytes_;
 };
 
 }  // namespace sph::service

@@ -4,6 +4,7 @@
 // while its surface is meshed; docs/surfaces.md.
 #pragma once
 
+#include <limits>
 #include <string>
 
 #include "absl/status/status.h"
@@ -24,12 +25,20 @@ absl::Status validate_surface_request(const v1::SurfaceRequest& request, const s
 // must hold) at the frame's particle spacing, on `threads` threads, with its wall time.
 // FAILED_PRECONDITION "frame.surface: ..." when the positions cannot be meshed (they span more
 // voxels than the reconstruction takes).
+inline constexpr double kNoSurfaceBudget = std::numeric_limits<double>::infinity();
+// RESOURCE_EXHAUSTED naming max_session_bytes when the reconstruction's estimated peak
+// (surface::estimate_surface_cost) is more than `budget_bytes`: the session's limit less its own
+// estimate (docs/surfaces.md, "Memory").
 struct FrameSurface {
   surface::SurfaceMesh mesh;
   double wall_seconds = 0;
 };
 absl::StatusOr<FrameSurface> reconstruct_frame_surface(const FrameData& frame,
                                                        const v1::SurfaceRequest& request,
-                                                       int threads);
+                                                       int threads,
+                                                       double budget_bytes = kNoSurfaceBudget);
+
+// The budget of a session with estimated bytes `session_bytes` under `max_session_bytes`.
+double surface_budget(int64_t max_session_bytes, int64_t session_bytes);
 
 }  // namespace sph::service

@@ -203,7 +203,7 @@ grpc::Status SimulationServiceImpl::StreamFrames(
     grpc::ServerContext* ctx, const v1::StreamFramesRequest* req,
     grpc::ServerWriter<v1::StreamFramesResponse>* writer) {
   const FrameStream stream(pool_, sessions_->limits().max_steps_per_call,
-                           options_.frame_chunk_bytes);
+                           options_.frame_chunk_bytes, sessions_->limits().max_session_bytes);
   return with_session(
       ctx, req->name(), [&](const Session& s) { return stream.check(s, *req); },
       [&](const std::shared_ptr<Session>& s) {
@@ -222,8 +222,9 @@ grpc::Status SimulationServiceImpl::GetFrame(grpc::ServerContext* ctx,
         std::shared_ptr<const FrameData> frame = s->snapshot(FieldMask::of(req->frame()));
         std::optional<FrameSurface> surface;
         if (req->frame().has_surface()) {
-          absl::StatusOr<FrameSurface> got =
-              reconstruct_frame_surface(*frame, req->frame().surface(), s->threads());
+          absl::StatusOr<FrameSurface> got = reconstruct_frame_surface(
+              *frame, req->frame().surface(), s->threads(),
+              surface_budget(sessions_->limits().max_session_bytes, s->estimated_bytes()));
           if (!got.ok()) return got.status();
           surface = *std::move(got);
         }

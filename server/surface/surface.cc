@@ -134,7 +134,83 @@ void contour_slice(const openvdb::FloatGrid& grid, float iso, SurfaceMesh* mesh)
   }
 }
 
+// Layers of a 2D run's slab on each side of z = 0: deep enough that neither its ends' rounding
+// nor the smoothing reaches z = 0.
+int slab_half_layers(const SurfaceParams& p, double spacing) {
+  const double v = p.voxel_factor * spacing, r = p.radius_factor * spacing;
+  const double closing = p.closing_factor * spacing;
+  return static_cast<int>(std::ceil((r + closing + (p.smoothing_iterations + 4) * v) / spacing)) +
+         1;
+}
+
+// Peak resident bytes per band cell and per particle (estimate_surface_cost), fitted to sphd's
+// peak RSS with 2 threads per session at the default radius and closing (docs/surfaces.md,
+// "Memory").
+constexpr double kBytesPerBandCell3D = 16e3;
+constexpr double kBytesPerParticle3D = 100;
+constexpr double kBytesPerBandCell2D = 20e3;
+
 }  // namespace
+
+SurfaceCost estimate_surface_cost(std::span<const double> positions, int dim, double spacing,
+                                  const SurfaceParams& params) {
+  SurfaceCost cost;
+  const size_t n = positions.size() / static_cast<size_t>(dim);
+  if (n == 0 || (dim != 2 && dim != 3) || !(spacing > 0)) return cost;
+  const double cell = 8 * params.voxel_factor * spacing;  // an OpenVDB leaf node's edge
+  // Cells relative to the lowest one; positions span at most 2^20 voxels (reconstruct_surface),
+  // so 2^17 cells plus a margin: 20 bits per axis.
+  std::array<double, 3> lo = {0, 0, 0};
+  for (int a = 0; a < dim; ++a) {
+    lo[a] = INFINITY;
+    for (size_t i = 0; i < n; ++i) lo[a] = std::min(lo[a], positions[i * dim + a]);
+  }
+  auto key = [](int64_t i, int64_t j, int64_t k) { return (i << 40) | (j << 20) | k; };
+  std::vector<int64_t> cells(n);
+  for (size_t i = 0; i < n; ++i) {
+    int64_t c[3] = {0, 0, 0};
+    for (int a = 0; a < dim; ++a) {
+      c[a] = 1 + static_cast<int64_t>(std::floor((positions[i * dim + a] - lo[a]) / cell));
+      c[a] = std::clamp<int64_t>(c[a], 1, (1 << 20) - 2);
+    }
+    cells[i] = key(c[0], c[1], c[2]);
+  }
+  std::sort(cells.begin(), cells.end());
+  cells.erase(std::unique(cells.begin(), cells.end()), cells.end());
+  auto has = [&](int64_t k) { return std::binary_search(cells.begin(), cells.end(), k); };
+  // The band's cells: the occupied ones with an empty face neighbour, and those neighbours.
+  std::vector<int64_t> empty_neighbours;
+  int64_t boundary = 0;
+  for (int64_t c : cells) {
+    const int64_t i = c >> 40, j = (c >> 20) & 0xfffff, k = c & 0xfffff;
+    int64_t around[6] = {key(i - 1, j, k), key(i + 1, j, k), key(i, j - 1, k),
+                         key(i, j + 1, k), key(i, j, k - 1), key(i, j, k + 1)};
+    bool edge = false;
+    for (int e = 0; e < 2 * dim; ++e) {
+      if (!has(around[e])) {
+        edge = true;
+        empty_neighbours.push_back(around[e]);
+      }
+    }
+    boundary += edge;
+  }
+  std::sort(empty_neighbours.begin(), empty_neighbours.end());
+  const int64_t outside = static_cast<int64_t>(
+      std::unique(empty_neighbours.begin(), empty_neighbours.end()) - empty_neighbours.begin());
+  const int64_t shell = boundary + outside;
+  if (dim == 3) {
+    cost.boundary_cells = shell;
+    cost.bytes = static_cast<double>(shell) * kBytesPerBandCell3D +
+                 static_cast<double>(n) * kBytesPerParticle3D;
+  } else {
+    // The slab: its two faces over the outline's cells and their neighbours, and its sides.
+    const double depth = (2 * slab_half_layers(params, spacing) + 1) * spacing;
+    const int64_t depth_cells = static_cast<int64_t>(std::ceil(depth / cell));
+    cost.boundary_cells = 2 * (static_cast<int64_t>(cells.size()) + outside) + shell * depth_cells;
+    cost.bytes = static_cast<double>(cost.boundary_cells) * kBytesPerBandCell2D;
+  }
+  return cost;
+}
 
 absl::Status validate_surface_params(const SurfaceParams& p, const char* prefix) {
   if (!(p.voxel_factor >= 0.2 && p.voxel_factor <= 2)) {
@@ -203,13 +279,8 @@ absl::StatusOr<SurfaceMesh> reconstruct_surface(std::span<const double> position
     }
   }
   const double closing = params.closing_factor * spacing;
-  // The slab of a 2D run: deep enough that neither its ends' rounding nor the smoothing reaches
-  // z = 0.
-  const int half_layers =
-      dim == 3 ? 0
-               : static_cast<int>(
-                     std::ceil((r + closing + (params.smoothing_iterations + 4) * v) / spacing)) +
-                     1;
+  // The slab of a 2D run.
+  const int half_layers = dim == 3 ? 0 : slab_half_layers(params, spacing);
   // The level meshed: half a spacing past the outermost centres. The grown spheres' surface
   // over a lattice face of particles dips between them, on average by dx^2 / (12 R) for spheres
   // of radius R (R - sqrt(R^2 - rho^2) ~ rho^2 / 2R averaged over a square cell of side dx), and

@@ -79,6 +79,22 @@ absl::StatusOr<SurfaceMesh> reconstruct_surface(std::span<const double> position
                                                 double spacing, const SurfaceParams& params,
                                                 int threads);
 
+// What a reconstruction of these particles may take at its peak, from a cheap pass over the
+// positions (no OpenVDB): OpenVDB's grids hold only the narrow band around the surface, so the
+// memory follows the boundary of the space the particles fill, not their number. The fluid is
+// binned into cells of one OpenVDB leaf node (8 voxels on a side). `boundary_cells` counts the
+// band's cells: the occupied cells with an empty face neighbour and those neighbours (2D: over
+// the slab's two faces the outline's cells and their empty neighbours, and on its sides the
+// band's cells times the slab's depth in cells); `bytes` is a fit of sphd's measured peak
+// resident bytes on 2 threads to them and the particle count (docs/surfaces.md, "Memory").
+// Positions as for reconstruct_surface (unchecked: call it with positions that function accepts).
+struct SurfaceCost {
+  int64_t boundary_cells = 0;
+  double bytes = 0;
+};
+SurfaceCost estimate_surface_cost(std::span<const double> positions, int dimension, double spacing,
+                                  const SurfaceParams& params);
+
 // Measures used by the tests and the benchmark.
 // 3D: the volume the triangles enclose (divergence theorem; exact for a closed mesh), m^3.
 // 2D: the area the segments enclose (shoelace), m^2.

@@ -379,6 +379,33 @@ def test_example(server):
     print("example:", lines[-1] if lines else r.stdout)
 
 
+def test_memory_limit(estimated_bytes):
+    """A surface whose estimated peak passes what --max_session_bytes leaves beside the session
+    is RESOURCE_EXHAUSTED naming the limit (GetFrame and StreamFrames); a coarser voxel fits;
+    the server keeps serving."""
+    import sphclient
+    server = Sphd("--max_session_bytes", str(estimated_bytes + (2 << 20)))
+    try:
+        client = sphclient.connect(server.address)
+        session = client.create_session(CUBE)
+        for what, call in (("GetFrame", lambda: session.frame(surface=True)),
+                           ("StreamFrames", lambda: list(session.stream(
+                               every_steps=1, max_frames=2, surface=True)))):
+            try:
+                call()
+                check(False, f"{what}: a surface over the limit was made")
+            except sphclient.ResourceExhausted as e:
+                check("max_session_bytes" in e.message and "3900 fluid particles" in e.message and
+                      "voxel_factor 0.5" in e.message, f"{what}: {e.message}")
+                print(f"{what} over the limit: {e.message}")
+        coarse = session.frame(fields=["position"], surface={"voxel": 1.0})
+        check(coarse.surface.num_faces > 100, f"voxel=1 fits: {coarse.surface}")
+        check(session.info().facts.num_fluid == 3900, "the server keeps serving")
+        client.close()
+    finally:
+        check(server.stop() == 0, "sphd (limited) exits 0")
+
+
 def main():
     install()
     import sphclient
@@ -388,11 +415,15 @@ def main():
         chunks = test_3d(client, server)
         test_2d(client, server)
         test_example(server)
+        cube = client.create_session(CUBE)
+        estimated = cube.info().facts.estimated_bytes
+        cube.delete()
         fuzz_decoder(chunks)
         client.close()
     finally:
         rc = server.stop()
     check(rc == 0, f"sphd exit {rc}")
+    test_memory_limit(estimated)
     print(f"{passed} checks passed, {len(failures)} failed")
     if failures:
         sys.exit(1)

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -177,6 +178,23 @@ TEST(FrameSurface, PositionsTooSpreadAreAFailedPrecondition) {
   EXPECT_NE(surface.status().message().find("frame.surface: positions: along axis 0"),
             std::string::npos)
       << surface.status();
+}
+
+TEST(FrameSurface, OverItsBudgetIsResourceExhaustedNamingTheLimit) {
+  const FrameData data = block_frame(3, 12, 12, 12);
+  const surface::SurfaceCost cost = surface::estimate_surface_cost(
+      std::span<const double>(data.position.data(), data.position.size()), 3, data.spacing,
+      surface_params({}));
+  ASSERT_GT(cost.bytes, 0);
+  absl::StatusOr<FrameSurface> refused = reconstruct_frame_surface(data, {}, 1, cost.bytes / 2);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_EQ(refused.status().code(), absl::StatusCode::kResourceExhausted);
+  EXPECT_NE(refused.status().message().find("max_session_bytes: the surface of 1728 fluid "
+                                            "particles at frame.surface.voxel_factor 0.5"),
+            std::string::npos)
+      << refused.status();
+  EXPECT_TRUE(reconstruct_frame_surface(data, {}, 1, cost.bytes).ok());
+  EXPECT_EQ(surface_budget(100, 30), 70);
 }
 
 // The decoder refuses a surface that contradicts itself.

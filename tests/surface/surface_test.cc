@@ -219,6 +219,29 @@ TEST(Surface2D, SamePolylineOnAnyThreadCount) {
   }
 }
 
+// The cases docs/surfaces.md's memory table measured in sphd: the band's cells counted.
+TEST(Surface, CostCountsTheBandsCells) {
+  auto cost = [](int dim, std::array<int, 3> n, double voxel) {
+    std::vector<double> x = box_particles(dim, n, {0.1, 0.1, 0.1});
+    SurfaceParams p;
+    p.voxel_factor = voxel;
+    const SurfaceCost c = estimate_surface_cost(x, dim, kDx, p);
+    std::printf("%dD %d x %d x %d, voxel %g: %lld cells, %.1f MB\n", dim, n[0], n[1], n[2], voxel,
+                static_cast<long long>(c.boundary_cells), c.bytes / 1e6);
+    return c;
+  };
+  // A 46^3 block at the default voxel: 12^3 cells of 4 dx, 10^3 inside, 6 x 12^2 outside.
+  EXPECT_EQ(cost(3, {46, 46, 46}, 0.5).boundary_cells, 12 * 12 * 12 - 10 * 10 * 10 + 6 * 144);
+  cost(3, {46, 46, 46}, 0.25);
+  cost(3, {100, 100, 100}, 0.5);
+  cost(3, {60, 40, 30}, 1.0);
+  // 2D, 316^2: 79^2 cells and 4 x 79 outside on both faces; the band's 312 + 316 cells on the
+  // sides of a slab of 15 dx, 4 cells deep.
+  EXPECT_EQ(cost(2, {316, 316, 1}, 0.5).boundary_cells, 2 * (79 * 79 + 316) + (312 + 316) * 4);
+  cost(2, {200, 200, 1}, 0.5);
+  EXPECT_EQ(estimate_surface_cost({}, 3, kDx, {}).bytes, 0);
+}
+
 TEST(Surface, NoParticlesGiveAnEmptySurface) {
   for (int dim : {2, 3}) {
     const SurfaceMesh mesh = reconstruct({}, dim);
