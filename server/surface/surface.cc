@@ -294,9 +294,11 @@ absl::StatusOr<SurfaceMesh> reconstruct_surface(std::span<const double> position
   auto seconds_since = [](Clock::time_point t0) {
     return std::chrono::duration<double>(Clock::now() - t0).count();
   };
-  // A 2D run's slab is meshed on one thread: there OpenVDB 10's stages after the smoothing are
-  // not deterministic on several (the elliptical drop at dx = 0.05: vertices differing by up to
-  // 5e-4 dx from run to run; surface_test), and the slab is small.
+  // A 2D run's slab is meshed on one thread: on several, OpenVDB 10 gave the elliptical drop at
+  // dx = 0.05 vertices differing by up to 5e-4 dx from run to run (surface_test); not with
+  // smoothing 0, and not when only the smoothing, only the band's widening or only the inward
+  // sweep ran on one thread, which leaves the rasterisation's merge of per-thread grids (its
+  // inactive inside values, which sdfToSdf discards and the smoothing reads).
   tbb::task_arena arena(dim == 2 ? 1 : std::max(1, threads));
   arena.execute([&] {
     Clock::time_point t0 = Clock::now();
