@@ -31,6 +31,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
+#include "absl/strings/str_replace.h"
 #include "absl/strings/str_split.h"
 #include "absl/strings/string_view.h"
 #include "client/cli.h"
@@ -245,7 +246,10 @@ std::string flag_lines(const std::vector<FlagDoc>& flags, size_t width) {
     std::string head = std::string(f.name);
     if (!f.value.empty()) absl::StrAppend(&head, " ", f.value);
     head.resize(std::max(width, head.size() + 1), ' ');
-    absl::StrAppend(&out, "  ", head, f.doc, "\n");
+    // A doc's further lines under its first.
+    const std::string doc =
+        absl::StrReplaceAll(f.doc, {{"\n", "\n" + std::string(2 + head.size(), ' ')}});
+    absl::StrAppend(&out, "  ", head, doc, "\n");
   }
   return out;
 }
