@@ -390,9 +390,9 @@ def main():
           f"steps in 2 s with a stalled browser {during}, without {base}")
     a = next_frame(ws)
     # A reader that pauses misses the frames sphctl got meanwhile; how many arrive in a pause
-    # depends on the machine (a sanitizer build steps far slower), so the pauses grow until
-    # some frame was missed.
-    for pause in (0.3, 1.0, 2.0, 4.0):
+    # depends on the machine (a sanitizer build steps far slower: under ASan with surfaces in
+    # the page 4 s once held no missed frame), so the pauses grow until some frame was missed.
+    for pause in (0.3, 1.0, 2.0, 4.0, 8.0, 16.0):
         time.sleep(pause)
         b = next_frame(ws)
         if b["missed"] > 0:
